@@ -1,0 +1,98 @@
+"""Typed exceptions: every failure a user can meet has its own class and a one-line message."""
+
+from __future__ import annotations
+
+
+class ClikqpError(Exception):
+    """Base class of every error clikqp raises on purpose."""
+
+    exit_code = 1
+
+
+class ScenarioError(ClikqpError):
+    """A scenario file is malformed: names the file, the field, the value and what was expected."""
+
+    exit_code = 2
+
+    def __init__(self, path: str, field: str, message: str, value: object = None) -> None:
+        self.path = str(path)
+        self.field = field
+        self.value = value
+        shown = "" if value is None else f" (got {value!r})"
+        super().__init__(f"{self.path}: field '{field}': {message}{shown}")
+
+
+class ModelInputError(ClikqpError, ValueError):
+    """Wrong shape, dtype or a non-finite value in q, targets, limits or gains."""
+
+    exit_code = 3
+
+
+class StartOutsideLimitsError(ClikqpError, ValueError):
+    """The start configuration lies outside the joint limits."""
+
+    exit_code = 4
+
+    def __init__(self, joints: list[str], q: list[float], lower: list[float], upper: list[float]):
+        self.joints, self.q, self.lower, self.upper = joints, q, lower, upper
+        parts = [
+            f"{j}={qi:.6g} not in [{lo:.6g}, {hi:.6g}]"
+            for j, qi, lo, hi in zip(joints, q, lower, upper, strict=True)
+        ]
+        super().__init__(
+            "start configuration outside the joint limits (rad): " + ", ".join(parts)
+            + "; use start_outside_limits = 'recover' to drive it back inside"
+        )
+
+
+class StepError(ClikqpError):
+    """A failure at one control step; carries the step index and time when known."""
+
+    exit_code = 5
+
+    def __init__(self, message: str, step: int | None = None, time: float | None = None):
+        self.step, self.time, self.detail = step, time, message
+        super().__init__(self._render())
+
+    def _render(self) -> str:
+        where = "" if self.step is None else f"step {self.step}"
+        if self.time is not None:
+            where += f"{', ' if where else ''}t={self.time:.6g} s"
+        return f"{where}: {self.detail}" if where else self.detail
+
+    def at(self, step: int, time: float) -> StepError:
+        """Return this error with its step index and time (s) filled in."""
+        self.step, self.time = step, time
+        self.args = (self._render(),)
+        return self
+
+
+class InfeasibleQPError(StepError):
+    """The step's QP has no solution: lists the bounds that conflict."""
+
+    exit_code = 6
+
+
+class SolverFailureError(StepError):
+    """The QP solver returned no usable solution (failed, NaN, or did not converge)."""
+
+    exit_code = 7
+
+
+class NonFiniteError(StepError):
+    """A target, velocity or configuration became NaN or infinite during a run."""
+
+    exit_code = 8
+
+
+class SolverNotAvailableError(ClikqpError, ValueError):
+    """A solver was asked for that is not installed; names the installed ones."""
+
+    exit_code = 9
+
+    def __init__(self, solver: str, available: list[str]):
+        self.solver, self.available = solver, available
+        super().__init__(
+            f"QP solver '{solver}' is not available; installed solvers: "
+            + (", ".join(sorted(available)) or "none")
+        )

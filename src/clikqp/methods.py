@@ -1,0 +1,111 @@
+"""Turn a scenario's method rows into resolvers and run them on the scenario's work."""
+
+from __future__ import annotations
+
+from clikqp.errors import ModelInputError, StartOutsideLimitsError
+from clikqp.limits.base import Limit
+from clikqp.limits.position import PositionLimit
+from clikqp.limits.velocity import VelocityLimit
+from clikqp.metrics import compute_metrics
+from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
+from clikqp.objectives.posture import PostureObjective
+from clikqp.resolvers.base import ObjectiveTerm, Resolver
+from clikqp.resolvers.hierarchical_qp import HierarchicalQP
+from clikqp.resolvers.projected_gradient import ProjectedGradient
+from clikqp.resolvers.weighted_qp import WeightedQP
+from clikqp.scenario import MethodSpec, Scenario
+from clikqp.simulation import RunResult, simulate
+from clikqp.tasks.base import Task
+
+NUMPY_SOLVER = "numpy"
+
+
+def method_solvers(scenario: Scenario, spec: MethodSpec) -> tuple[str, ...]:
+    """Return the solvers a method runs with: its own, the scenario's, or numpy for PG."""
+    if spec.resolver == "projected_gradient":
+        return (NUMPY_SOLVER,)
+    return (spec.solver,) if spec.solver else scenario.solvers
+
+
+def objective_terms(scenario: Scenario, spec: MethodSpec) -> list[ObjectiveTerm]:
+    """Return the joint-limit objective term of a method (empty for free motion)."""
+    model = scenario.model
+    if spec.objective == "om_a":
+        return [ObjectiveTerm(LiegeoisObjective(model.lower, model.upper), spec.k0, spec.order)]
+    if spec.objective == "om_b":
+        objective = PNormObjective(model.lower, model.upper, spec.p)
+        return [ObjectiveTerm(objective, spec.k0, spec.order)]
+    return []
+
+
+def posture_terms(scenario: Scenario, spec: MethodSpec) -> list[ObjectiveTerm]:
+    """Return the attraction to the start posture of a method (empty when its gain is 0)."""
+    if spec.posture_gain <= 0.0:
+        return []
+    model = scenario.model
+    objective = PostureObjective(scenario.q0, model.lower, model.upper)
+    return [ObjectiveTerm(objective, spec.posture_gain, order=2)]
+
+
+def hard_limits(scenario: Scenario, spec: MethodSpec) -> list[Limit]:
+    """Return the hard velocity bounds a method asks for."""
+    model = scenario.model
+    limits: list[Limit] = []
+    if "position" in spec.limits:
+        limits.append(PositionLimit(
+            model.lower, model.upper, spec.position_limit_gain, spec.position_limit_margin
+        ))
+    if "velocity" in spec.limits:
+        limits.append(VelocityLimit(model.velocity_limit, spec.velocity_limit_scale))
+    return limits
+
+
+def build_resolver(
+    scenario: Scenario, spec: MethodSpec, solver: str, task: Task, fast: bool = True
+) -> Resolver:
+    """Return the resolver a method row describes, tracking `task`, with the given solver."""
+    objectives = objective_terms(scenario, spec)
+    posture = posture_terms(scenario, spec)
+    if spec.resolver == "projected_gradient":
+        return ProjectedGradient([task], objectives + posture, damping=spec.damping)
+    limits = hard_limits(scenario, spec)
+    if spec.resolver == "weighted_qp":
+        return WeightedQP(
+            [task], objectives + posture, limits, solver=solver,
+            regularization=spec.regularization, fast=fast,
+        )
+    named = {"task": [task], "objective": objectives, "posture": posture}
+    levels = spec.levels or (("task",), ("objective", "posture"))
+    built = []
+    for level in levels:
+        items = [item for name in level for item in named[name]]
+        if items:
+            built.append(items)
+    if not built:
+        raise ModelInputError(f"method '{spec.name}': every level is empty")
+    return HierarchicalQP(built, limits, solver=solver, fast=fast)
+
+
+def check_start(scenario: Scenario) -> None:
+    """Raise StartOutsideLimitsError if the start lies outside the joint limits (reject mode)."""
+    model, q0 = scenario.model, scenario.q0
+    outside = (q0 < model.lower) | (q0 > model.upper)
+    if outside.any() and scenario.start_outside_limits == "reject":
+        idx = [int(i) for i in outside.nonzero()[0]]
+        raise StartOutsideLimitsError(
+            [model.joint_names[i] for i in idx], q0[idx].tolist(),
+            model.lower[idx].tolist(), model.upper[idx].tolist(),
+        )
+
+
+def run_method(
+    scenario: Scenario, spec: MethodSpec, solver: str, fast: bool = True
+) -> tuple[RunResult, dict]:
+    """Return the run and its metrics for one method row and solver on the scenario."""
+    check_start(scenario)
+    task = scenario.make_task()
+    resolver = build_resolver(scenario, spec, solver, task, fast=fast)
+    run = simulate(scenario.model, resolver, scenario.q0, task, scenario.duration, scenario.dt)
+    metrics = {"method": spec.name, "resolver": spec.resolver, "solver": solver}
+    metrics.update(compute_metrics(run))
+    return run, metrics

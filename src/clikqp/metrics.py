@@ -1,0 +1,81 @@
+"""Numbers that make a comparison of runs concrete (the paper compares plots)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from clikqp.simulation import RunResult
+
+METRIC_KEYS = (
+    "max_error_m",
+    "rms_error_m",
+    "max_orientation_error_deg",
+    "q_min_deg",
+    "q_max_deg",
+    "violation_deg",
+    "min_margin",
+    "drift_deg",
+    "path_length_deg",
+    "max_step_deg",
+    "chatter_count",
+    "step_time_median_us",
+    "step_time_p95_us",
+)
+
+# A reversal counts as chatter when the joint speed on both sides of it exceeds this (deg/s)
+# and the velocity flips sign on consecutive steps twice in a row (a zig-zag), which a
+# smooth motion through a turning point never does.
+CHATTER_SPEED_DEG_S = 1.0
+
+
+def compute_metrics(run: RunResult) -> dict:
+    """Return the metrics dict (keys METRIC_KEYS) of one run; angles in degrees, per joint."""
+    q = run.q
+    error = run.position_error
+    orientation = run.orientation_error
+    q_min, q_max = q.min(axis=0), q.max(axis=0)
+    below = np.maximum(run.lower - q_min, 0.0)
+    above = np.maximum(q_max - run.upper, 0.0)
+    joint_range = run.upper - run.lower
+    margin = np.minimum(q - run.lower, run.upper - q).min(axis=0) / joint_range
+    steps = np.diff(q, axis=0)
+    return {
+        "max_error_m": _nan_to_none(np.max(error)),
+        "rms_error_m": _nan_to_none(np.sqrt(np.mean(error**2))),
+        "max_orientation_error_deg": _nan_to_none(np.rad2deg(np.max(orientation))),
+        "q_min_deg": np.rad2deg(q_min).tolist(),
+        "q_max_deg": np.rad2deg(q_max).tolist(),
+        "violation_deg": np.rad2deg(np.maximum(below, above)).tolist(),
+        "min_margin": float(margin.min()),
+        "drift_deg": drift_per_period(run),
+        "path_length_deg": float(np.rad2deg(np.abs(steps).sum())),
+        "max_step_deg": float(np.rad2deg(np.abs(steps).max())) if steps.size else 0.0,
+        "chatter_count": chatter_count(steps, run.dt),
+        "step_time_median_us": float(np.median(run.step_time) * 1e6),
+        "step_time_p95_us": float(np.percentile(run.step_time, 95) * 1e6),
+    }
+
+
+def drift_per_period(run: RunResult) -> list[float]:
+    """Return ||q(kT) - q((k-1)T)|| in degrees for each whole period k = 1, 2, ...."""
+    if run.period is None:
+        return []
+    per = round(run.period / run.dt)
+    at_periods = run.q[::per]
+    return np.rad2deg(np.linalg.norm(np.diff(at_periods, axis=0), axis=1)).tolist()
+
+
+def chatter_count(steps: np.ndarray, dt: float) -> int:
+    """Return how many (step, joint) pairs zig-zag: the velocity flips sign twice running
+    with a speed above CHATTER_SPEED_DEG_S on each side."""
+    if steps.shape[0] < 3:
+        return 0
+    speed = np.rad2deg(steps) / dt
+    fast = np.abs(speed) > CHATTER_SPEED_DEG_S
+    flip = (np.sign(speed[1:]) * np.sign(speed[:-1]) < 0) & fast[1:] & fast[:-1]
+    return int(np.sum(flip[1:] & flip[:-1]))
+
+
+def _nan_to_none(value: float) -> float | None:
+    value = float(value)
+    return None if np.isnan(value) else value

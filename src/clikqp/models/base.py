@@ -1,0 +1,79 @@
+"""The robot-model interface every resolver sees: joint limits and end-frame kinematics."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+
+import numpy as np
+
+from clikqp.errors import ModelInputError
+
+
+class RobotModel(ABC):
+    """A serial arm with n joints and one end frame.
+
+    Subclasses fill preallocated arrays in :meth:`kinematics`; the Jacobian is expressed in
+    the world frame at the end-frame origin (rows: linear x, y, z, then angular x, y, z), the
+    convention Pinocchio calls LOCAL_WORLD_ALIGNED.
+    """
+
+    name: str
+    joint_names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity_limit: np.ndarray
+
+    def _set_limits(
+        self,
+        names: Sequence[str],
+        lower: Sequence[float],
+        upper: Sequence[float],
+        velocity_limit: Sequence[float] | None = None,
+    ) -> None:
+        self.joint_names = tuple(names)
+        n = len(self.joint_names)
+        self.lower = _finite_vector(lower, n, "lower limits", allow_inf=False)
+        self.upper = _finite_vector(upper, n, "upper limits", allow_inf=False)
+        if np.any(self.lower >= self.upper):
+            bad = [nm for nm, lo, hi in zip(names, self.lower, self.upper, strict=True) if lo >= hi]
+            raise ModelInputError(f"empty joint range (lower >= upper) for joints {bad}")
+        if velocity_limit is None:
+            self.velocity_limit = np.full(n, np.inf)
+        else:
+            self.velocity_limit = _finite_vector(velocity_limit, n, "velocity limits", True)
+            if np.any(self.velocity_limit <= 0.0):
+                raise ModelInputError("velocity limits must be positive")
+
+    @property
+    def nq(self) -> int:
+        """Return the number of joints n."""
+        return len(self.joint_names)
+
+    @property
+    def middle(self) -> np.ndarray:
+        """Return the middle of each joint range, shape (n,), rad."""
+        return 0.5 * (self.lower + self.upper)
+
+    @abstractmethod
+    def kinematics(
+        self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray, jacobian: np.ndarray
+    ) -> None:
+        """Fill the end-frame position (3,) m, rotation (3, 3) and Jacobian (6, n) at q."""
+
+    def check_configuration(self, q: np.ndarray) -> np.ndarray:
+        """Return q as a float array of shape (n,) or raise ModelInputError."""
+        return _finite_vector(q, self.nq, "configuration q", allow_inf=False)
+
+
+def _finite_vector(values: object, n: int, what: str, allow_inf: bool) -> np.ndarray:
+    try:
+        array = np.array(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ModelInputError(f"{what} must be numbers, got {values!r}") from exc
+    if array.shape != (n,):
+        raise ModelInputError(f"{what} must have shape ({n},), got shape {array.shape}")
+    bad = np.isnan(array) if allow_inf else ~np.isfinite(array)
+    if np.any(bad):
+        raise ModelInputError(f"{what} contain non-finite values: {array.tolist()}")
+    return array

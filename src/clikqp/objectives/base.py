@@ -1,0 +1,25 @@
+"""The objective interface: a scalar function of the joints to optimise in the redundancy."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+
+class Objective(ABC):
+    """A twice-differentiable scalar Phi(q) to minimise by self-motion."""
+
+    name: str
+
+    @abstractmethod
+    def value(self, q: np.ndarray) -> float:
+        """Return Phi(q) (dimensionless)."""
+
+    @abstractmethod
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        """Return grad Phi(q), shape (n,), 1/rad."""
+
+    @abstractmethod
+    def hessian(self, q: np.ndarray) -> np.ndarray:
+        """Return the Hessian of Phi at q, shape (n, n), 1/rad^2."""

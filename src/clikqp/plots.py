@@ -1,0 +1,151 @@
+"""Figures a person would rather look at than read: joints against limits, methods side by side."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from clikqp.simulation import RunResult
+
+LIMIT_STYLE = {"color": "#c0392b", "linestyle": "--", "linewidth": 1.0}
+
+
+def slug(name: str) -> str:
+    """Return a file-name-safe version of a method name."""
+    return re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").lower() or "method"
+
+
+def _mark_periods(ax: plt.Axes, run: RunResult) -> None:
+    if run.period:
+        for k in range(1, int(run.t[-1] / run.period + 1e-9)):
+            ax.axvline(k * run.period, color="0.7", linewidth=0.8, zorder=0)
+
+
+def _joint_axes(n: int, title: str) -> tuple[plt.Figure, np.ndarray]:
+    fig, axes = plt.subplots(n, 1, figsize=(8, 1.9 * n + 0.8), sharex=True, squeeze=False)
+    fig.suptitle(title)
+    return fig, axes[:, 0]
+
+
+def _draw_limits(ax: plt.Axes, run: RunResult, joint: int) -> None:
+    lo, hi = np.rad2deg(run.lower[joint]), np.rad2deg(run.upper[joint])
+    ax.axhline(lo, **LIMIT_STYLE)
+    ax.axhline(hi, **LIMIT_STYLE)
+    q = np.rad2deg(run.q[:, joint])
+    ax.fill_between(run.t, q, lo, where=q < lo, color="#e74c3c", alpha=0.3, linewidth=0)
+    ax.fill_between(run.t, q, hi, where=q > hi, color="#e74c3c", alpha=0.3, linewidth=0)
+
+
+def plot_method_joints(run: RunResult, method: str, path: Path) -> Path:
+    """Write one method's joints over time with their limits (the paper's Fig. 2 / 4)."""
+    n = run.q.shape[1]
+    fig, axes = _joint_axes(n, f"{method}: joint variables (dashed: limits, red: beyond them)")
+    for j, ax in enumerate(axes):
+        ax.plot(run.t, np.rad2deg(run.q[:, j]), color="#2c3e50", linewidth=1.4)
+        _draw_limits(ax, run, j)
+        _mark_periods(ax, run)
+        ax.set_ylabel(f"{run.joint_names[j]} (deg)")
+        _pad_to_limits(ax, run, j)
+    axes[-1].set_xlabel("t (s)")
+    return _save(fig, path)
+
+
+def plot_joint_comparison(runs: dict[str, RunResult], path: Path) -> Path:
+    """Write each joint compared across methods (the paper's Fig. 3 / 5)."""
+    first = next(iter(runs.values()))
+    n = first.q.shape[1]
+    fig, axes = _joint_axes(n, "Each joint across methods (dashed: limits)")
+    for j, ax in enumerate(axes):
+        for name, run in runs.items():
+            ax.plot(run.t, np.rad2deg(run.q[:, j]), linewidth=1.2, label=name)
+        ax.axhline(np.rad2deg(first.lower[j]), **LIMIT_STYLE)
+        ax.axhline(np.rad2deg(first.upper[j]), **LIMIT_STYLE)
+        _mark_periods(ax, first)
+        ax.set_ylabel(f"{first.joint_names[j]} (deg)")
+        _pad_to_limits(ax, first, j, runs.values())
+    axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    axes[-1].set_xlabel("t (s)")
+    return _save(fig, path)
+
+
+def plot_tracking(runs: dict[str, RunResult], path: Path) -> Path:
+    """Write the task-space path (desired and actual) and the tracking error over time."""
+    fig, (path_ax, error_ax) = plt.subplots(1, 2, figsize=(12, 4.5))
+    first = next(iter(runs.values()))
+    axes_used = np.flatnonzero(np.ptp(first.desired_position, axis=0) > 1e-9)
+    a, b = [*axes_used.tolist(), 0, 1][:2] if axes_used.size >= 2 else (0, 1)
+    labels = "xyz"
+    path_ax.plot(first.desired_position[:, a], first.desired_position[:, b], color="k",
+                 linewidth=3, alpha=0.25, label="desired")
+    for name, run in runs.items():
+        path_ax.plot(run.position[:, a], run.position[:, b], linewidth=1.0, label=name)
+        error_ax.semilogy(run.t, np.maximum(run.position_error, 1e-12), linewidth=1.0, label=name)
+    path_ax.set_aspect("equal", adjustable="datalim")
+    path_ax.set_xlabel(f"{labels[a]} (m)")
+    path_ax.set_ylabel(f"{labels[b]} (m)")
+    path_ax.set_title("End-frame path")
+    error_ax.set_xlabel("t (s)")
+    error_ax.set_ylabel("position error (m)")
+    error_ax.set_title("Tracking error")
+    _mark_periods(error_ax, first)
+    error_ax.legend(fontsize=8, frameon=False)
+    return _save(fig, path)
+
+
+def plot_metric_bars(
+    records: Sequence[dict], keys: Sequence[tuple[str, str]], title: str, path: Path
+) -> Path:
+    """Write horizontal bar charts of metrics, one panel per (key, label), one bar per record."""
+    labels = [
+        f"{r['scenario']}: {r['method']}" + (f" [{r['solver']}]" if r["solver"] != "numpy" else "")
+        for r in records
+    ]
+    fig, axes = plt.subplots(1, len(keys), figsize=(4.2 * len(keys), 0.32 * len(labels) + 1.6),
+                             sharey=True, squeeze=False)
+    y = np.arange(len(labels))
+    for ax, (key, label) in zip(axes[0], keys, strict=True):
+        values = [_scalar(r[key]) for r in records]
+        colors = ["#c0392b" if key == "min_margin" and v < 0 else "#2980b9" for v in values]
+        ax.barh(y, values, color=colors)
+        ax.set_title(label, fontsize=10)
+        ax.grid(axis="x", alpha=0.3)
+        if key in ("max_error_m", "step_time_median_us") and min(values) > 0:
+            ax.set_xscale("log")
+    axes[0, 0].set_yticks(y, labels, fontsize=8)
+    axes[0, 0].invert_yaxis()
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _scalar(value: object) -> float:
+    if isinstance(value, list):
+        return float(max(value)) if value else 0.0
+    return float("nan") if value is None else float(value)  # type: ignore[arg-type]
+
+
+def _pad_to_limits(
+    ax: plt.Axes, run: RunResult, joint: int, runs: object = None
+) -> None:
+    """Keep both limits in view unless the range is far wider than the motion."""
+    all_runs = list(runs) if runs is not None else [run]
+    q = np.concatenate([np.rad2deg(r.q[:, joint]) for r in all_runs])
+    lo, hi = np.rad2deg(run.lower[joint]), np.rad2deg(run.upper[joint])
+    span = max(q.max() - q.min(), 1.0)
+    bottom = lo if q.min() - lo < 2 * span else q.min() - 0.2 * span
+    top = hi if hi - q.max() < 2 * span else q.max() + 0.2 * span
+    ax.set_ylim(min(bottom, q.min()) - 0.05 * span, max(top, q.max()) + 0.05 * span)
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

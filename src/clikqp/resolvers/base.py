@@ -1,0 +1,100 @@
+"""The resolver interface: turn the task stack at one configuration into a joint velocity."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from clikqp.configuration import Configuration
+from clikqp.errors import InfeasibleQPError, ModelInputError
+from clikqp.limits.base import Limit
+from clikqp.objectives.base import Objective
+from clikqp.tasks.base import Task
+
+
+@dataclass
+class ObjectiveTerm:
+    """An objective descended in the redundancy at rate `gain` (the paper's k0, 1/s).
+
+    order 1 uses the gradient only (the paper); order 2 adds the Hessian, so that the step
+    minimises the second-order model of Phi(q + qdot dt) and cannot overshoot the minimum.
+    """
+
+    objective: Objective
+    gain: float
+    order: int = 1
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.gain) and self.gain >= 0.0):
+            raise ModelInputError(f"objective gain k0 must be finite and >= 0, got {self.gain}")
+        if self.order not in (1, 2):
+            raise ModelInputError(f"objective model order must be 1 or 2, got {self.order}")
+
+    def descent_velocity(self, q: np.ndarray) -> np.ndarray:
+        """Return qdot_0 = -k0 grad Phi(q), shape (n,), rad/s."""
+        return -self.gain * self.objective.gradient(q)
+
+    def add_cost(self, q: np.ndarray, dt: float, hessian: np.ndarray, linear: np.ndarray) -> None:
+        """Add k0 (grad^T qdot + order-2 term dt/2 qdot^T H qdot) to a QP cost, in place."""
+        linear += self.gain * self.objective.gradient(q)
+        if self.order == 2:
+            hessian += (self.gain * dt) * self.objective.hessian(q)
+
+
+class Resolver(ABC):
+    """Solves one CLIK step: returns qdot for the tasks, objectives and limits it was built with."""
+
+    name: str = "resolver"
+
+    @abstractmethod
+    def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
+        """Return the joint velocity qdot (n,) rad/s for the step from time t (s) of length dt."""
+
+    def reset(self) -> None:  # noqa: B027 - resolvers without state need not override it
+        """Forget any state kept between steps (warm starts)."""
+
+
+def stack_tasks(
+    tasks: Sequence[Task], config: Configuration, t: float, jacobian: np.ndarray, v: np.ndarray
+) -> None:
+    """Fill the stacked Jacobian (sum m, n) and task velocity (sum m,) of the tasks in place."""
+    row = 0
+    for task in tasks:
+        j, vt = task.compute(config, t)
+        jacobian[row : row + task.dim] = j
+        v[row : row + task.dim] = vt
+        row += task.dim
+
+
+class BoxBounds:
+    """The intersection of every limit's velocity bounds, in preallocated arrays."""
+
+    def __init__(self, limits: Sequence[Limit], n: int) -> None:
+        self.limits = tuple(limits)
+        self.lower = np.full(n, -np.inf)
+        self.upper = np.full(n, np.inf)
+
+    def __bool__(self) -> bool:
+        return bool(self.limits)
+
+    def update(self, config: Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return (lower, upper) velocity bounds (n,) rad/s; raise if any joint's are empty."""
+        self.lower.fill(-np.inf)
+        self.upper.fill(np.inf)
+        for limit in self.limits:
+            limit.intersect(config, dt, self.lower, self.upper)
+        if np.any(self.lower > self.upper):
+            bad = np.flatnonzero(self.lower > self.upper)
+            names = [config.model.joint_names[i] for i in bad]
+            raise InfeasibleQPError(
+                "joint velocity bounds conflict (lower > upper) for "
+                + ", ".join(
+                    f"{nm}: [{self.lower[i]:.6g}, {self.upper[i]:.6g}] rad/s"
+                    for nm, i in zip(names, bad, strict=True)
+                )
+                + f" at q = {np.round(config.q, 6).tolist()} rad"
+            )
+        return self.lower, self.upper

@@ -1,0 +1,119 @@
+"""Strict priorities: one QP per level, each keeping the optima of the levels above."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from clikqp.configuration import Configuration
+from clikqp.errors import ModelInputError
+from clikqp.limits.base import Limit
+from clikqp.qp import make_backend
+from clikqp.resolvers.base import BoxBounds, ObjectiveTerm, Resolver
+from clikqp.tasks.base import Task
+
+Level = Sequence[Task | ObjectiveTerm]
+
+
+class HierarchicalQP(Resolver):
+    """Level k solves  min cost_k(qdot)  s.t.  bounds,  A_{<k} qdot = A_{<k} qdot*_{<k}.
+
+    A task's cost is w/2 ||J qdot - v||^2; an objective term's is
+    1/2 ||qdot||^2 + k0 (grad^T qdot + [order 2] dt/2 qdot^T H qdot), whose minimiser in a
+    free null space is the projected-gradient step. The set of optima of a least-squares level
+    is exactly {qdot : J qdot = J qdot*}, so the equality rows (compressed to an orthonormal
+    basis of their row space) make lower levels unable to disturb higher ones. Once the
+    preserved rows span R^n the solution is fixed and the remaining levels are skipped.
+    """
+
+    name = "hierarchical_qp"
+
+    def __init__(
+        self,
+        levels: Sequence[Level],
+        limits: Sequence[Limit] = (),
+        solver: str = "daqp",
+        level_regularization: float = 1e-9,
+        rank_tolerance: float = 1e-9,
+        fast: bool = True,
+    ) -> None:
+        if not levels or any(len(level) == 0 for level in levels):
+            raise ModelInputError("a hierarchical QP needs at least one level, none of them empty")
+        for level in levels:
+            for item in level:
+                if not isinstance(item, Task | ObjectiveTerm):
+                    raise ModelInputError(f"a level holds tasks and objective terms, got {item!r}")
+        self.levels = tuple(tuple(level) for level in levels)
+        self.limits = tuple(limits)
+        self.solver = solver
+        self.level_regularization = float(level_regularization)
+        self.rank_tolerance = float(rank_tolerance)
+        # One solver object per level: their problem sizes differ and each keeps its warm start.
+        self.backends = [make_backend(solver, fast=fast) for _ in self.levels]
+        self._n = -1
+
+    def _allocate(self, n: int) -> None:
+        self._n = n
+        self._hessian = np.empty((n, n))
+        self._linear = np.empty(n)
+        self._bounds = BoxBounds(self.limits, n)
+
+    def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
+        """Return qdot (n,) rad/s, the solution of the last level that still had freedom."""
+        n = config.nq
+        if n != self._n:
+            self._allocate(n)
+        lower, upper = self._bounds.update(config, dt) if self._bounds else (None, None)
+        preserved: list[np.ndarray] = []
+        basis = np.zeros((0, n))
+        qdot = np.zeros(n)
+        for level, backend in zip(self.levels, self.backends, strict=True):
+            rows = self._level_cost(level, config, t, dt)
+            if basis.shape[0] == 0:
+                qdot = backend.solve(self._hessian, self._linear, lb=lower, ub=upper)
+            else:
+                if lower is not None:
+                    # Keep the previous optimum strictly feasible so the equalities are exact.
+                    np.clip(qdot, lower, upper, out=qdot)
+                qdot = backend.solve(
+                    self._hessian, self._linear, A=basis, b=basis @ qdot, lb=lower, ub=upper
+                )
+            preserved.append(rows)
+            basis = self._row_basis(np.vstack(preserved))
+            if basis.shape[0] == n:
+                break
+        return qdot
+
+    def _level_cost(
+        self, level: Sequence[Task | ObjectiveTerm], config: Configuration, t: float, dt: float
+    ) -> np.ndarray:
+        """Fill the level's QP cost; return the rows whose image the next levels must keep."""
+        n = self._n
+        hessian, linear = self._hessian, self._linear
+        hessian.fill(0.0)
+        hessian.flat[:: n + 1] = self.level_regularization
+        linear.fill(0.0)
+        rows = []
+        for item in level:
+            if isinstance(item, ObjectiveTerm):
+                hessian.flat[:: n + 1] += 1.0
+                item.add_cost(config.q, dt, hessian, linear)
+                rows.append(np.eye(n))
+            else:
+                jacobian, v = item.compute(config, t)
+                hessian += item.weight * (jacobian.T @ jacobian)
+                linear -= item.weight * (jacobian.T @ v)
+                rows.append(jacobian.copy())
+        return np.vstack(rows)
+
+    def _row_basis(self, rows: np.ndarray) -> np.ndarray:
+        """Return an orthonormal basis (r, n) of the row space of `rows`."""
+        _, singular, vt = np.linalg.svd(rows, full_matrices=False)
+        rank = int(np.sum(singular > self.rank_tolerance * max(1.0, singular[0])))
+        return vt[:rank]
+
+    def reset(self) -> None:
+        """Forget every level's warm start."""
+        for backend in self.backends:
+            backend.reset()

@@ -1,0 +1,88 @@
+"""Weighted QP: every task and objective as a cost term, limits as hard box bounds."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from clikqp.configuration import Configuration
+from clikqp.errors import ModelInputError
+from clikqp.limits.base import Limit
+from clikqp.qp import make_backend
+from clikqp.resolvers.base import BoxBounds, ObjectiveTerm, Resolver
+from clikqp.tasks.base import Task
+
+
+class WeightedQP(Resolver):
+    """min_qdot  sum_t w_t/2 ||J_t qdot - v_t||^2 + lambda/2 ||qdot||^2
+                 + lambda sum_o k0_o (grad Phi_o^T qdot + [order 2] dt/2 qdot^T H_o qdot)
+       s.t.      lower <= qdot <= upper   (the intersection of the limits)
+
+    lambda (`regularization`) is the weight of the velocity damping; the objective terms
+    share it, so that in the task's null space the step is qdot_N = -k0 grad Phi exactly as
+    in the projected-gradient method (divided by 1 + k0 dt h for the second-order model).
+    """
+
+    name = "weighted_qp"
+
+    def __init__(
+        self,
+        tasks: Sequence[Task],
+        objectives: Sequence[ObjectiveTerm] = (),
+        limits: Sequence[Limit] = (),
+        solver: str = "daqp",
+        regularization: float = 1e-6,
+        fast: bool = True,
+    ) -> None:
+        if not tasks:
+            raise ModelInputError("a weighted QP needs at least one task")
+        if not (np.isfinite(regularization) and regularization > 0.0):
+            raise ModelInputError(f"regularization must be positive, got {regularization}")
+        self.tasks = tuple(tasks)
+        self.objectives = tuple(objectives)
+        self.limits = tuple(limits)
+        self.solver = solver
+        self.regularization = float(regularization)
+        self.backend = make_backend(solver, fast=fast)
+        self._n = -1
+
+    def _allocate(self, n: int) -> None:
+        self._n = n
+        self._hessian = np.empty((n, n))
+        self._linear = np.empty(n)
+        self._objective_hessian = np.empty((n, n))
+        self._objective_linear = np.empty(n)
+        self._bounds = BoxBounds(self.limits, n)
+
+    def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
+        """Return the QP's minimiser qdot (n,) rad/s."""
+        n = config.nq
+        if n != self._n:
+            self._allocate(n)
+        hessian, linear = self._hessian, self._linear
+        hessian.fill(0.0)
+        linear.fill(0.0)
+        for task in self.tasks:
+            jacobian, v = task.compute(config, t)
+            hessian += task.weight * (jacobian.T @ jacobian)
+            linear -= task.weight * (jacobian.T @ v)
+        self._add_objectives(config, dt)
+        if self._bounds:
+            lower, upper = self._bounds.update(config, dt)
+            return self.backend.solve(hessian, linear, lb=lower, ub=upper)
+        return self.backend.solve(hessian, linear)
+
+    def _add_objectives(self, config: Configuration, dt: float) -> None:
+        objective_hessian, objective_linear = self._objective_hessian, self._objective_linear
+        objective_hessian.fill(0.0)
+        objective_hessian.flat[:: self._n + 1] = 1.0
+        objective_linear.fill(0.0)
+        for term in self.objectives:
+            term.add_cost(config.q, dt, objective_hessian, objective_linear)
+        self._hessian += self.regularization * objective_hessian
+        self._linear += self.regularization * objective_linear
+
+    def reset(self) -> None:
+        """Forget the solver's warm start."""
+        self.backend.reset()

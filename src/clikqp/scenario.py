@@ -1,0 +1,440 @@
+"""Scenario files (TOML): a robot, a start, a trajectory, a task and the methods to compare.
+
+Every error names the file and the field. Angles are radians unless the file says
+`angles = "deg"`; lengths are metres, times seconds.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from clikqp.configuration import Configuration
+from clikqp.errors import ClikqpError, ModelInputError, ScenarioError
+from clikqp.models.base import RobotModel
+from clikqp.tasks.base import Task
+from clikqp.trajectories import ClosedCurve, Trajectory
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+RESOLVERS = ("projected_gradient", "weighted_qp", "hierarchical_qp")
+OBJECTIVES = ("none", "om_a", "om_b")
+LIMITS = ("position", "velocity")
+ROBOT_TYPES = ("planar", "dh", "urdf")
+TASK_TYPES = ("position", "orientation", "pose")
+
+
+@dataclass
+class MethodSpec:
+    """One row of the comparison: how a step is resolved, read from a [[methods]] table."""
+
+    name: str
+    resolver: str
+    objective: str = "none"
+    p: float = 6.0
+    k0: float = 0.0
+    order: int = 1
+    damping: float = 0.0
+    limits: tuple[str, ...] = ()
+    position_limit_gain: float = 1.0
+    position_limit_margin: float = 0.0  # rad
+    velocity_limit_scale: float = 1.0
+    solver: str | None = None
+    regularization: float = 1e-6
+    posture_gain: float = 0.0
+    levels: tuple[tuple[str, ...], ...] = ()
+    on_failure: str = "raise"
+    fallback_solver: str | None = None
+
+
+@dataclass
+class Scenario:
+    """A parsed scenario: everything needed to run each method on the same work."""
+
+    path: Path
+    name: str
+    description: str
+    model: RobotModel
+    q0: np.ndarray  # rad
+    trajectory: Trajectory
+    task_spec: dict[str, Any]
+    dt: float
+    duration: float
+    methods: list[MethodSpec]
+    solvers: tuple[str, ...] = ("daqp",)
+    start_outside_limits: str = "reject"
+    raw: dict[str, Any] = field(default_factory=dict)
+
+    def make_task(self) -> Task:
+        """Return a fresh primary task of this scenario."""
+        return _make_task(self)
+
+
+class _Reader:
+    """Typed access to one TOML table, raising ScenarioError with the full field path."""
+
+    def __init__(self, path: Path, table: dict[str, Any], prefix: str, angle_scale: float):
+        self.path, self.table, self.prefix, self.angle_scale = path, table, prefix, angle_scale
+        self.used: set[str] = set()
+
+    def field(self, key: str) -> str:
+        return f"{self.prefix}{key}"
+
+    def fail(self, key: str, message: str, value: object = None) -> ScenarioError:
+        return ScenarioError(str(self.path), self.field(key), message, value)
+
+    def has(self, key: str) -> bool:
+        return key in self.table
+
+    def get(
+        self, key: str, kind: type | tuple[type, ...], default: Any = ..., what: str = ""
+    ) -> Any:
+        self.used.add(key)
+        if key not in self.table:
+            if default is ...:
+                raise self.fail(key, f"missing; expected {what or _kind_name(kind)}")
+            return default
+        value = self.table[key]
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool):
+            raise self.fail(key, f"expected {what or _kind_name(kind)}", value)
+        return value
+
+    def number(
+        self, key: str, default: Any = ..., positive: bool = False, nonneg: bool = False
+    ) -> float:
+        value = self.get(key, float, default, "a number")
+        if value is None:
+            return value
+        if not np.isfinite(value):
+            raise self.fail(key, "must be finite", value)
+        if positive and value <= 0.0:
+            raise self.fail(key, "must be > 0", value)
+        if nonneg and value < 0.0:
+            raise self.fail(key, "must be >= 0", value)
+        return float(value)
+
+    def choice(self, key: str, options: tuple[str, ...], default: Any = ...) -> str:
+        value = self.get(key, str, default, f"one of {list(options)}")
+        if value not in options:
+            raise self.fail(key, f"expected one of {list(options)}", value)
+        return value
+
+    def vector(
+        self, key: str, size: int | None = None, angles: bool = False, default: Any = ...
+    ) -> np.ndarray:
+        value = self.get(key, list, default, "a list of numbers")
+        if value is None:
+            return value
+        if not value:
+            raise self.fail(key, "must not be empty", value)
+        if not all(_is_number(v) for v in value):
+            raise self.fail(key, "expected a list of numbers", value)
+        array = np.array(value, dtype=float)
+        if not np.all(np.isfinite(array)):
+            raise self.fail(key, "must be finite numbers", value)
+        if size is not None and array.size != size:
+            raise self.fail(key, f"expected {size} numbers, got {array.size}", value)
+        return array * self.angle_scale if angles else array
+
+    def table_(self, key: str, default: Any = ...) -> _Reader:
+        value = self.get(key, dict, default, "a table")
+        return _Reader(self.path, value or {}, f"{self.field(key)}.", self.angle_scale)
+
+    def check_unknown(self, allowed: set[str] | None = None) -> None:
+        known = self.used if allowed is None else allowed
+        for key in self.table:
+            if key not in known:
+                raise self.fail(key, "unknown field")
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _kind_name(kind: type | tuple[type, ...]) -> str:
+    names = {str: "a string", float: "a number", int: "an integer", list: "a list",
+             dict: "a table", bool: "true or false"}
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    return " or ".join(names.get(k, k.__name__) for k in kinds)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Return the Scenario in a TOML file; raise ScenarioError naming the file and field."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(str(path), "(file)", f"cannot be read: {exc.strerror}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(str(path), "(syntax)", f"not valid TOML: {exc}") from exc
+    return parse_scenario(data, path)
+
+
+def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario:
+    """Return the Scenario described by a parsed TOML document."""
+    path = Path(path)
+    root = _Reader(path, data, "", 1.0)
+    unit = root.choice("angles", ("deg", "rad"), "rad")
+    scale = np.pi / 180.0 if unit == "deg" else 1.0
+    root.angle_scale = scale
+    name = root.get("name", str, path.stem)
+    description = root.get("description", str, "")
+
+    model = _wrap_model_errors(root, "robot", lambda: _make_model(root.table_("robot"), path))
+    start = root.table_("start")
+    q0 = start.vector("q", model.nq, angles=True)
+    outside = start.choice("outside_limits", ("reject", "recover"), "reject")
+    start.check_unknown()
+
+    sim = root.table_("simulation")
+    dt = sim.number("dt", positive=True)
+    duration = sim.number("duration", positive=True)
+    if duration < dt:
+        raise sim.fail("duration", f"must be at least one step (dt = {dt} s)", duration)
+    sim.check_unknown()
+
+    try:
+        start_config = Configuration(model, q0)
+    except ModelInputError as exc:
+        raise start.fail("q", str(exc)) from exc
+    trajectory = _wrap_model_errors(
+        root, "trajectory", lambda: _make_trajectory(root.table_("trajectory"), start_config)
+    )
+    task_spec = _read_task(root.table_("task"))
+
+    solvers = _read_solvers(root, "solvers", ("daqp",))
+    methods_raw = root.get("methods", list, what="a list of [[methods]] tables")
+    if not methods_raw:
+        raise root.fail("methods", "must list at least one method")
+    defaults = root.table_("defaults", {})
+    methods = [
+        _read_method(path, entry, i, defaults.table, scale) for i, entry in enumerate(methods_raw)
+    ]
+    names = [m.name for m in methods]
+    if len(set(names)) != len(names):
+        raise root.fail("methods", "method names must be unique", names)
+    root.check_unknown()
+    scenario = Scenario(
+        path=path, name=name, description=description, model=model, q0=q0,
+        trajectory=trajectory, task_spec=task_spec, dt=dt, duration=duration,
+        methods=methods, solvers=solvers, start_outside_limits=outside, raw=data,
+    )
+    _wrap_model_errors(root, "task", scenario.make_task)
+    return scenario
+
+
+def _wrap_model_errors(root: _Reader, key: str, build: Callable[[], Any]) -> Any:
+    try:
+        return build()
+    except ScenarioError:
+        raise
+    except ClikqpError as exc:
+        raise root.fail(key, str(exc)) from exc
+
+
+def _make_model(robot: _Reader, path: Path) -> RobotModel:
+    kind = robot.choice("type", ROBOT_TYPES)
+    name = robot.get("name", str, kind)
+    if kind == "urdf":
+        from clikqp.models.pinocchio_arm import PinocchioArm
+
+        locked = tuple(robot.get("locked_joints", list, []))
+        end_frame = robot.get("end_frame", str, None)
+        if robot.has("example_robot"):
+            model: RobotModel = PinocchioArm.from_example_robot(
+                robot.get("example_robot", str), end_frame=end_frame,
+                locked_joints=locked or None,
+            )
+        else:
+            urdf = Path(robot.get("urdf", str, what="a path (or set example_robot)"))
+            if not urdf.is_absolute():
+                urdf = path.parent / urdf
+            if end_frame is None:
+                raise robot.fail("end_frame", "missing; expected the end frame's name")
+            model = PinocchioArm.from_urdf(urdf, end_frame, locked_joints=locked, name=name)
+        n = model.nq
+        lower = robot.vector("lower", n, angles=True, default=None)
+        upper = robot.vector("upper", n, angles=True, default=None)
+        velocity = robot.vector("velocity_limit", n, angles=True, default=None)
+        model._set_limits(
+            model.joint_names,
+            model.lower if lower is None else lower,
+            model.upper if upper is None else upper,
+            model.velocity_limit if velocity is None else velocity,
+        )
+        robot.check_unknown()
+        return model
+    if kind == "planar":
+        from clikqp.models.planar import PlanarArm
+
+        lengths = robot.vector("link_lengths")
+        n = lengths.size
+        model = PlanarArm(
+            lengths, robot.vector("lower", n, angles=True), robot.vector("upper", n, angles=True),
+            robot.vector("velocity_limit", n, angles=True, default=None), name=name,
+        )
+    else:
+        from clikqp.models.dh import DHLink, ModifiedDHArm
+
+        rows = robot.get("links", list, what="a list of {alpha, a, d, theta_offset} tables")
+        links = []
+        for i, row in enumerate(rows):
+            if not isinstance(row, dict):
+                raise robot.fail(f"links[{i}]", "expected a table {alpha, a, d}", row)
+            link = _Reader(path, row, f"{robot.field('links')}[{i}].", robot.angle_scale)
+            links.append(DHLink(
+                alpha=link.number("alpha") * robot.angle_scale,
+                a=link.number("a"),
+                d=link.number("d", 0.0),
+                theta_offset=link.number("theta_offset", 0.0) * robot.angle_scale,
+                prismatic=link.get("prismatic", bool, False),
+            ))
+            link.check_unknown()
+        n = len(links)
+        model = ModifiedDHArm(
+            links, robot.vector("lower", n, angles=True), robot.vector("upper", n, angles=True),
+            tool=robot.vector("tool", 3, default=[0.0, 0.0, 0.0]),
+            velocity_limit=robot.vector("velocity_limit", n, angles=True, default=None),
+            name=name,
+        )
+    robot.check_unknown()
+    return model
+
+
+def _make_trajectory(table: _Reader, start: Configuration) -> Trajectory:
+    table.choice("type", ("closed_curve",))
+    relative = table.get("relative_to_start", bool, False)
+    center = table.vector("center", 3)
+    harmonics = {}
+    for key in ("cos", "sin"):
+        rows = table.get(key, list, [])
+        for i, row in enumerate(rows):
+            if not (isinstance(row, list) and len(row) == 3 and all(_is_number(v) for v in row)):
+                raise table.fail(f"{key}[{i}]", "expected 3 numbers (m)", row)
+        harmonics[key] = rows
+    curve = ClosedCurve(
+        period=table.number("period", positive=True),
+        center=center + start.position if relative else center,
+        cos=harmonics["cos"],
+        sin=harmonics["sin"],
+        rotation=start.rotation.copy() if relative else None,
+        rotation_axis=table.vector("rotation_axis", 3, default=[0.0, 0.0, 1.0]),
+        rotation_amplitude=table.number("rotation_amplitude", 0.0) * table.angle_scale,
+    )
+    table.check_unknown()
+    return curve
+
+
+def _read_task(table: _Reader) -> dict[str, Any]:
+    spec = {"type": table.choice("type", TASK_TYPES)}
+    if spec["type"] == "position":
+        axes = table.get("axes", list, ["x", "y", "z"])
+        if not axes or any(a not in ("x", "y", "z") for a in axes) or len(set(axes)) != len(axes):
+            raise table.fail("axes", "expected a non-empty subset of [\"x\", \"y\", \"z\"]", axes)
+        spec["axes"] = tuple(axes)
+    spec["gain"] = table.number("gain", positive=True)
+    if spec["type"] != "position":
+        spec["orientation_gain"] = table.number("orientation_gain", spec["gain"], positive=True)
+        spec["orientation_error"] = table.choice("orientation_error", ("log", "euler"), "log")
+    if spec["type"] == "pose":
+        spec["orientation_weight"] = table.number("orientation_weight", 1.0, positive=True)
+    table.check_unknown()
+    return spec
+
+
+def _make_task(scenario: Scenario) -> Task:
+    from clikqp.tasks.orientation import OrientationTask
+    from clikqp.tasks.pose import PoseTask
+    from clikqp.tasks.position import PositionTask
+
+    spec = scenario.task_spec
+    if spec["type"] == "position":
+        return PositionTask(scenario.trajectory, spec["axes"], gain=spec["gain"])
+    if spec["type"] == "orientation":
+        return OrientationTask(
+            scenario.trajectory, gain=spec["orientation_gain"], error=spec["orientation_error"]
+        )
+    return PoseTask(
+        scenario.trajectory, position_gain=spec["gain"],
+        orientation_gain=spec["orientation_gain"],
+        orientation_weight=spec["orientation_weight"], error=spec["orientation_error"],
+    )
+
+
+def _read_solvers(root: _Reader, key: str, default: tuple[str, ...]) -> tuple[str, ...]:
+    solvers = root.get(key, list, list(default), "a list of solver names")
+    if not solvers or not all(isinstance(s, str) for s in solvers):
+        raise root.fail(key, "expected a non-empty list of solver names", solvers)
+    return tuple(solvers)
+
+
+_METHOD_FIELDS = {
+    "name", "resolver", "objective", "p", "k0", "order", "damping", "limits",
+    "position_limit_gain", "position_limit_margin", "velocity_limit_scale", "solver",
+    "regularization", "posture_gain", "levels", "on_failure", "fallback_solver",
+}
+
+
+def _read_method(
+    path: Path, entry: object, index: int, defaults: dict[str, Any], scale: float
+) -> MethodSpec:
+    prefix = f"methods[{index}]."
+    if not isinstance(entry, dict):
+        raise ScenarioError(str(path), f"methods[{index}]", "expected a table", entry)
+    merged = {**defaults, **entry}
+    m = _Reader(path, merged, prefix, scale)
+    spec = MethodSpec(name=m.get("name", str), resolver=m.choice("resolver", RESOLVERS))
+    spec.objective = m.choice("objective", OBJECTIVES, "none")
+    spec.p = m.number("p", 6.0)
+    if spec.p < 2.0:
+        raise m.fail("p", "OM B needs p >= 2", spec.p)
+    spec.k0 = m.number("k0", 0.0, nonneg=True)
+    if spec.objective != "none" and spec.k0 <= 0.0:
+        raise m.fail("k0", f"objective '{spec.objective}' needs a gain k0 > 0", spec.k0)
+    spec.order = int(m.number("order", 1.0))
+    if spec.order not in (1, 2):
+        raise m.fail("order", "expected 1 (gradient) or 2 (gradient and Hessian)", spec.order)
+    spec.damping = m.number("damping", 0.0, nonneg=True)
+    limits = m.get("limits", list, [], "a list of limit names")
+    for limit in limits:
+        if limit not in LIMITS:
+            raise m.fail("limits", f"unknown limit; expected a subset of {list(LIMITS)}", limit)
+    spec.limits = tuple(limits)
+    if spec.limits and spec.resolver == "projected_gradient":
+        raise m.fail("limits", "the projected-gradient method has no hard bounds; use a QP")
+    spec.position_limit_gain = m.number("position_limit_gain", 1.0, positive=True)
+    if spec.position_limit_gain > 1.0:
+        raise m.fail("position_limit_gain", "must be in (0, 1]", spec.position_limit_gain)
+    spec.position_limit_margin = m.number("position_limit_margin", 0.0, nonneg=True) * scale
+    spec.velocity_limit_scale = m.number("velocity_limit_scale", 1.0, positive=True)
+    spec.solver = m.get("solver", str, None)
+    spec.regularization = m.number("regularization", 1e-6, positive=True)
+    spec.posture_gain = m.number("posture_gain", 0.0, nonneg=True)
+    levels = m.get("levels", list, [], "a list of levels, each a list of names")
+    allowed = {"task", "objective", "posture"}
+    for i, level in enumerate(levels):
+        if not isinstance(level, list) or not level or any(x not in allowed for x in level):
+            raise m.fail(f"levels[{i}]", f"expected a non-empty list of {sorted(allowed)}", level)
+    spec.levels = tuple(tuple(level) for level in levels)
+    if spec.levels and spec.resolver != "hierarchical_qp":
+        raise m.fail("levels", "only the hierarchical_qp resolver has levels")
+    spec.on_failure = m.choice("on_failure", ("raise", "fallback_solver", "hold"), "raise")
+    spec.fallback_solver = m.get("fallback_solver", str, None)
+    if spec.on_failure == "fallback_solver" and spec.fallback_solver is None:
+        raise m.fail("fallback_solver", "on_failure = 'fallback_solver' needs a solver name")
+    for key in entry:
+        if key not in _METHOD_FIELDS:
+            raise m.fail(key, "unknown field")
+    return spec

@@ -1,0 +1,95 @@
+"""The tracking loop: explicit Euler integration of a resolver's joint velocity."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from clikqp.configuration import Configuration
+from clikqp.errors import ModelInputError, NonFiniteError, StepError
+from clikqp.models.base import RobotModel
+from clikqp.resolvers.base import Resolver
+from clikqp.tasks.base import Task
+
+
+@dataclass
+class RunResult:
+    """Time series of one run; arrays have one row per sample k = 0..N (N steps)."""
+
+    t: np.ndarray  # (N+1,) s
+    q: np.ndarray  # (N+1, n) rad
+    position: np.ndarray  # (N+1, 3) m, end-frame position
+    desired_position: np.ndarray  # (N+1, 3) m, the primary task's trajectory
+    position_error: np.ndarray  # (N+1,) m, on the primary task's axes (NaN if it has none)
+    orientation_error: np.ndarray  # (N+1,) rad (NaN if the task has no orientation)
+    step_time: np.ndarray  # (N,) s, wall time of each full step
+    lower: np.ndarray  # (n,) rad
+    upper: np.ndarray  # (n,) rad
+    joint_names: tuple[str, ...]
+    dt: float
+    period: float | None
+    events: list[dict] = field(default_factory=list)
+
+
+def simulate(
+    model: RobotModel,
+    resolver: Resolver,
+    q0: np.ndarray,
+    primary: Task,
+    duration: float,
+    dt: float,
+) -> RunResult:
+    """Return the time series of tracking `primary` (and the resolver's other tasks) from q0."""
+    if not (np.isfinite(dt) and dt > 0.0):
+        raise ModelInputError(f"time step dt must be positive (s), got {dt}")
+    if not (np.isfinite(duration) and duration > 0.0):
+        raise ModelInputError(f"duration must be positive (s), got {duration}")
+    steps = round(duration / dt)
+    config = Configuration(model, q0)
+    n = model.nq
+    t = np.arange(steps + 1) * dt
+    q = np.empty((steps + 1, n))
+    position = np.empty((steps + 1, 3))
+    desired = np.full((steps + 1, 3), np.nan)
+    errors = np.empty((steps + 1, 2))
+    step_time = np.empty(steps)
+    trajectory = getattr(primary, "trajectory", None)
+    resolver.reset()
+    clock = time.perf_counter
+    qk = config.q.copy()
+    for k in range(steps + 1):
+        q[k] = config.q
+        position[k] = config.position
+        errors[k] = primary.error_norms(config, t[k])
+        if trajectory is not None:
+            desired[k] = trajectory.sample(t[k]).position
+        if k == steps:
+            break
+        start = clock()
+        try:
+            qdot = resolver.velocity(config, t[k], dt)
+        except StepError as exc:
+            raise exc.at(k, float(t[k])) from exc
+        if not np.all(np.isfinite(qdot)):
+            raise NonFiniteError(
+                f"resolver '{resolver.name}' returned a non-finite velocity {qdot.tolist()}"
+            ).at(k, float(t[k]))
+        qk += dt * qdot
+        config.update(qk)
+        step_time[k] = clock() - start
+    return RunResult(
+        t=t,
+        q=q,
+        position=position,
+        desired_position=desired,
+        position_error=errors[:, 0],
+        orientation_error=errors[:, 1],
+        step_time=step_time,
+        lower=model.lower.copy(),
+        upper=model.upper.copy(),
+        joint_names=model.joint_names,
+        dt=dt,
+        period=getattr(trajectory, "period", None),
+    )

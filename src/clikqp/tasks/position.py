@@ -1,0 +1,60 @@
+"""Position of the end frame on any subset of the world axes."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from clikqp.configuration import Configuration
+from clikqp.errors import ModelInputError
+from clikqp.tasks.base import Task
+from clikqp.trajectories import Trajectory
+
+AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+def axis_indices(axes: Sequence[str]) -> np.ndarray:
+    """Return the row indices (0, 1, 2) of axis names like ("x", "z")."""
+    try:
+        rows = [AXIS_INDEX[a] for a in axes]
+    except (KeyError, TypeError) as exc:
+        raise ModelInputError(f"axes must be a subset of x, y, z, got {axes!r}") from exc
+    if not rows or len(set(rows)) != len(rows):
+        raise ModelInputError(f"axes must be a non-empty subset of x, y, z, got {axes!r}")
+    return np.array(rows)
+
+
+class PositionTask(Task):
+    """Track the trajectory's position on the chosen axes (the paper's x-y and x-z tasks)."""
+
+    def __init__(
+        self,
+        trajectory: Trajectory,
+        axes: Sequence[str] = ("x", "y", "z"),
+        gain: float | np.ndarray = 1.0,
+        weight: float = 1.0,
+    ) -> None:
+        self.rows = axis_indices(axes)
+        self.axes = tuple(axes)
+        self.dim = len(self.rows)
+        super().__init__(gain, weight)
+        self.trajectory = trajectory
+
+    def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return J (m, n), rows of the linear Jacobian, and v = pdot_d + K (p_d - p), (m,)."""
+        jacobian, velocity = self._buffers(config.nq)
+        sample = self.trajectory.sample(t)
+        jacobian[:] = config.jacobian[self.rows]
+        velocity[:] = sample.velocity[self.rows] + self.gain * (
+            sample.position[self.rows] - config.position[self.rows]
+        )
+        return jacobian, velocity
+
+    def error(self, config: Configuration, t: float) -> np.ndarray:
+        """Return p_d - p on the task axes, shape (m,), metres."""
+        return self.trajectory.sample(t).position[self.rows] - config.position[self.rows]
+
+    def error_norms(self, config: Configuration, t: float) -> tuple[float, float]:
+        """Return (position error norm m, NaN)."""
+        return float(np.linalg.norm(self.error(config, t))), float("nan")

@@ -1,0 +1,49 @@
+"""Shared test helpers: finite differences and the paper's two arms."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from clikqp.configuration import Configuration
+from clikqp.models.base import RobotModel
+from clikqp.models.dh import DHLink, ModifiedDHArm
+from clikqp.models.planar import PlanarArm
+from clikqp.rotations import log3
+
+
+def paper_planar_arm() -> PlanarArm:
+    return PlanarArm([0.5, 0.4, 0.3], np.deg2rad([-360, -160, -160]), np.deg2rad([360, 160, 160]))
+
+
+def paper_spatial_arm() -> ModifiedDHArm:
+    links = [DHLink(0.0, 0.0), DHLink(-np.pi / 2, 0.1), DHLink(0.0, 0.25), DHLink(0.0, 0.2)]
+    return ModifiedDHArm(
+        links, np.deg2rad([-360, -120, -100, -160]), np.deg2rad([360, 90, 90, 160]),
+        tool=(0.2, 0.0, 0.0),
+    )
+
+
+def random_configuration(model: RobotModel, rng: np.random.Generator) -> np.ndarray:
+    return rng.uniform(model.lower, model.upper)
+
+
+def finite_difference_jacobian(model: RobotModel, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """Central differences: linear rows from positions, angular rows from log(R+ R-^T)."""
+    n = q.size
+    jac = np.empty((6, n))
+    for i in range(n):
+        step = np.zeros(n)
+        step[i] = h
+        plus, minus = Configuration(model, q + step), Configuration(model, q - step)
+        jac[:3, i] = (plus.position - minus.position) / (2 * h)
+        jac[3:, i] = log3(plus.rotation @ minus.rotation.T) / (2 * h)
+    return jac
+
+
+def finite_difference_gradient(f, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    grad = np.empty(q.size)
+    for i in range(q.size):
+        step = np.zeros(q.size)
+        step[i] = h
+        grad[i] = (f(q + step) - f(q - step)) / (2 * h)
+    return grad

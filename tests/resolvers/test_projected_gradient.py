@@ -1,0 +1,66 @@
+"""The paper's method: the task is met exactly and the objective acts only in the null space."""
+
+import numpy as np
+import pytest
+
+from clikqp.configuration import Configuration
+from clikqp.errors import NonFiniteError
+from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
+from clikqp.resolvers.base import ObjectiveTerm
+from clikqp.resolvers.projected_gradient import ProjectedGradient
+from clikqp.tasks.position import PositionTask
+from clikqp.trajectories import ClosedCurve
+from tests.helpers import paper_planar_arm, paper_spatial_arm, random_configuration
+
+CURVE = ClosedCurve(2.0, [0.0, 0.4, 0.0], cos=[[-0.2, 0, 0]], sin=[[0, 0.3, 0]])
+
+
+@pytest.mark.parametrize("make_arm", [paper_planar_arm, paper_spatial_arm])
+def test_null_space_projector_annihilates_the_jacobian(make_arm):
+    arm = make_arm()
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        config = Configuration(arm, random_configuration(arm, rng))
+        jacobian = config.jacobian[[0, 2]] if arm.nq == 4 else config.jacobian[:2]
+        projector = np.eye(arm.nq) - np.linalg.pinv(jacobian) @ jacobian
+        np.testing.assert_allclose(jacobian @ projector, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("objective", ["om_a", "om_b"])
+def test_step_meets_the_task_and_moves_along_the_projected_gradient(objective):
+    arm = paper_planar_arm()
+    task = PositionTask(CURVE, axes=("x", "y"), gain=50.0)
+    phi = (LiegeoisObjective(arm.lower, arm.upper) if objective == "om_a"
+           else PNormObjective(arm.lower, arm.upper, 6))
+    resolver = ProjectedGradient([task], [ObjectiveTerm(phi, 250.0)])
+    free = ProjectedGradient([task])
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        config = Configuration(arm, random_configuration(arm, rng))
+        qdot = resolver.velocity(config, 0.3, 1e-3)
+        jacobian, v = task.compute(config, 0.3)
+        np.testing.assert_allclose(jacobian @ qdot, v, atol=1e-9)
+        pinv = np.linalg.pinv(jacobian)
+        expected = pinv @ v + (np.eye(3) - pinv @ jacobian) @ (-250.0 * phi.gradient(config.q))
+        np.testing.assert_allclose(qdot, expected, atol=1e-9)
+        np.testing.assert_allclose(free.velocity(config, 0.3, 1e-3), pinv @ v, atol=1e-9)
+
+
+def test_singular_jacobian_raises_without_damping_and_is_bounded_with_it():
+    arm = paper_planar_arm()
+    stretched = Configuration(arm, np.zeros(3))  # fully stretched: rank 1 in the plane
+    far = ClosedCurve(1.0, [3.0, 0.0, 0.0])
+    task = PositionTask(far, axes=("x", "y"), gain=10.0)
+    with pytest.raises(NonFiniteError, match="damping"):
+        ProjectedGradient([task]).velocity(stretched, 0.0, 1e-3)
+    qdot = ProjectedGradient([task], damping=0.05).velocity(stretched, 0.0, 1e-3)
+    assert np.all(np.isfinite(qdot)) and np.linalg.norm(qdot) < 1e3
+
+
+def test_damped_step_tends_to_the_pseudoinverse_as_damping_vanishes():
+    arm = paper_spatial_arm()
+    task = PositionTask(CURVE, axes=("x", "z"), gain=20.0)
+    config = Configuration(arm, np.array([0.4, -0.5, -0.7, 0.6]))
+    exact = ProjectedGradient([task]).velocity(config, 0.1, 1e-3)
+    damped = ProjectedGradient([task], damping=1e-6).velocity(config, 0.1, 1e-3)
+    np.testing.assert_allclose(damped, exact, atol=1e-8)
