@@ -8,7 +8,7 @@ from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
 from clikqp.metrics import compute_metrics
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
-from clikqp.objectives.posture import PostureObjective
+from clikqp.objectives.posture import PostureObjective, equilibrium_reference
 from clikqp.resolvers.base import ObjectiveTerm, Resolver
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.projected_gradient import ProjectedGradient
@@ -38,13 +38,19 @@ def objective_terms(scenario: Scenario, spec: MethodSpec) -> list[ObjectiveTerm]
     return []
 
 
-def posture_terms(scenario: Scenario, spec: MethodSpec) -> list[ObjectiveTerm]:
-    """Return the attraction to the start posture of a method (empty when its gain is 0)."""
+def posture_terms(
+    scenario: Scenario, spec: MethodSpec, objectives: list[ObjectiveTerm]
+) -> list[ObjectiveTerm]:
+    """Return the attraction to the start posture (empty when its gain is 0).
+
+    Its reference is shifted so that the start minimises posture plus joint-limit objective.
+    """
     if spec.posture_gain <= 0.0:
         return []
-    model = scenario.model
-    objective = PostureObjective(scenario.q0, model.lower, model.upper)
-    return [ObjectiveTerm(objective, spec.posture_gain, order=2)]
+    reference = equilibrium_reference(
+        scenario.q0, spec.posture_gain, [(term.objective, term.gain) for term in objectives]
+    )
+    return [ObjectiveTerm(PostureObjective(reference), spec.posture_gain, spec.order)]
 
 
 def hard_limits(scenario: Scenario, spec: MethodSpec) -> list[Limit]:
@@ -65,7 +71,7 @@ def build_resolver(
 ) -> Resolver:
     """Return the resolver a method row describes, tracking `task`, with the given solver."""
     objectives = objective_terms(scenario, spec)
-    posture = posture_terms(scenario, spec)
+    posture = posture_terms(scenario, spec, objectives)
     if spec.resolver == "projected_gradient":
         return ProjectedGradient([task], objectives + posture, damping=spec.damping)
     limits = hard_limits(scenario, spec)

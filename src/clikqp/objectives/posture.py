@@ -1,6 +1,8 @@
-"""Attraction to a reference posture, normalised by the joint ranges."""
+"""Attraction to a reference posture: the term that makes a repetitive task repeatable."""
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -8,44 +10,39 @@ from clikqp.objectives.base import Objective
 
 
 class PostureObjective(Objective):
-    """Phi(q) = (1/2) sum_i ((q_i - q_ref,i) / range_i)^2: pulls the joints to q_ref."""
+    """Phi(q) = 1/2 ||q - q_ref||^2 (rad^2); with gain k_p its descent is -k_p (q - q_ref)."""
 
     name = "posture"
 
-    def __init__(self, reference: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+    def __init__(self, reference: np.ndarray) -> None:
         self.reference = np.array(reference, dtype=float)
-        self._scale = 1.0 / (np.array(upper, dtype=float) - np.array(lower, dtype=float)) ** 2
-        self._hessian = np.diag(self._scale)
+        self._hessian = np.eye(self.reference.size)
 
     def value(self, q: np.ndarray) -> float:
-        """Return Phi(q) (dimensionless)."""
+        """Return Phi(q), rad^2."""
         d = q - self.reference
-        return 0.5 * float(d @ (self._scale * d))
+        return 0.5 * float(d @ d)
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        """Return (q - q_ref) / range^2, shape (n,)."""
-        return self._scale * (q - self.reference)
+        """Return q - q_ref, shape (n,), rad."""
+        return q - self.reference
 
     def hessian(self, q: np.ndarray) -> np.ndarray:
-        """Return diag(1 / range^2), shape (n, n)."""
+        """Return the identity, shape (n, n)."""
         return self._hessian
 
 
-class SumObjective(Objective):
-    """A weighted sum of objectives: Phi = sum_k w_k Phi_k."""
+def equilibrium_reference(
+    start: np.ndarray, posture_gain: float, others: Sequence[tuple[Objective, float]]
+) -> np.ndarray:
+    """Return q_ref (n,) rad such that `start` minimises k_p Phi_posture + sum k0 Phi_other.
 
-    def __init__(self, terms: list[tuple[Objective, float]]) -> None:
-        self.terms = terms
-        self.name = "+".join(f"{w:g}*{o.name}" for o, w in terms)
-
-    def value(self, q: np.ndarray) -> float:
-        """Return the weighted sum of the terms' values."""
-        return sum(w * o.value(q) for o, w in self.terms)
-
-    def gradient(self, q: np.ndarray) -> np.ndarray:
-        """Return the weighted sum of gradients, shape (n,)."""
-        return sum((w * o.gradient(q) for o, w in self.terms), np.zeros(q.size))
-
-    def hessian(self, q: np.ndarray) -> np.ndarray:
-        """Return the weighted sum of Hessians, shape (n, n)."""
-        return sum((w * o.hessian(q) for o, w in self.terms), np.zeros((q.size, q.size)))
+    The combined gradient k_p (q - q_ref) + sum k0 grad Phi(q) vanishes at q = start when
+    q_ref = start + sum (k0 / k_p) grad Phi(start). The combined objective is strictly convex
+    (the posture term is, the joint-limit objectives are convex), so the start is its unique
+    minimum: the self-motion settles back on it whenever the task returns to its start pose.
+    """
+    reference = np.array(start, dtype=float)
+    for objective, gain in others:
+        reference += (gain / posture_gain) * objective.gradient(start)
+    return reference

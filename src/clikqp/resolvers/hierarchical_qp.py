@@ -58,6 +58,7 @@ class HierarchicalQP(Resolver):
         self._hessian = np.empty((n, n))
         self._linear = np.empty(n)
         self._bounds = BoxBounds(self.limits, n)
+        self._identity = np.eye(n)
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
         """Return qdot (n,) rad/s, the solution of the last level that still had freedom."""
@@ -95,11 +96,14 @@ class HierarchicalQP(Resolver):
         hessian.flat[:: n + 1] = self.level_regularization
         linear.fill(0.0)
         rows = []
+        if any(isinstance(item, ObjectiveTerm) for item in level):
+            # The objective terms of a level share one 1/2 ||qdot||^2, as in the
+            # projected-gradient method: their minimiser is then qdot_0 in a free null space.
+            hessian.flat[:: n + 1] += 1.0
+            rows.append(self._identity)
         for item in level:
             if isinstance(item, ObjectiveTerm):
-                hessian.flat[:: n + 1] += 1.0
                 item.add_cost(config.q, dt, hessian, linear)
-                rows.append(np.eye(n))
             else:
                 jacobian, v = item.compute(config, t)
                 hessian += item.weight * (jacobian.T @ jacobian)

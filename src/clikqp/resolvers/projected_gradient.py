@@ -15,6 +15,10 @@ from clikqp.tasks.base import Task
 class ProjectedGradient(Resolver):
     """qdot = J# v + (I - J# J) qdot_0, qdot_0 = -sum k0 grad Phi.
 
+    If any objective term has order 2, qdot_0 = -(I + dt sum k0 H)^-1 sum k0 grad Phi
+    instead: the minimiser of the same second-order model the QP resolvers use, which keeps
+    the per-step correction below the distance to the objective's minimum at any gain.
+
     With damping = 0, J# is the pseudoinverse J^T (J J^T)^-1 (full row rank needed); with
     damping > 0 it is the damped least-squares inverse J^T (J J^T + damping^2 I)^-1
     (Wampler 1986), whose step stays bounded at singularities. No objective is free motion.
@@ -34,6 +38,7 @@ class ProjectedGradient(Resolver):
             raise ModelInputError(f"damping must be finite and >= 0, got {damping}")
         self.tasks = tuple(tasks)
         self.objectives = tuple(objectives)
+        self._second_order = any(term.order == 2 for term in self.objectives)
         self.damping2 = float(damping) ** 2
         self.dim = sum(task.dim for task in self.tasks)
         self._jacobian: np.ndarray | None = None
@@ -50,7 +55,7 @@ class ProjectedGradient(Resolver):
         gram = jacobian @ jacobian.T
         if self.damping2:
             gram.flat[:: self.dim + 1] += self.damping2
-        qdot0 = self.descent_velocity(config.q)
+        qdot0 = self.descent_velocity(config.q, dt)
         # One factorisation serves both the particular and the homogeneous part.
         self._rhs[:, 0] = v
         self._rhs[:, 1] = jacobian @ qdot0
@@ -65,9 +70,16 @@ class ProjectedGradient(Resolver):
         qdot += qdot0
         return qdot
 
-    def descent_velocity(self, q: np.ndarray) -> np.ndarray:
-        """Return qdot_0 (n,) rad/s, the sum of the objectives' descent velocities."""
+    def descent_velocity(self, q: np.ndarray, dt: float) -> np.ndarray:
+        """Return qdot_0 (n,) rad/s, the objectives' (damped, for order 2) descent velocity."""
         qdot0 = np.zeros(q.size)
+        if not self.objectives:
+            return qdot0
+        if not self._second_order:
+            for term in self.objectives:
+                qdot0 += term.descent_velocity(q)
+            return qdot0
+        hessian = np.eye(q.size)
         for term in self.objectives:
-            qdot0 += term.descent_velocity(q)
-        return qdot0
+            term.add_cost(q, dt, hessian, qdot0)
+        return -np.linalg.solve(hessian, qdot0)

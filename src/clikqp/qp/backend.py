@@ -1,0 +1,186 @@
+"""The QP backend interface, the factory that picks a backend, and shared input/output checks."""
+
+from __future__ import annotations
+
+import importlib
+from abc import ABC, abstractmethod
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+from clikqp.errors import InfeasibleQPError, SolverFailureError, SolverNotAvailableError
+
+Array = NDArray[np.float64]
+
+# qpsolvers name -> module that must import for the solver to be usable.
+SOLVER_MODULES: dict[str, str] = {
+    "osqp": "osqp",
+    "proxqp": "proxsuite",
+    "daqp": "daqp",
+    "quadprog": "quadprog",
+    "clarabel": "clarabel",
+    "piqp": "piqp",
+}
+
+
+class QPBackend(ABC):
+    """Solves  min 1/2 x'Px + q'x  s.t.  Gx <= h, Ax = b, lb <= x <= ub  (dense, small)."""
+
+    name: str
+
+    @abstractmethod
+    def solve(
+        self,
+        P: Array,
+        q: Array,
+        G: Array | None = None,
+        h: Array | None = None,
+        A: Array | None = None,
+        b: Array | None = None,
+        lb: Array | None = None,
+        ub: Array | None = None,
+    ) -> Array:
+        """Return the minimiser x (n,); raise InfeasibleQPError or SolverFailureError."""
+
+    def reset(self) -> None:  # noqa: B027 - stateless backends need not override it
+        """Forget warm-start state (the next solve starts cold)."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r})"
+
+
+@lru_cache(maxsize=1)
+def _importable() -> tuple[str, ...]:
+    try:
+        import qpsolvers
+    except ImportError:
+        return ()
+    found = []
+    for name, module in SOLVER_MODULES.items():
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            continue
+        if name in qpsolvers.available_solvers:
+            found.append(name)
+    return tuple(found)
+
+
+def available_solvers() -> list[str]:
+    """Return the names of the supported solvers that are installed (subset of SOLVER_MODULES)."""
+    return list(_importable())
+
+
+def make_backend(solver: str, fast: bool = True) -> QPBackend:
+    """Return a backend for ``solver``: native for daqp/proxqp when ``fast``, else qpsolvers."""
+    name = solver.strip().lower()
+    available = available_solvers()
+    if name not in available:
+        raise SolverNotAvailableError(solver, available)
+    if fast and name == "daqp":
+        from clikqp.qp.daqp_backend import DaqpBackend
+
+        return DaqpBackend()
+    if fast and name == "proxqp":
+        from clikqp.qp.proxqp_backend import ProxqpBackend
+
+        return ProxqpBackend()
+    from clikqp.qp.qpsolvers_backend import QpsolversBackend
+
+    return QpsolversBackend(name)
+
+
+# ----------------------------------------------------------------------------------------------
+# Checks shared by the backends
+# ----------------------------------------------------------------------------------------------
+
+
+def check_box(solver: str, lb: Array | None, ub: Array | None) -> None:
+    """Return None if lb <= ub everywhere; raise InfeasibleQPError naming each lb_i > ub_i."""
+    if lb is None or ub is None:
+        return
+    bad = lb > ub
+    if bad.any():
+        conflicts = ", ".join(
+            f"lb[{i}]={lb[i]:.6g} > ub[{i}]={ub[i]:.6g}" for i in np.flatnonzero(bad)
+        )
+        raise InfeasibleQPError(f"QP infeasible ({solver}, not solved): {conflicts}")
+
+
+def diagnose_conflicts(
+    G: Array | None,
+    h: Array | None,
+    A: Array | None,
+    b: Array | None,
+    lb: Array | None,
+    ub: Array | None,
+    tol: float = 1e-9,
+) -> list[str]:
+    """Return one description per row that no x inside the box bounds can satisfy."""
+    rows = [M for M in (G, A) if M is not None]
+    if not rows:
+        return []
+    n = rows[0].shape[1]
+    lo = np.full(n, -np.inf) if lb is None else lb
+    hi = np.full(n, np.inf) if ub is None else ub
+    found: list[str] = []
+
+    def row_range(M: Array) -> tuple[Array, Array]:
+        # min and max of M_j x over the box, with 0 * inf counted as 0.
+        with np.errstate(invalid="ignore"):
+            a, c = M * lo, M * hi
+        a, c = np.where(M == 0.0, 0.0, a), np.where(M == 0.0, 0.0, c)
+        return np.minimum(a, c).sum(axis=1), np.maximum(a, c).sum(axis=1)
+
+    if G is not None and h is not None:
+        low, _ = row_range(G)
+        for j in np.flatnonzero(low > h + tol * (1.0 + np.abs(h))):
+            found.append(f"row G[{j}] x <= {h[j]:.6g} but G[{j}] x >= {low[j]:.6g} in the box")
+    if A is not None and b is not None:
+        low, high = row_range(A)
+        slack = tol * (1.0 + np.abs(b))
+        for j in np.flatnonzero((low > b + slack) | (high < b - slack)):
+            found.append(
+                f"row A[{j}] x = {b[j]:.6g} but A[{j}] x is in [{low[j]:.6g}, {high[j]:.6g}]"
+                " in the box"
+            )
+    return found
+
+
+def is_primal_infeasible_status(status: object) -> bool:
+    """Return True if a solver status (enum, int or text) says the problem is primal infeasible."""
+    text = str(status).lower().replace("_", "").replace(" ", "").replace("-", "")
+    return "primalinfeasible" in text and "closest" not in text
+
+
+def raise_failure(
+    solver: str,
+    status: object,
+    G: Array | None,
+    h: Array | None,
+    A: Array | None,
+    b: Array | None,
+    lb: Array | None,
+    ub: Array | None,
+    infeasible: bool | None = None,
+) -> None:
+    """Raise InfeasibleQPError (status or visible conflicts say so) or else SolverFailureError."""
+    conflicts = diagnose_conflicts(G, h, A, b, lb, ub)
+    if infeasible is None:
+        infeasible = is_primal_infeasible_status(status)
+    if conflicts or infeasible:
+        detail = "; ".join(conflicts) if conflicts else "no single row conflicts with the box"
+        raise InfeasibleQPError(f"QP infeasible ({solver}, status {status}): {detail}")
+    raise SolverFailureError(f"QP solver {solver} failed (status {status})")
+
+
+def check_solution(solver: str, x: Array | None, status: object) -> Array:
+    """Return x (n,) unchanged if present and finite; raise SolverFailureError otherwise."""
+    if x is None:
+        raise SolverFailureError(f"QP solver {solver} returned no solution (status {status})")
+    if not np.isfinite(x).all():
+        raise SolverFailureError(
+            f"QP solver {solver} returned a non-finite solution (status {status}): {x}"
+        )
+    return x

@@ -1,0 +1,134 @@
+"""Native DAQP backend: one ``daqp.Model`` kept alive and warm started from the last active set."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import daqp
+import numpy as np
+
+from clikqp.errors import SolverFailureError
+from clikqp.qp.backend import Array, QPBackend, check_box, check_solution, raise_failure
+from clikqp.qp.settings import SOLVER_SETTINGS
+
+DAQP_INF = 1e30  # DAQP treats |bound| >= 1e30 as "no bound"
+_SENSE_EQUALITY = 5  # active + immutable
+_EXITFLAGS = {
+    1: "optimal",
+    2: "soft optimal",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "non-convex",
+    -6: "overdetermined initial active set",
+    -7: "time limit",
+}
+
+
+def _describe(exitflag: int) -> str:
+    return f"exitflag {exitflag} ({_EXITFLAGS.get(exitflag, 'unknown')})"
+
+
+class DaqpBackend(QPBackend):
+    """DAQP through ``daqp.Model``: setup once per problem structure, then update + solve."""
+
+    name = "daqp"
+
+    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+        self._settings = dict(SOLVER_SETTINGS["daqp"] if settings is None else settings)
+        self._model: daqp.Model | None = None
+        self._structure: tuple[int, int, int, bool] | None = None
+        self._bupper = self._blower = np.empty(0)
+        self._rows = np.empty((0, 0))
+        self._sense = np.empty(0, dtype=np.intc)
+
+    def reset(self) -> None:
+        """Drop the model so the next solve sets up afresh (cold start)."""
+        self._model = None
+
+    def _allocate(self, n: int, m_in: int, m_eq: int, box: bool) -> None:
+        """Size the constraint buffers: [simple bounds (n if box)] + [G rows] + [A rows]."""
+        n_box = n if box else 0
+        self._bupper = np.full(n_box + m_in + m_eq, DAQP_INF)
+        self._blower = np.full(n_box + m_in + m_eq, -DAQP_INF)
+        self._rows = np.empty((m_in + m_eq, n))
+        self._sense = np.zeros(n_box + m_in + m_eq, dtype=np.intc)
+        self._sense[n_box + m_in:] = _SENSE_EQUALITY
+        self._structure = (n, m_in, m_eq, box)
+        self._model = None
+
+    def solve(
+        self,
+        P: Array,
+        q: Array,
+        G: Array | None = None,
+        h: Array | None = None,
+        A: Array | None = None,
+        b: Array | None = None,
+        lb: Array | None = None,
+        ub: Array | None = None,
+    ) -> Array:
+        """Return the minimiser x (n,); raise InfeasibleQPError or SolverFailureError."""
+        check_box(self.name, lb, ub)
+        n = q.shape[0]
+        m_in = 0 if G is None else G.shape[0]
+        m_eq = 0 if A is None else A.shape[0]
+        box = lb is not None or ub is not None
+        if self._structure != (n, m_in, m_eq, box):
+            self._allocate(n, m_in, m_eq, box)
+        bupper, blower, rows = self._bupper, self._blower, self._rows
+        n_box = n if box else 0
+        if box:
+            if ub is None:
+                bupper[:n] = DAQP_INF
+            else:
+                np.minimum(ub, DAQP_INF, out=bupper[:n])
+            if lb is None:
+                blower[:n] = -DAQP_INF
+            else:
+                np.maximum(lb, -DAQP_INF, out=blower[:n])
+        if m_in:
+            bupper[n_box:n_box + m_in] = h
+            rows[:m_in] = G
+        if m_eq:
+            bupper[n_box + m_in:] = b
+            blower[n_box + m_in:] = b
+            rows[m_in:] = A
+
+        warm = self._model is not None
+        try:
+            exitflag, x = self._run(P, q, warm)
+            if exitflag != 1 and warm:  # never let a stale warm start decide the outcome
+                exitflag, x = self._run(P, q, warm=False)
+        except Exception as exc:
+            self._model = None
+            raise SolverFailureError(
+                f"QP solver {self.name} raised {type(exc).__name__}: {exc}"
+            ) from exc
+        if exitflag != 1:
+            self._model = None
+            raise_failure(
+                self.name, _describe(exitflag), G, h, A, b, lb, ub, infeasible=exitflag == -1
+            )
+        return check_solution(self.name, x, _describe(exitflag))
+
+    def _run(self, P: Array, q: Array, warm: bool) -> tuple[int, Array | None]:
+        """Return (exitflag, x) after an update of the live model (warm) or a fresh setup."""
+        if warm and self._model is not None:
+            rows = self._rows if self._rows.shape[0] else None  # daqp's update rejects 0 rows
+            flag = self._model.update(
+                H=P, f=q, A=rows, bupper=self._bupper, blower=self._blower
+            )
+            if flag < 0:
+                return flag, None
+        else:
+            model = daqp.Model()
+            model.settings = self._settings
+            flag, _ = model.setup(P, q, self._rows, self._bupper, self._blower, self._sense)
+            if flag < 0:
+                self._model = None
+                return flag, None
+            self._model = model
+        x, _, exitflag, _ = self._model.solve()
+        return exitflag, x

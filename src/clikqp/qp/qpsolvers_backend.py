@@ -1,0 +1,119 @@
+"""General backend: any installed solver through ``qpsolvers.solve_problem`` with tuned settings."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as spa
+
+from clikqp.errors import SolverFailureError
+from clikqp.qp.backend import Array, QPBackend, check_box, check_solution, raise_failure
+from clikqp.qp.settings import SOLVER_SETTINGS
+
+# Solvers whose qpsolvers interface converts dense matrices to CSC itself (with a warning and a
+# fresh conversion each call): we hand them CSC matrices whose values are refreshed in place.
+_NEEDS_CSC = frozenset({"osqp", "clarabel"})
+# Solvers whose qpsolvers interface uses ``initvals`` (the others ignore it).
+_WARM_STARTS = frozenset({"osqp", "proxqp", "daqp"})
+
+
+class _DenseCSC:
+    """A CSC matrix with a full pattern, reused across calls: only its values are rewritten."""
+
+    def __init__(self) -> None:
+        self._matrix: spa.csc_matrix | None = None
+
+    def __call__(self, M: Array) -> spa.csc_matrix:
+        """Return a CSC matrix (rows, cols) holding the values of the dense M (rows, cols)."""
+        rows, cols = M.shape
+        matrix = self._matrix
+        if matrix is None or matrix.shape != (rows, cols):
+            indices = np.tile(np.arange(rows, dtype=np.int32), cols)
+            indptr = np.arange(0, rows * cols + 1, rows, dtype=np.int32)
+            matrix = spa.csc_matrix((np.empty(rows * cols), indices, indptr), shape=(rows, cols))
+            self._matrix = matrix
+        np.copyto(matrix.data.reshape(cols, rows), M.T)
+        return matrix
+
+
+def _status_of(solution: qpsolvers.Solution, caught: list[warnings.WarningMessage]) -> object:
+    """Return the solver's own status if qpsolvers kept it, else its warnings, else found/not."""
+    extras: dict[str, Any] = solution.extras or {}
+    if "status" in extras:
+        return extras["status"]
+    status = getattr(extras.get("info"), "status", None)
+    if status is not None:
+        return status
+    messages = [str(w.message) for w in caught if not issubclass(w.category, DeprecationWarning)]
+    if messages:
+        return "; ".join(messages)
+    return "solution found" if solution.found else "no solution found"
+
+
+class QpsolversBackend(QPBackend):
+    """Backend calling ``qpsolvers.solve_problem`` with ``SOLVER_SETTINGS[name]``."""
+
+    def __init__(self, name: str, settings: dict[str, Any] | None = None) -> None:
+        if name not in qpsolvers.available_solvers:
+            raise ValueError(f"qpsolvers does not provide solver {name!r}")
+        self.name = name
+        self._settings = dict(SOLVER_SETTINGS.get(name, {}) if settings is None else settings)
+        self._sparse = name in _NEEDS_CSC
+        self._warm_starts = name in _WARM_STARTS
+        self._P_csc, self._G_csc, self._A_csc = _DenseCSC(), _DenseCSC(), _DenseCSC()
+        self._x_prev: Array | None = None
+
+    def reset(self) -> None:
+        """Forget the previous solution used as the warm start."""
+        self._x_prev = None
+
+    def solve(
+        self,
+        P: Array,
+        q: Array,
+        G: Array | None = None,
+        h: Array | None = None,
+        A: Array | None = None,
+        b: Array | None = None,
+        lb: Array | None = None,
+        ub: Array | None = None,
+    ) -> Array:
+        """Return the minimiser x (n,); raise InfeasibleQPError or SolverFailureError."""
+        check_box(self.name, lb, ub)
+        if self._sparse:
+            problem = qpsolvers.Problem(
+                self._P_csc(P), q,
+                None if G is None else self._G_csc(G), h,
+                None if A is None else self._A_csc(A), b,
+                lb, ub,
+            )
+        else:
+            problem = qpsolvers.Problem(P, q, G, h, A, b, lb, ub)
+        x_prev = self._x_prev
+        initvals = x_prev if self._warm_starts and x_prev is not None and x_prev.shape == q.shape else None
+        self._x_prev = None
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                solution = qpsolvers.solve_problem(
+                    problem, solver=self.name, initvals=initvals, **self._settings
+                )
+        except Exception as exc:
+            raise SolverFailureError(
+                f"QP solver {self.name} raised {type(exc).__name__}: {exc}"
+            ) from exc
+        status = _status_of(solution, caught)
+        if not solution.found:
+            # quadprog (dual active set, exact) only fails without a warning when it has proven
+            # the constraints inconsistent; qpsolvers hides its "no solution" message.
+            proven = self.name == "quadprog" and not caught
+            raise_failure(
+                self.name, "constraints are inconsistent" if proven else status,
+                G, h, A, b, lb, ub, infeasible=True if proven else None,
+            )
+        x = check_solution(self.name, solution.x, status)
+        self._x_prev = x
+        return x

@@ -1,0 +1,339 @@
+"""Properties of the kinematics and of every resolver on random arms, poses, targets and gains.
+
+Random planar arms (2..6 links) and random modified-DH arms (3..6 links, random alpha, a, d,
+offsets and tool) at random configurations within random limits, tracking random targets with
+random gains. Exactness properties skip near-singular Jacobians (smallest singular value
+< 1e-3); finiteness properties do not, and also run at exactly singular configurations (a
+stretched planar arm at q = 0) and at targets far out of reach.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
+
+from clikqp.configuration import Configuration
+from clikqp.errors import NonFiniteError
+from clikqp.limits.base import Limit
+from clikqp.limits.position import PositionLimit
+from clikqp.limits.velocity import VelocityLimit
+from clikqp.models.base import RobotModel
+from clikqp.models.dh import DHLink, ModifiedDHArm
+from clikqp.models.planar import PlanarArm
+from clikqp.objectives.base import Objective
+from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
+from clikqp.objectives.posture import PostureObjective
+from clikqp.resolvers.base import BoxBounds, ObjectiveTerm, Resolver
+from clikqp.resolvers.hierarchical_qp import HierarchicalQP
+from clikqp.resolvers.projected_gradient import ProjectedGradient
+from clikqp.resolvers.weighted_qp import WeightedQP
+from clikqp.tasks.position import PositionTask
+from clikqp.trajectories import ClosedCurve
+from tests.helpers import finite_difference_gradient, finite_difference_jacobian
+
+SOLVERS = ("daqp", "quadprog")
+SINGULAR = 1e-3  # smallest singular value of J below which exactness properties are skipped
+BOUND_TOLERANCE = 1e-7  # rad/s: how far a QP solution may sit outside its hard bounds
+
+
+# ----------------------------------------------------------------------------------------------
+# Strategies
+# ----------------------------------------------------------------------------------------------
+
+
+def _floats(lo: float, hi: float) -> st.SearchStrategy[float]:
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def joint_limits(draw: st.DrawFn, n: int) -> tuple[list[float], list[float], list[float]]:
+    """Limits that contain q = 0 (so the stretched pose is reachable) and velocity limits."""
+    lower = draw(st.lists(_floats(-2.0 * np.pi, -0.05), min_size=n, max_size=n))
+    upper = draw(st.lists(_floats(0.05, 2.0 * np.pi), min_size=n, max_size=n))
+    velocity = draw(st.lists(_floats(0.2, 6.0), min_size=n, max_size=n))
+    return lower, upper, velocity
+
+
+@st.composite
+def planar_arms(draw: st.DrawFn) -> PlanarArm:
+    n = draw(st.integers(2, 6))
+    lengths = draw(st.lists(_floats(0.05, 1.0), min_size=n, max_size=n))
+    lower, upper, velocity = draw(joint_limits(n))
+    return PlanarArm(lengths, lower, upper, velocity_limit=velocity)
+
+
+@st.composite
+def dh_arms(draw: st.DrawFn, prismatic: bool = False) -> ModifiedDHArm:
+    n = draw(st.integers(3, 6))
+    links = [
+        DHLink(
+            alpha=draw(_floats(-np.pi, np.pi)),
+            a=draw(_floats(0.0, 0.5)),
+            d=draw(_floats(-0.3, 0.3)),
+            theta_offset=draw(_floats(-np.pi, np.pi)),
+            prismatic=prismatic and draw(st.booleans()),
+        )
+        for _ in range(n)
+    ]
+    tool = draw(st.lists(_floats(-0.3, 0.3), min_size=3, max_size=3))
+    lower, upper, velocity = draw(joint_limits(n))
+    return ModifiedDHArm(links, lower, upper, tool=tool, velocity_limit=velocity)
+
+
+arms = st.one_of(planar_arms(), dh_arms())
+
+
+@st.composite
+def configurations(draw: st.DrawFn, arm: RobotModel, singular: bool = False) -> np.ndarray:
+    """A q within the limits; with `singular`, sometimes exactly q = 0 (stretched planar arm)."""
+    if singular and draw(st.booleans()):
+        return np.zeros(arm.nq)
+    fractions = np.array(draw(st.lists(_floats(0.0, 1.0), min_size=arm.nq, max_size=arm.nq)))
+    return arm.lower + fractions * (arm.upper - arm.lower)
+
+
+@st.composite
+def position_tasks(draw: st.DrawFn, arm: RobotModel, far: bool = False) -> PositionTask:
+    """A closed-curve position task on fewer axes than joints; `far` adds unreachable targets."""
+    if isinstance(arm, PlanarArm):
+        axes: tuple[str, ...] = ("x", "y")
+    else:
+        options = [a for a in (("x", "y", "z"), ("x", "z"), ("y", "z"), ("x", "y"), ("z",))
+                   if len(a) < arm.nq]
+        axes = draw(st.sampled_from(options))
+    reach = 20.0 if far and draw(st.booleans()) else 1.5
+    center = draw(st.lists(_floats(-reach, reach), min_size=3, max_size=3))
+    radius = draw(_floats(0.0, 0.5))
+    curve = ClosedCurve(
+        draw(_floats(0.5, 5.0)), center, cos=[[radius, 0.0, 0.0]], sin=[[0.0, radius, radius]]
+    )
+    return PositionTask(curve, axes=axes, gain=draw(_floats(0.1, 100.0)))
+
+
+@st.composite
+def objectives(draw: st.DrawFn, arm: RobotModel) -> Objective:
+    kind = draw(st.sampled_from(["om_a", "om_b", "posture"]))
+    if kind == "om_a":
+        return LiegeoisObjective(arm.lower, arm.upper)
+    if kind == "om_b":
+        return PNormObjective(arm.lower, arm.upper, draw(_floats(2.0, 8.0)))
+    return PostureObjective(draw(configurations(arm)))
+
+
+@st.composite
+def problems(draw: st.DrawFn, singular: bool = False):
+    """(arm, q, task, objective term, t, dt): one random CLIK step."""
+    arm = draw(arms)
+    q = draw(configurations(arm, singular=singular))
+    task = draw(position_tasks(arm, far=singular))
+    term = ObjectiveTerm(draw(objectives(arm)), draw(_floats(0.0, 300.0)))
+    return arm, q, task, term, draw(_floats(0.0, 5.0)), draw(_floats(1e-3, 1e-2))
+
+
+def smallest_singular_value(jacobian: np.ndarray) -> float:
+    return float(np.linalg.svd(jacobian, compute_uv=False)[-1])
+
+
+def hard_limits(arm: RobotModel) -> list[Limit]:
+    return [PositionLimit(arm.lower, arm.upper), VelocityLimit(arm.velocity_limit)]
+
+
+ResolverFactory = Callable[[RobotModel, PositionTask, ObjectiveTerm], Resolver]
+
+# Every resolver variant the finiteness and bound properties run on; QPs with each solver.
+RESOLVERS: dict[str, ResolverFactory] = {
+    "projected_gradient_damped": lambda arm, task, term: ProjectedGradient(
+        [task], [term], damping=0.05
+    ),
+}
+for _solver in SOLVERS:
+    for _bounded in (False, True):
+        _suffix = f"{_solver}{'_bounds' if _bounded else ''}"
+
+        def _weighted(arm, task, term, solver=_solver, bounded=_bounded):
+            limits = hard_limits(arm) if bounded else []
+            return WeightedQP([task], [term], limits, solver=solver)
+
+        def _hierarchical(arm, task, term, solver=_solver, bounded=_bounded):
+            limits = hard_limits(arm) if bounded else []
+            return HierarchicalQP([[task], [term]], limits, solver=solver)
+
+        RESOLVERS[f"weighted_qp_{_suffix}"] = _weighted
+        RESOLVERS[f"hierarchical_qp_{_suffix}"] = _hierarchical
+
+
+# ----------------------------------------------------------------------------------------------
+# Kinematics and objectives against finite differences
+# ----------------------------------------------------------------------------------------------
+
+
+@given(st.one_of(planar_arms(), dh_arms(prismatic=True)), st.data())
+def test_jacobian_matches_finite_differences_on_random_arms(arm, data):
+    q = data.draw(configurations(arm))
+    np.testing.assert_allclose(
+        Configuration(arm, q).jacobian, finite_difference_jacobian(arm, q), atol=1e-6
+    )
+
+
+@given(arms, st.data())
+def test_objective_gradient_and_hessian_match_finite_differences(arm, data):
+    objective = data.draw(objectives(arm))
+    q = data.draw(configurations(arm))
+    if isinstance(objective, PNormObjective):
+        # ||u||_p has a kink at u = 0 and, for p < 3, a non-Lipschitz Hessian where a u_i = 0.
+        assume(np.min(np.abs(objective.normalised(q))) > 1e-3)
+    np.testing.assert_allclose(
+        objective.gradient(q), finite_difference_gradient(objective.value, q),
+        rtol=1e-5, atol=1e-7,
+    )
+    numeric_hessian = np.array(
+        [finite_difference_gradient(lambda x, i=i: objective.gradient(x)[i], q)
+         for i in range(q.size)]
+    )
+    np.testing.assert_allclose(objective.hessian(q), numeric_hessian, rtol=1e-4, atol=1e-5)
+
+
+# ----------------------------------------------------------------------------------------------
+# The projected gradient (the paper's method): the self-motion never disturbs the task
+# ----------------------------------------------------------------------------------------------
+
+
+@given(problems())
+def test_null_space_projector_annihilates_the_task_jacobian(problem):
+    arm, q, task, _, t, _ = problem
+    jacobian, _ = task.compute(Configuration(arm, q), t)
+    assume(smallest_singular_value(jacobian) >= SINGULAR)
+    projector = np.eye(arm.nq) - np.linalg.pinv(jacobian) @ jacobian
+    np.testing.assert_allclose(jacobian @ projector, 0.0, atol=1e-10)
+
+
+@given(problems())
+def test_projected_gradient_meets_the_task_velocity_whatever_the_objective(problem):
+    arm, q, task, term, t, dt = problem
+    config = Configuration(arm, q)
+    jacobian, v = (a.copy() for a in task.compute(config, t))
+    sigma = smallest_singular_value(jacobian)
+    assume(sigma >= SINGULAR)
+    qdot = ProjectedGradient([task], [term]).velocity(config, t, dt)
+    # Backward-stable solve of (J J^T) y = rhs: residual ~ eps cond(J J^T) |rhs|.
+    cond = (np.linalg.norm(jacobian, 2) / sigma) ** 2
+    scale = np.linalg.norm(v) + np.linalg.norm(jacobian @ term.descent_velocity(q))
+    np.testing.assert_allclose(jacobian @ qdot, v, atol=1e-9 + 1e-14 * cond * scale)
+    # And it is the pseudoinverse step plus the projected descent, as the paper writes it.
+    pinv = np.linalg.pinv(jacobian)
+    expected = pinv @ v + (np.eye(arm.nq) - pinv @ jacobian) @ term.descent_velocity(q)
+    np.testing.assert_allclose(qdot, expected, atol=1e-9 + 1e-13 * cond * (scale / sigma + 1.0))
+
+
+@given(problems(singular=True))
+def test_projected_gradient_is_finite_or_raises_a_typed_error_only_when_singular(problem):
+    arm, q, task, term, t, dt = problem
+    config = Configuration(arm, q)
+    jacobian, _ = task.compute(config, t)
+    singular_values = np.linalg.svd(jacobian, compute_uv=False)
+    try:
+        qdot = ProjectedGradient([task], [term]).velocity(config, t, dt)
+    except NonFiniteError:
+        assert singular_values[-1] <= 1e-8 * max(1.0, singular_values[0])
+    else:
+        assert np.all(np.isfinite(qdot))
+
+
+def test_undamped_projected_gradient_raises_at_the_stretched_planar_pose():
+    arm = PlanarArm([0.5, 0.4, 0.3], [-3.0] * 3, [3.0] * 3)
+    task = PositionTask(ClosedCurve(2.0, [5.0, 0.0, 0.0]), axes=("x", "y"), gain=10.0)
+    with pytest.raises(NonFiniteError, match="damping"):
+        ProjectedGradient([task]).velocity(Configuration(arm, np.zeros(3)), 0.0, 1e-3)
+
+
+# ----------------------------------------------------------------------------------------------
+# Every resolver: finite steps, also at singularities and for unreachable targets; hard bounds
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", sorted(RESOLVERS))
+@given(problem=problems(singular=True))
+def test_every_resolver_returns_a_finite_step_even_at_singularities(kind, problem):
+    arm, q, task, term, t, dt = problem
+    qdot = RESOLVERS[kind](arm, task, term).velocity(Configuration(arm, q), t, dt)
+    assert qdot.shape == (arm.nq,)
+    assert np.all(np.isfinite(qdot)), qdot
+
+
+@pytest.mark.parametrize("kind", sorted(k for k in RESOLVERS if k.endswith("_bounds")))
+@given(problem=problems(singular=True))
+def test_hard_bounds_hold_to_solver_tolerance(kind, problem):
+    arm, q, task, term, t, dt = problem
+    config = Configuration(arm, q)
+    qdot = RESOLVERS[kind](arm, task, term).velocity(config, t, dt)
+    lower, upper = BoxBounds(hard_limits(arm), arm.nq).update(config, dt)
+    assert np.all(qdot >= lower - BOUND_TOLERANCE), (qdot - lower).min()
+    assert np.all(qdot <= upper + BOUND_TOLERANCE), (upper - qdot).min()
+    # Hence the next configuration stays within the joint limits.
+    q_next = q + dt * qdot
+    assert np.all(q_next >= arm.lower - dt * BOUND_TOLERANCE)
+    assert np.all(q_next <= arm.upper + dt * BOUND_TOLERANCE)
+
+
+def test_every_resolver_is_finite_for_a_stretched_arm_and_an_unreachable_target():
+    arm = PlanarArm([0.5, 0.4, 0.3], [-3.0] * 3, [3.0] * 3, velocity_limit=[3.0] * 3)
+    task = PositionTask(ClosedCurve(2.0, [5.0, 1.0, 0.0]), axes=("x", "y"), gain=100.0)
+    term = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 250.0)
+    config = Configuration(arm, np.zeros(3))
+    for kind, factory in RESOLVERS.items():
+        qdot = factory(arm, task, term).velocity(config, 0.0, 1e-3)
+        assert np.all(np.isfinite(qdot)), kind
+
+
+# ----------------------------------------------------------------------------------------------
+# The QPs agree with the projected gradient where the theory says they must
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@given(problem=problems())
+def test_weighted_qp_null_space_step_is_the_descent_of_the_objective(solver, problem):
+    """(J'J + l I) qdot = J'v - l k0 g, so N qdot = -k0 N g for any l; J qdot -> v as l -> 0."""
+    arm, q, task, term, t, dt = problem
+    config = Configuration(arm, q)
+    jacobian, v = (a.copy() for a in task.compute(config, t))
+    sigma = smallest_singular_value(jacobian)
+    assume(sigma >= SINGULAR)
+    regularization = 1e-9
+    qdot = WeightedQP([task], [term], solver=solver, regularization=regularization).velocity(
+        config, t, dt
+    )
+    pinv = np.linalg.pinv(jacobian)
+    null = np.eye(arm.nq) - pinv @ jacobian
+    descent = term.descent_velocity(q)
+    reference = pinv @ v + null @ descent  # the projected-gradient step
+    # Row-space bias of the regularization: l / sigma^2 relative; solver error ~ eps cond(P).
+    cond = (np.linalg.norm(jacobian, 2) ** 2 + regularization) / regularization
+    scale = np.linalg.norm(reference) + np.linalg.norm(descent)
+    bias = regularization / sigma**2 * (np.linalg.norm(v) / sigma + np.linalg.norm(descent))
+    tolerance = 1e-8 + 1e-15 * cond * scale + 2.0 * bias
+    np.testing.assert_allclose(null @ qdot, null @ descent, atol=tolerance)
+    np.testing.assert_allclose(qdot, reference, atol=tolerance)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@given(problem=problems())
+def test_hierarchical_qp_task_then_objective_is_the_projected_gradient_step(solver, problem):
+    arm, q, task, term, t, dt = problem
+    config = Configuration(arm, q)
+    jacobian, v = (a.copy() for a in task.compute(config, t))
+    sigma = smallest_singular_value(jacobian)
+    assume(sigma >= SINGULAR)
+    resolver = HierarchicalQP([[task], [term]], solver=solver)
+    qdot = resolver.velocity(config, t, dt)
+    expected = ProjectedGradient([task], [term]).velocity(config, t, dt)
+    # Level 1 carries a 1e-9 regularization: a row-space bias of 1e-9 / sigma^2 relative.
+    regularization = resolver.level_regularization
+    cond = (np.linalg.norm(jacobian, 2) ** 2 + regularization) / regularization
+    bias = regularization / sigma**2 * np.linalg.norm(v) / sigma
+    tolerance = 1e-8 + 1e-15 * cond * np.linalg.norm(expected) + 2.0 * bias
+    np.testing.assert_allclose(qdot, expected, atol=tolerance)
