@@ -1,8 +1,9 @@
-"""SO(3) helpers: exponential, logarithm and ZYX Euler angles, all in radians."""
+"""SO(3) helpers: exponential, logarithm (Pinocchio's, in C++) and ZYX Euler angles, in radians."""
 
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 
 def skew(w: np.ndarray) -> np.ndarray:
@@ -11,36 +12,13 @@ def skew(w: np.ndarray) -> np.ndarray:
 
 
 def exp3(w: np.ndarray) -> np.ndarray:
-    """Return the rotation matrix (3, 3) of the rotation vector w (3,) rad (Rodrigues)."""
-    angle = float(np.linalg.norm(w))
-    k = skew(w)
-    if angle < 1e-9:
-        return np.eye(3) + k + 0.5 * k @ k
-    return np.eye(3) + np.sin(angle) / angle * k + (1.0 - np.cos(angle)) / angle**2 * (k @ k)
+    """Return the rotation matrix (3, 3) of the rotation vector w (3,) rad."""
+    return pin.exp3(np.asarray(w, dtype=float))
 
 
 def log3(rotation: np.ndarray) -> np.ndarray:
     """Return the rotation vector (3,) rad of a rotation matrix, angle in [0, pi]."""
-    cos_angle = min(1.0, max(-1.0, 0.5 * (np.trace(rotation) - 1.0)))
-    angle = np.arccos(cos_angle)
-    vee = 0.5 * np.array(
-        (
-            rotation[2, 1] - rotation[1, 2],
-            rotation[0, 2] - rotation[2, 0],
-            rotation[1, 0] - rotation[0, 1],
-        )
-    )
-    if angle < 1e-6:
-        return vee * (1.0 + angle**2 / 6.0)
-    if np.pi - angle > 1e-6:
-        return vee * (angle / np.sin(angle))
-    # Near pi the skew part vanishes: take the axis from the symmetric part instead.
-    sym = 0.5 * (rotation + np.eye(3))
-    i = int(np.argmax(np.diag(sym)))
-    axis = sym[:, i] / np.sqrt(max(sym[i, i], 1e-300))
-    if vee @ axis < 0.0:
-        axis = -axis
-    return angle * axis / np.linalg.norm(axis)
+    return pin.log3(rotation)
 
 
 def euler_zyx(rotation: np.ndarray) -> np.ndarray:

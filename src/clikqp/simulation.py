@@ -64,7 +64,7 @@ def simulate(
         position[k] = config.position
         errors[k] = primary.error_norms(config, t[k])
         if trajectory is not None:
-            desired[k] = trajectory.sample(t[k]).position
+            desired[k] = trajectory.evaluate(t[k]).position
         if k == steps:
             break
         start = clock()

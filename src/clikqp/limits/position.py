@@ -29,11 +29,16 @@ class PositionLimit(Limit):
         self.lower = lower + margin
         self.upper = upper - margin
         self.gain = float(gain)
+        self._scratch = np.empty_like(self.lower)
 
     def intersect(
         self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray
     ) -> None:
         """Tighten the bounds (rad/s) so that q + qdot dt stays within [q_min, q_max]."""
-        scale = self.gain / dt
-        np.maximum(lower, scale * (self.lower - config.q), out=lower)
-        np.minimum(upper, scale * (self.upper - config.q), out=upper)
+        scale, scratch = self.gain / dt, self._scratch
+        np.subtract(self.lower, config.q, out=scratch)
+        scratch *= scale
+        np.maximum(lower, scratch, out=lower)
+        np.subtract(self.upper, config.q, out=scratch)
+        scratch *= scale
+        np.minimum(upper, scratch, out=upper)

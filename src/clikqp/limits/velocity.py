@@ -20,10 +20,11 @@ class VelocityLimit(Limit):
         self.bound = scale * np.asarray(velocity_limit, dtype=float)
         if np.any(~(self.bound > 0.0)):
             raise ModelInputError(f"velocity limits must be positive (rad/s): {self.bound}")
+        self._negative_bound = -self.bound
 
     def intersect(
         self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray
     ) -> None:
         """Tighten the bounds (rad/s) to +- the velocity limit."""
-        np.maximum(lower, -self.bound, out=lower)
+        np.maximum(lower, self._negative_bound, out=lower)
         np.minimum(upper, self.bound, out=upper)

@@ -11,6 +11,8 @@ class Objective(ABC):
     """A twice-differentiable scalar Phi(q) to minimise by self-motion."""
 
     name: str
+    # True when the Hessian does not depend on q, so resolvers may compute it once.
+    constant_hessian: bool = False
 
     @abstractmethod
     def value(self, q: np.ndarray) -> float:

@@ -28,6 +28,7 @@ class LiegeoisObjective(_NormalisedDistance):
     """OM A: Phi(q) = (1/n) sum_i ((q_i - qbar_i) / (q_iM - q_im))^2."""
 
     name = "om_a"
+    constant_hessian = True
 
     def __init__(self, lower: np.ndarray, upper: np.ndarray) -> None:
         super().__init__(lower, upper)

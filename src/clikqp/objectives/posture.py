@@ -13,6 +13,7 @@ class PostureObjective(Objective):
     """Phi(q) = 1/2 ||q - q_ref||^2 (rad^2); with gain k_p its descent is -k_p (q - q_ref)."""
 
     name = "posture"
+    constant_hessian = True
 
     def __init__(self, reference: np.ndarray) -> None:
         self.reference = np.array(reference, dtype=float)

@@ -76,6 +76,7 @@ class BoxBounds:
         self.limits = tuple(limits)
         self.lower = np.full(n, -np.inf)
         self.upper = np.full(n, np.inf)
+        self._conflict = np.empty(n, dtype=bool)
 
     def __bool__(self) -> bool:
         return bool(self.limits)
@@ -86,8 +87,8 @@ class BoxBounds:
         self.upper.fill(np.inf)
         for limit in self.limits:
             limit.intersect(config, dt, self.lower, self.upper)
-        if np.any(self.lower > self.upper):
-            bad = np.flatnonzero(self.lower > self.upper)
+        if np.greater(self.lower, self.upper, out=self._conflict).any():
+            bad = np.flatnonzero(self._conflict)
             names = [config.model.joint_names[i] for i in bad]
             raise InfeasibleQPError(
                 "joint velocity bounds conflict (lower > upper) for "

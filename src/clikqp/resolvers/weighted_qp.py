@@ -51,22 +51,34 @@ class WeightedQP(Resolver):
         self._n = n
         self._hessian = np.empty((n, n))
         self._linear = np.empty(n)
-        self._objective_hessian = np.empty((n, n))
-        self._objective_linear = np.empty(n)
+        self._task_linear = np.empty(n)
         self._bounds = BoxBounds(self.limits, n)
+        # lambda (I + sum k0 dt H): computed once when every Hessian is constant.
+        self._objective_hessian = np.empty((n, n))
+        self._constant_objective_hessian = all(
+            term.order == 1 or term.objective.constant_hessian for term in self.objectives
+        )
+        self._objective_dt = np.nan
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
         """Return the QP's minimiser qdot (n,) rad/s."""
-        n = config.nq
-        if n != self._n:
-            self._allocate(n)
+        if config.nq != self._n:
+            self._allocate(config.nq)
         hessian, linear = self._hessian, self._linear
-        hessian.fill(0.0)
-        linear.fill(0.0)
-        for task in self.tasks:
+        for i, task in enumerate(self.tasks):
             jacobian, v = task.compute(config, t)
-            hessian += task.weight * (jacobian.T @ jacobian)
-            linear -= task.weight * (jacobian.T @ v)
+            if i == 0:
+                np.matmul(jacobian.T, jacobian, out=hessian)
+                np.matmul(jacobian.T, v, out=linear)
+                if task.weight != 1.0:
+                    hessian *= task.weight
+                    linear *= task.weight
+            else:
+                hessian += task.weight * (jacobian.T @ jacobian)
+                np.matmul(jacobian.T, v, out=self._task_linear)
+                self._task_linear *= task.weight
+                linear += self._task_linear
+        np.negative(linear, out=linear)
         self._add_objectives(config, dt)
         if self._bounds:
             lower, upper = self._bounds.update(config, dt)
@@ -74,14 +86,19 @@ class WeightedQP(Resolver):
         return self.backend.solve(hessian, linear)
 
     def _add_objectives(self, config: Configuration, dt: float) -> None:
-        objective_hessian, objective_linear = self._objective_hessian, self._objective_linear
-        objective_hessian.fill(0.0)
-        objective_hessian.flat[:: self._n + 1] = 1.0
-        objective_linear.fill(0.0)
+        """Add lambda (I + sum k0 dt H) and lambda sum k0 grad Phi to the QP cost."""
+        objective_hessian = self._objective_hessian
+        if not self._constant_objective_hessian or dt != self._objective_dt:
+            objective_hessian.fill(0.0)
+            objective_hessian.flat[:: self._n + 1] = 1.0
+            for term in self.objectives:
+                if term.order == 2:
+                    objective_hessian += (term.gain * dt) * term.objective.hessian(config.q)
+            objective_hessian *= self.regularization
+            self._objective_dt = dt
+        self._hessian += objective_hessian
         for term in self.objectives:
-            term.add_cost(config.q, dt, objective_hessian, objective_linear)
-        self._hessian += self.regularization * objective_hessian
-        self._linear += self.regularization * objective_linear
+            self._linear += (self.regularization * term.gain) * term.objective.gradient(config.q)
 
     def reset(self) -> None:
         """Forget the solver's warm start."""

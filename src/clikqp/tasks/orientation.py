@@ -48,25 +48,26 @@ class OrientationTask(Task):
     def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Return J (3, n) and v (3,): angular rows (log) or analytical Euler rows (euler)."""
         jacobian, velocity = self._buffers(config.nq)
-        sample = self.trajectory.sample(t)
+        sample = self.trajectory.evaluate(t)
         error = orientation_error(sample.rotation, config.rotation, self.kind)
         if self.kind == "log":
-            jacobian[:] = config.jacobian[3:]
-            velocity[:] = sample.angular_velocity + self.gain * error
+            jacobian[...] = config.jacobian[3:]
+            np.multiply(self.gain, error, out=velocity)
+            velocity += sample.angular_velocity
         else:
             angles = euler_zyx(config.rotation)
-            jacobian[:] = np.linalg.solve(euler_zyx_rate_matrix(angles), config.jacobian[3:])
+            jacobian[...] = np.linalg.solve(euler_zyx_rate_matrix(angles), config.jacobian[3:])
             desired_rates = np.linalg.solve(
                 euler_zyx_rate_matrix(euler_zyx(sample.rotation)), sample.angular_velocity
             )
-            velocity[:] = desired_rates + self.gain * error
+            velocity[...] = desired_rates + self.gain * error
         return jacobian, velocity
 
     def error(self, config: Configuration, t: float) -> np.ndarray:
         """Return the orientation error (3,) rad of the chosen kind."""
-        return orientation_error(self.trajectory.sample(t).rotation, config.rotation, self.kind)
+        return orientation_error(self.trajectory.evaluate(t).rotation, config.rotation, self.kind)
 
     def error_norms(self, config: Configuration, t: float) -> tuple[float, float]:
         """Return (NaN, geodesic orientation error rad)."""
-        rotation_desired = self.trajectory.sample(t).rotation
+        rotation_desired = self.trajectory.evaluate(t).rotation
         return float("nan"), float(np.linalg.norm(log3(rotation_desired @ config.rotation.T)))

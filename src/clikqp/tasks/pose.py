@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from clikqp.configuration import Configuration
+from clikqp.rotations import log3
 from clikqp.tasks.base import Task
 from clikqp.tasks.orientation import OrientationTask
 from clikqp.tasks.position import PositionTask
@@ -12,7 +13,11 @@ from clikqp.trajectories import Trajectory
 
 
 class PoseTask(Task):
-    """Track position (3 rows, m) and orientation (3 rows, rad) of one trajectory."""
+    """Track position (3 rows, m) and orientation (3 rows, rad) of one trajectory.
+
+    `orientation_weight` scales the orientation rows' residual (rad against m) in weighted
+    QPs: the rows are multiplied by its square root.
+    """
 
     dim = 6
 
@@ -29,18 +34,32 @@ class PoseTask(Task):
         self.position = PositionTask(trajectory, gain=position_gain)
         self.orientation = OrientationTask(trajectory, gain=orientation_gain, error=error)
         self.trajectory = trajectory
-        # Row scaling: orientation_weight trades metres against radians in weighted QPs.
-        self.row_scale = np.sqrt(np.r_[np.ones(3), np.full(3, float(orientation_weight))])
+        self.position_gain = float(position_gain)
+        self.orientation_gain = float(orientation_gain)
+        self.orientation_scale = float(np.sqrt(orientation_weight))
+        self._direct = error == "log" and self.orientation_scale == 1.0
+        self._linear, self._angular = self._velocity[:3], self._velocity[3:]
+        self._relative = np.empty((3, 3))
 
     def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return J (6, n) and v (6,), orientation rows scaled by sqrt(orientation_weight)."""
-        jacobian, velocity = self._buffers(config.nq)
-        jacobian[:3], velocity[:3] = self.position.compute(config, t)
-        jacobian[3:], velocity[3:] = self.orientation.compute(config, t)
-        if self.row_scale[3] != 1.0:
-            jacobian *= self.row_scale[:, None]
-            velocity *= self.row_scale
-        return jacobian, velocity
+        """Return J (6, n) and v (6,); do not modify J (it may be the configuration's own)."""
+        if not self._direct:
+            jacobian, velocity = self._buffers(config.nq)
+            jacobian[:3], velocity[:3] = self.position.compute(config, t)
+            jacobian[3:], velocity[3:] = self.orientation.compute(config, t)
+            jacobian[3:] *= self.orientation_scale
+            velocity[3:] *= self.orientation_scale
+            return jacobian, velocity
+        # Log error with unit weight: the task Jacobian is the frame Jacobian itself.
+        sample = self.trajectory.evaluate(t)
+        linear, angular = self._linear, self._angular
+        np.subtract(sample.position, config.position, out=linear)
+        linear *= self.position_gain
+        linear += sample.velocity
+        np.dot(sample.rotation, config.rotation.T, out=self._relative)
+        np.multiply(log3(self._relative), self.orientation_gain, out=angular)
+        angular += sample.angular_velocity
+        return config.jacobian, self._velocity
 
     def error(self, config: Configuration, t: float) -> np.ndarray:
         """Return (position error m, orientation error rad), shape (6,)."""

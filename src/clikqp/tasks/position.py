@@ -40,20 +40,26 @@ class PositionTask(Task):
         self.dim = len(self.rows)
         super().__init__(gain, weight)
         self.trajectory = trajectory
+        self._error = np.empty(3)
+        # The gain spread over x, y, z, so the feedback is computed on all three at once.
+        self._gain3 = np.zeros(3)
+        self._gain3[self.rows] = self.gain
 
     def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Return J (m, n), rows of the linear Jacobian, and v = pdot_d + K (p_d - p), (m,)."""
         jacobian, velocity = self._buffers(config.nq)
-        sample = self.trajectory.sample(t)
-        jacobian[:] = config.jacobian[self.rows]
-        velocity[:] = sample.velocity[self.rows] + self.gain * (
-            sample.position[self.rows] - config.position[self.rows]
-        )
+        sample = self.trajectory.evaluate(t)
+        error = self._error
+        np.subtract(sample.position, config.position, out=error)
+        error *= self._gain3
+        error += sample.velocity
+        np.take(error, self.rows, out=velocity)
+        np.take(config.jacobian, self.rows, axis=0, out=jacobian)
         return jacobian, velocity
 
     def error(self, config: Configuration, t: float) -> np.ndarray:
         """Return p_d - p on the task axes, shape (m,), metres."""
-        return self.trajectory.sample(t).position[self.rows] - config.position[self.rows]
+        return self.trajectory.evaluate(t).position[self.rows] - config.position[self.rows]
 
     def error_norms(self, config: Configuration, t: float) -> tuple[float, float]:
         """Return (position error norm m, NaN)."""
