@@ -5,7 +5,7 @@ import pytest
 
 from clikqp.errors import ModelInputError
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
-from clikqp.objectives.posture import PostureObjective
+from clikqp.objectives.posture import PostureObjective, equilibrium_reference
 from tests.helpers import finite_difference_gradient
 
 LOWER = np.deg2rad([-360.0, -160.0, -160.0, -100.0])
@@ -16,7 +16,7 @@ def objectives():
     yield LiegeoisObjective(LOWER, UPPER)
     for p in (2, 3, 4, 6, 10):
         yield PNormObjective(LOWER, UPPER, p)
-    yield PostureObjective(np.array([0.1, -0.2, 0.3, 0.0]), LOWER, UPPER)
+    yield PostureObjective(np.array([0.1, -0.2, 0.3, 0.0]))
 
 
 def test_om_a_is_the_mean_squared_normalised_distance():
@@ -66,3 +66,13 @@ def test_p_norm_gradient_is_zero_at_the_middle():
 def test_om_b_rejects_p_below_two_or_not_finite(p):
     with pytest.raises(ModelInputError):
         PNormObjective(LOWER, UPPER, p)
+
+
+def test_equilibrium_reference_makes_the_start_the_minimum_of_posture_plus_limits():
+    start = np.deg2rad([120.0, -70.0, -100.0, 30.0])
+    om_a, om_b = LiegeoisObjective(LOWER, UPPER), PNormObjective(LOWER, UPPER, 6)
+    reference = equilibrium_reference(start, 100.0, [(om_a, 250.0), (om_b, 50.0)])
+    posture = PostureObjective(reference)
+    gradient = 100.0 * posture.gradient(start) + 250.0 * om_a.gradient(start)
+    gradient += 50.0 * om_b.gradient(start)
+    np.testing.assert_allclose(gradient, 0.0, atol=1e-12)
