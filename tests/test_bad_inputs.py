@@ -349,7 +349,8 @@ START_OUTSIDE = next(c for c in BAD_FILES if c.error is StartOutsideLimitsError)
 UNKNOWN_SOLVER = next(c for c in BAD_FILES if c.label.startswith("unknown solver in a method"))
 
 
-@pytest.mark.xfail(strict=True, reason="gap: run-time scenario errors do not name the file/field")
+@pytest.mark.xfail(strict=True, reason="gap: run-time scenario errors do not name the file/field",
+                   raises=AssertionError)
 @pytest.mark.parametrize(
     ("case", "field"), [(START_OUTSIDE, "start.q"), (UNKNOWN_SOLVER, "methods[5].solver")],
     ids=["start outside limits", "unknown solver"],
@@ -364,7 +365,8 @@ def test_errors_in_a_file_found_while_running_still_name_the_file_and_field(
     assert str(path) in str(info.value) and field in str(info.value)
 
 
-@pytest.mark.xfail(strict=True, reason="gap: model-level errors name the table, not the field")
+@pytest.mark.xfail(strict=True, reason="gap: model-level errors name the table, not the field",
+                   raises=AssertionError)
 @pytest.mark.parametrize(
     ("old", "new", "field"),
     [
@@ -388,7 +390,8 @@ HUGE_DURATION = row("duration = 1e12 s (10^15 steps)")
 NESTED_LEVELS = row('levels = [[["task"]]] (a list where a name is expected)')
 
 
-@pytest.mark.xfail(strict=True, reason="gap: scenario.py truncates order = 1.5 to 1 silently")
+@pytest.mark.xfail(strict=True, reason="gap: scenario.py truncates order = 1.5 to 1 silently",
+                   raises=pytest.fail.Exception)
 def test_a_fractional_objective_order_is_a_scenario_error(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text(BASE.replace("order = 2", "order = 1.5", 1))
@@ -402,7 +405,8 @@ def test_a_fractional_objective_order_is_a_scenario_error(tmp_path):
         pytest.fail("order = 1.5 was accepted")
 
 
-@pytest.mark.xfail(strict=True, reason="gap: scenario.py never checks [defaults] for unknown keys")
+@pytest.mark.xfail(strict=True, reason="gap: scenario.py never checks [defaults] for unknown keys",
+                   raises=pytest.fail.Exception)
 def test_an_unknown_field_in_defaults_is_a_scenario_error(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text(BASE.replace("k0 = 250.0", "k0 = 250.0\nk00 = 3", 1))
@@ -416,7 +420,8 @@ def test_an_unknown_field_in_defaults_is_a_scenario_error(tmp_path):
         pytest.fail("[defaults] k00 was accepted")
 
 
-@pytest.mark.xfail(strict=True, reason="gap: simulate allocates 10^15 steps -> MemoryError")
+@pytest.mark.xfail(strict=True, reason="gap: simulate allocates 10^15 steps -> MemoryError",
+                   raises=MemoryError)
 def test_a_duration_too_long_to_store_is_a_typed_error(tmp_path, capsys):
     path = tmp_path / "bad.toml"
     path.write_text(BASE.replace("duration = 0.05", "duration = 1e12", 1))
@@ -430,7 +435,8 @@ def test_a_duration_too_long_to_store_is_a_typed_error(tmp_path, capsys):
     assert code != 0
 
 
-@pytest.mark.xfail(strict=True, reason="gap: scenario.py tests `x in set` on an unhashable list")
+@pytest.mark.xfail(strict=True, reason="gap: scenario.py tests `x in set` on an unhashable list",
+                   raises=TypeError)
 def test_a_nested_list_in_levels_is_a_scenario_error(tmp_path):
     path = tmp_path / "bad.toml"
     text = BASE.replace(
@@ -591,16 +597,9 @@ def test_a_nan_or_inf_closed_curve_is_rejected_at_construction():
 NAN_AMPLITUDE = row("ClosedCurve(rotation_amplitude=nan)")
 
 
-@pytest.mark.xfail(strict=True, reason="gap: trajectories.py does not check rotation_amplitude")
 def test_a_nan_rotation_amplitude_is_rejected_at_construction():
-    try:
-        curve = ClosedCurve(2.0, [0.0, 0.4, 0.0], rotation_amplitude=float("nan"))
-    except ModelInputError as exc:
-        record(NAN_AMPLITUDE, exc)
-        return
-    record(NAN_AMPLITUDE, "accepted: sample(t).rotation is all NaN",
-           f"rotation at t=0.5: {curve.sample(0.5).rotation[0].tolist()}")
-    pytest.fail("a NaN rotation amplitude was accepted")
+    expect_error(NAN_AMPLITUDE, ModelInputError,
+                 lambda: ClosedCurve(2.0, [0.0, 0.4, 0.0], rotation_amplitude=float("nan")))
 
 
 class NaNAfter(Trajectory):
@@ -611,22 +610,26 @@ class NaNAfter(Trajectory):
     def __init__(self, after: float, value: float = float("nan")) -> None:
         self.after, self.value = after, value
 
-    def sample(self, t: float) -> Sample:
-        sample = ELLIPSE.sample(t)
+    def evaluate(self, t: float) -> Sample:
+        exact = ELLIPSE.sample(t)  # an independent copy: the curve's cached one stays intact
         if t >= self.after - 1e-12:
-            sample.position = np.full(3, self.value)
-        return sample
+            exact.position = np.full(3, self.value)
+        return exact
+
+    sample = evaluate
 
 
 NAN_TARGET_PG = row("a trajectory that returns NaN from t = 0.5 s (projected gradient)")
-INF_TARGET_WQP = row("a trajectory that returns inf from t = 0.5 s (weighted QP, daqp)")
+INF_TARGET_WQP = row("a trajectory that returns inf from t = 0.5 s (weighted QP, daqp, bounds)")
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
 @pytest.mark.parametrize(
     ("label", "make", "value"),
     [
         (NAN_TARGET_PG, lambda task: ProjectedGradient([task]), float("nan")),
-        (INF_TARGET_WQP, lambda task: WeightedQP([task], solver="daqp"), float("inf")),
+        (INF_TARGET_WQP, lambda task: WeightedQP(
+            [task], limits=[VelocityLimit([3.0] * 3)], solver="daqp"), float("inf")),
     ],
     ids=["projected_gradient-nan", "weighted_qp-inf"],
 )
@@ -640,10 +643,35 @@ def test_nan_target_raises_a_typed_error_with_step_and_time(label, make, value):
     assert str(info.value).startswith("step 50, t=0.5 s: ")
 
 
+NAN_TARGET_HOLD = row("a trajectory that returns inf from t = 0.5 s, weighted QP wrapped in "
+                      "FallbackResolver(mode='hold')")
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.xfail(strict=True, reason="gap: a QP resolver passes a non-finite task velocity to "
+                   "the solver, so a bad target is reported as SolverFailureError (and a hold "
+                   "policy then hides it); it should raise NonFiniteError before solving",
+                   raises=AssertionError)
+def test_a_nan_target_is_not_mistaken_for_a_solver_failure_that_a_hold_policy_hides():
+    arm = planar_arm()
+    task = PositionTask(NaNAfter(0.5, float("inf")), axes=("x", "y"), gain=100.0)
+    qp = WeightedQP([task], limits=[VelocityLimit([3.0] * 3)], solver="daqp")
+    resolver = FallbackResolver(qp, mode="hold")
+    try:
+        simulate(arm, resolver, START, task, duration=1.0, dt=0.01)
+    except NonFiniteError as exc:
+        record(NAN_TARGET_HOLD, exc)
+        return
+    record(NAN_TARGET_HOLD, "runs to the end, holding",
+           f"{len(resolver.events)} hold events, the first: {resolver.events[0]['error']}")
+    raise AssertionError("a NaN target was held through as a solver failure")
+
+
 NAN_LAST_TARGET = row("a trajectory that returns NaN only at the last sample t = duration")
 
 
-@pytest.mark.xfail(strict=True, reason="gap: simulate never checks the target samples it stores")
+@pytest.mark.xfail(strict=True, reason="gap: simulate never checks the target samples it stores",
+                   raises=pytest.fail.Exception)
 def test_a_nan_target_at_the_last_sample_is_not_returned_silently():
     arm = planar_arm()
     task = PositionTask(NaNAfter(1.0), axes=("x", "y"), gain=100.0)
@@ -681,7 +709,8 @@ COMPLEX_Q = row("q = np.array([1j, 0, 0]) (complex dtype)")
 TEXT_Q = row('q = ["1", "2", "3"] (strings)')
 
 
-@pytest.mark.xfail(strict=True, reason="gap: models/base.py _finite_vector casts any dtype")
+@pytest.mark.xfail(strict=True, reason="gap: models/base.py _finite_vector casts any dtype",
+                   raises=pytest.fail.Exception)
 @pytest.mark.parametrize(
     ("label", "q"), [(COMPLEX_Q, np.array([1j, 0.0, 0.0])), (TEXT_Q, ["1", "2", "3"])],
     ids=["complex", "strings"],
@@ -736,9 +765,10 @@ def test_an_infeasible_step_raises_with_the_step_time_and_conflicting_joint():
 
 
 def weighted_qp(solver: str = "daqp") -> tuple[PlanarArm, PositionTask, WeightedQP]:
+    """The paper's planar arm and ellipse, a weighted QP with 3 rad/s velocity bounds."""
     arm = planar_arm()
     task = PositionTask(ELLIPSE, axes=("x", "y"), gain=100.0)
-    return arm, task, WeightedQP([task], solver=solver)
+    return arm, task, WeightedQP([task], limits=[VelocityLimit([3.0] * 3)], solver=solver)
 
 
 SOLVER_RAISES = row("QP backend raises SolverFailureError at t = 0.05 s (monkeypatched)")
@@ -813,6 +843,52 @@ def test_a_missing_solver_lists_the_installed_ones():
     assert all(name in message for name in available_solvers())
     with pytest.raises(SolverNotAvailableError):
         weighted_qp("nope")
+
+
+DAQP_TWICE = row("the daqp backend asked to solve an unconstrained QP a second time")
+
+
+@pytest.mark.xfail(strict=True, reason="gap: daqp_backend.py warm update with no constraint rows "
+                   "raises IndexError (every weighted QP without limits fails at step 1)",
+                   raises=SolverFailureError)
+def test_the_daqp_backend_solves_an_unconstrained_qp_twice():
+    backend = make_backend("daqp")
+    P, q = np.eye(2), np.array([1.0, -2.0])
+    np.testing.assert_allclose(backend.solve(P, q), [-1.0, 2.0])
+    try:
+        second = backend.solve(P, q)
+    except ClikqpError as exc:
+        record(DAQP_TWICE, exc)
+        raise
+    record(DAQP_TWICE, "solved", str(second.tolist()))
+    np.testing.assert_allclose(second, [-1.0, 2.0])
+
+
+PIQP_READ_ONLY = row("hierarchical QP with hard bounds and solver piqp")
+
+
+@pytest.mark.skipif("piqp" not in available_solvers(), reason="piqp is not installed")
+@pytest.mark.xfail(strict=True, reason="gap: hierarchical_qp.py clips the backend's returned "
+                   "array in place (np.clip(..., out=qdot)); piqp's is read-only -> ValueError",
+                   raises=ValueError)
+def test_a_hierarchical_qp_with_piqp_and_bounds_gives_a_finite_step_or_a_typed_error():
+    from clikqp.resolvers.hierarchical_qp import HierarchicalQP
+
+    arm = planar_arm([3.0] * 3)
+    task = PositionTask(ELLIPSE, axes=("x", "y"), gain=100.0)
+    term = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 250.0)
+    limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(arm.velocity_limit)]
+    resolver = HierarchicalQP([[task], [term]], limits, solver="piqp")
+    try:
+        qdot = resolver.velocity(Configuration(arm, START), 0.0, 1e-3)
+    except ClikqpError as exc:
+        record(PIQP_READ_ONLY, exc)
+        return
+    except Exception as exc:
+        record(PIQP_READ_ONLY, exc)
+        raise
+    record(PIQP_READ_ONLY, "finite step", str(np.round(qdot, 6).tolist()))
+    assert np.all(np.isfinite(qdot))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -929,13 +1005,14 @@ def test_the_fallback_resolver_rejects_an_unknown_mode_or_a_missing_fallback():
 def test_a_daqp_run_with_every_solve_failing_matches_the_quadprog_run(monkeypatch):
     arm, task, _ = weighted_qp("daqp")
     objective = [ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 250.0)]
-    primary = WeightedQP([task], objective, solver="daqp")
+    limits = [VelocityLimit([3.0] * 3)]
+    primary = WeightedQP([task], objective, limits, solver="daqp")
     monkeypatch.setattr(primary.backend, "solve", _failing_from(0, _raise_failure, None))
-    fallback = WeightedQP([task], objective, solver="quadprog")
+    fallback = WeightedQP([task], objective, limits, solver="quadprog")
     resolver = FallbackResolver(primary, fallback)
     run = simulate(arm, resolver, START, task, duration=0.2, dt=0.01)
-    reference = simulate(arm, WeightedQP([task], objective, solver="quadprog"), START, task,
-                         duration=0.2, dt=0.01)
+    reference = simulate(arm, WeightedQP([task], objective, limits, solver="quadprog"), START,
+                         task, duration=0.2, dt=0.01)
     np.testing.assert_allclose(run.q, reference.q, atol=1e-9)
     assert len(resolver.events) == 20
     assert {e["kind"] for e in resolver.events} == {"fallback_solver"}
@@ -945,7 +1022,8 @@ ON_FAILURE_HOLD = row('on_failure = "hold" in a scenario, every QP solve failing
 
 
 @pytest.mark.xfail(strict=True, reason="gap: methods.build_resolver ignores on_failure; "
-                   "simulate/metrics do not carry the resolver's events")
+                   "simulate/metrics do not carry the resolver's events",
+                   raises=(ClikqpError, AssertionError, KeyError))
 def test_a_scenario_on_failure_policy_wraps_the_resolver_and_reports_events(
     tmp_path, monkeypatch
 ):

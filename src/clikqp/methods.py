@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from clikqp.errors import ModelInputError, StartOutsideLimitsError
+from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
@@ -10,6 +10,7 @@ from clikqp.metrics import compute_metrics
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
 from clikqp.objectives.posture import PostureObjective, equilibrium_reference
 from clikqp.resolvers.base import ObjectiveTerm, Resolver
+from clikqp.resolvers.fallback import FallbackResolver
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.resolvers.weighted_qp import WeightedQP
@@ -69,16 +70,32 @@ def hard_limits(scenario: Scenario, spec: MethodSpec) -> list[Limit]:
 def build_resolver(
     scenario: Scenario, spec: MethodSpec, solver: str, task: Task, fast: bool = True
 ) -> Resolver:
-    """Return the resolver a method row describes, tracking `task`, with the given solver."""
+    """Return the resolver a method row describes, tracking `task`, with the given solver.
+
+    With `on_failure` other than "raise" the resolver is wrapped in a FallbackResolver.
+    """
+    resolver = _build_core(scenario, spec, solver, task, fast)
+    if spec.on_failure == "raise":
+        return resolver
+    fallback = None
+    if spec.fallback_solver is not None:
+        fallback = _build_core(scenario, spec, spec.fallback_solver, task, fast)
+    return FallbackResolver(resolver, fallback, mode=spec.on_failure)
+
+
+def _build_core(
+    scenario: Scenario, spec: MethodSpec, solver: str, task: Task, fast: bool
+) -> Resolver:
     objectives = objective_terms(scenario, spec)
     posture = posture_terms(scenario, spec, objectives)
     if spec.resolver == "projected_gradient":
         return ProjectedGradient([task], objectives + posture, damping=spec.damping)
     limits = hard_limits(scenario, spec)
+    relax = scenario.start_outside_limits == "recover"
     if spec.resolver == "weighted_qp":
         return WeightedQP(
             [task], objectives + posture, limits, solver=solver,
-            regularization=spec.regularization, fast=fast,
+            regularization=spec.regularization, fast=fast, relax_bounds=relax,
         )
     named = {"task": [task], "objective": objectives, "posture": posture}
     levels = spec.levels or (("task",), ("objective", "posture"))
@@ -89,29 +106,20 @@ def build_resolver(
             built.append(items)
     if not built:
         raise ModelInputError(f"method '{spec.name}': every level is empty")
-    return HierarchicalQP(built, limits, solver=solver, fast=fast)
-
-
-def check_start(scenario: Scenario) -> None:
-    """Raise StartOutsideLimitsError if the start lies outside the joint limits (reject mode)."""
-    model, q0 = scenario.model, scenario.q0
-    outside = (q0 < model.lower) | (q0 > model.upper)
-    if outside.any() and scenario.start_outside_limits == "reject":
-        idx = [int(i) for i in outside.nonzero()[0]]
-        raise StartOutsideLimitsError(
-            [model.joint_names[i] for i in idx], q0[idx].tolist(),
-            model.lower[idx].tolist(), model.upper[idx].tolist(),
-        )
+    return HierarchicalQP(built, limits, solver=solver, fast=fast, relax_bounds=relax)
 
 
 def run_method(
     scenario: Scenario, spec: MethodSpec, solver: str, fast: bool = True
 ) -> tuple[RunResult, dict]:
     """Return the run and its metrics for one method row and solver on the scenario."""
-    check_start(scenario)
     task = scenario.make_task()
     resolver = build_resolver(scenario, spec, solver, task, fast=fast)
-    run = simulate(scenario.model, resolver, scenario.q0, task, scenario.duration, scenario.dt)
+    run = simulate(
+        scenario.model, resolver, scenario.q0, task, scenario.duration, scenario.dt,
+        allow_start_outside_limits=scenario.start_outside_limits == "recover",
+    )
     metrics = {"method": spec.name, "resolver": spec.resolver, "solver": solver}
     metrics.update(compute_metrics(run))
+    metrics["events"] = run.events
     return run, metrics

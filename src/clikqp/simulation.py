@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from clikqp.configuration import Configuration
-from clikqp.errors import ModelInputError, NonFiniteError, StepError
+from clikqp.errors import ModelInputError, NonFiniteError, StartOutsideLimitsError, StepError
 from clikqp.models.base import RobotModel
 from clikqp.resolvers.base import Resolver
 from clikqp.tasks.base import Task
@@ -33,6 +34,17 @@ class RunResult:
     events: list[dict] = field(default_factory=list)
 
 
+def check_start(model: RobotModel, q0: np.ndarray) -> None:
+    """Raise StartOutsideLimitsError if q0 (n,) rad lies outside the model's joint limits."""
+    outside = (q0 < model.lower) | (q0 > model.upper)
+    if outside.any():
+        idx = [int(i) for i in outside.nonzero()[0]]
+        raise StartOutsideLimitsError(
+            [model.joint_names[i] for i in idx], q0[idx].tolist(),
+            model.lower[idx].tolist(), model.upper[idx].tolist(),
+        )
+
+
 def simulate(
     model: RobotModel,
     resolver: Resolver,
@@ -40,8 +52,16 @@ def simulate(
     primary: Task,
     duration: float,
     dt: float,
+    allow_start_outside_limits: bool = False,
 ) -> RunResult:
-    """Return the time series of tracking `primary` (and the resolver's other tasks) from q0."""
+    """Return the time series of tracking `primary` (and the resolver's other tasks) from q0.
+
+    A start outside the joint limits raises StartOutsideLimitsError unless allowed (then the
+    resolver's objectives or relaxed bounds are expected to bring it back).
+    """
+    q0 = model.check_configuration(q0)
+    if not allow_start_outside_limits:
+        check_start(model, q0)
     if not (np.isfinite(dt) and dt > 0.0):
         raise ModelInputError(f"time step dt must be positive (s), got {dt}")
     if not (np.isfinite(duration) and duration > 0.0):
@@ -72,7 +92,8 @@ def simulate(
             qdot = resolver.velocity(config, t[k], dt)
         except StepError as exc:
             raise exc.at(k, float(t[k])) from exc
-        if not np.all(np.isfinite(qdot)):
+        # One reduction instead of isfinite + all: NaN and inf both propagate into the sum.
+        if not math.isfinite(qdot.sum()):
             raise NonFiniteError(
                 f"resolver '{resolver.name}' returned a non-finite velocity {qdot.tolist()}"
             ).at(k, float(t[k]))
@@ -92,4 +113,5 @@ def simulate(
         joint_names=model.joint_names,
         dt=dt,
         period=getattr(trajectory, "period", None),
+        events=[{"step": round(e["time"] / dt), **e} for e in resolver.events],
     )

@@ -70,34 +70,36 @@ def random_qp(
     box: bool = True,
     inf_fraction: float = 0.15,
 ) -> QP:
-    """Return a feasible random QP whose box bounds and rows cut through the free optimum."""
+    """Return a feasible random QP whose box bounds and rows cut through the free optimum.
+
+    Shaped like an IK step: P = J'J + damping (J possibly rank deficient), so the free optimum
+    can be large, while the bounds stay O(1) around it (clipped to [-2, 2]) and bind.
+    """
     n = int(rng.integers(2, 9)) if n is None else n
     P = random_spd(rng, n)
     q = 3.0 * rng.standard_normal(n)
     x_free = np.linalg.solve(P, -q)
-    scale = np.abs(x_free) + 0.5
+    target = np.clip(x_free, -2.0, 2.0)
     lb = ub = None
-    center = x_free.copy()
+    center = target.copy()
     if box:
-        lo_frac = rng.uniform(-0.7, 1.0, n)
-        hi_frac = rng.uniform(-0.7, 1.0, n)
-        lb = x_free - lo_frac * scale
-        ub = x_free + hi_frac * scale
-        too_narrow = ub - lb < 0.1 * scale
-        ub[too_narrow] = lb[too_narrow] + 0.1 * scale[too_narrow]
+        width = rng.uniform(0.5, 1.5, n)
+        lb = target - rng.uniform(-0.7, 1.0, n) * width
+        ub = target + rng.uniform(-0.7, 1.0, n) * width
+        too_narrow = ub - lb < 0.1 * width
+        ub[too_narrow] = lb[too_narrow] + 0.1 * width[too_narrow]
         lb[rng.random(n) < inf_fraction] = -np.inf
         ub[rng.random(n) < inf_fraction] = np.inf
-        both = np.isfinite(lb) & np.isfinite(ub)
-        center = np.where(both, 0.5 * (np.nan_to_num(lb) + np.nan_to_num(ub)), center)
-        only_lb = np.isfinite(lb) & ~np.isfinite(ub)
-        only_ub = ~np.isfinite(lb) & np.isfinite(ub)
-        center = np.where(only_lb, lb + 0.5 * scale, center)
-        center = np.where(only_ub, ub - 0.5 * scale, center)
+        finite_lb, finite_ub = np.isfinite(lb), np.isfinite(ub)
+        mid = 0.5 * (np.where(finite_lb, lb, 0.0) + np.where(finite_ub, ub, 0.0))
+        center = np.where(finite_lb & finite_ub, mid, center)
+        center = np.where(finite_lb & ~finite_ub, lb + 0.5 * width, center)
+        center = np.where(~finite_lb & finite_ub, ub - 0.5 * width, center)
     G = h = A = b = None
     m = int(rng.integers(0, 4)) if n_ineq is None else n_ineq
     if m > 0:
         G = rng.standard_normal((m, n))
-        gap = np.abs(G @ (x_free - center))
+        gap = np.abs(G @ (target - center))
         h = G @ center + rng.uniform(0.05, 1.0, m) * gap + 0.01
     me = int(rng.integers(0, min(2, n - 1) + 1)) if n_eq is None else n_eq
     if me > 0:

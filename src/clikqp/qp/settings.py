@@ -38,7 +38,7 @@ SOLVER_SETTINGS: dict[str, dict[str, Any]] = {
         "check_duality_gap": True,
         "eps_duality_gap_abs": 1e-10,
         "eps_duality_gap_rel": 0.0,
-        "max_iter": 10_000,
+        "max_iter": 1_000,
     },
     # Dual active-set: exact for its final active set.  primal_tol (default 1e-6) is how far a
     # constraint may be violated before it enters the active set; 1e-9 takes the worst error
@@ -76,6 +76,5 @@ SOLVER_SETTINGS: dict[str, dict[str, Any]] = {
 # infeasible (badly scaled ones, |x| ~ 100) after a handful of iterations; 1e-8 removed them all.
 PROXQP_NATIVE_SETTINGS: dict[str, Any] = {
     **SOLVER_SETTINGS["proxqp"],
-    "eps_primal_inf": 1e-8,
-    "eps_dual_inf": 1e-8,
+    "eps_primal_inf": 1e-12,
 }

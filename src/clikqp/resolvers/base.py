@@ -45,9 +45,14 @@ class ObjectiveTerm:
 
 
 class Resolver(ABC):
-    """Solves one CLIK step: returns qdot for the tasks, objectives and limits it was built with."""
+    """Solves one CLIK step: returns qdot for the tasks, objectives and limits it was built with.
+
+    `events` lists what the resolver did out of the ordinary (relaxed bounds, solver
+    fallbacks), one dict per event with at least "time" (s) and "kind".
+    """
 
     name: str = "resolver"
+    events: list[dict]
 
     @abstractmethod
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
@@ -70,18 +75,30 @@ def stack_tasks(
 
 
 class BoxBounds:
-    """The intersection of every limit's velocity bounds, in preallocated arrays."""
+    """The intersection of every limit's velocity bounds, in preallocated arrays.
 
-    def __init__(self, limits: Sequence[Limit], n: int) -> None:
+    Bounds conflict only when q is outside its position limits and the velocity limit is too
+    small to come back in one step. With `relax`, each conflicting joint then gets the bound
+    nearer zero on both sides (it returns at its velocity limit) and an event is recorded;
+    without it the step raises InfeasibleQPError.
+    """
+
+    def __init__(
+        self, limits: Sequence[Limit], n: int, relax: bool = False, events: list | None = None
+    ) -> None:
         self.limits = tuple(limits)
         self.lower = np.full(n, -np.inf)
         self.upper = np.full(n, np.inf)
         self._conflict = np.empty(n, dtype=bool)
+        self.relax = relax
+        self.events = [] if events is None else events
 
     def __bool__(self) -> bool:
         return bool(self.limits)
 
-    def update(self, config: Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def update(
+        self, config: Configuration, dt: float, t: float = float("nan")
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Return (lower, upper) velocity bounds (n,) rad/s; raise if any joint's are empty."""
         self.lower.fill(-np.inf)
         self.upper.fill(np.inf)
@@ -89,6 +106,17 @@ class BoxBounds:
             limit.intersect(config, dt, self.lower, self.upper)
         if np.greater(self.lower, self.upper, out=self._conflict).any():
             bad = np.flatnonzero(self._conflict)
+            if self.relax:
+                nearer_zero = np.where(
+                    np.abs(self.lower[bad]) < np.abs(self.upper[bad]),
+                    self.lower[bad], self.upper[bad],
+                )
+                self.lower[bad] = self.upper[bad] = nearer_zero
+                self.events.append({
+                    "time": t, "kind": "relaxed_bounds",
+                    "joints": [config.model.joint_names[i] for i in bad],
+                })
+                return self.lower, self.upper
             names = [config.model.joint_names[i] for i in bad]
             raise InfeasibleQPError(
                 "joint velocity bounds conflict (lower > upper) for "

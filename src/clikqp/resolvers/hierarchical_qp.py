@@ -37,6 +37,7 @@ class HierarchicalQP(Resolver):
         level_regularization: float = 1e-9,
         rank_tolerance: float = 1e-9,
         fast: bool = True,
+        relax_bounds: bool = False,
     ) -> None:
         if not levels or any(len(level) == 0 for level in levels):
             raise ModelInputError("a hierarchical QP needs at least one level, none of them empty")
@@ -51,13 +52,15 @@ class HierarchicalQP(Resolver):
         self.rank_tolerance = float(rank_tolerance)
         # One solver object per level: their problem sizes differ and each keeps its warm start.
         self.backends = [make_backend(solver, fast=fast) for _ in self.levels]
+        self.relax_bounds = relax_bounds
+        self.events: list[dict] = []
         self._n = -1
 
     def _allocate(self, n: int) -> None:
         self._n = n
         self._hessian = np.empty((n, n))
         self._linear = np.empty(n)
-        self._bounds = BoxBounds(self.limits, n)
+        self._bounds = BoxBounds(self.limits, n, self.relax_bounds, self.events)
         self._identity = np.eye(n)
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
@@ -65,7 +68,7 @@ class HierarchicalQP(Resolver):
         n = config.nq
         if n != self._n:
             self._allocate(n)
-        lower, upper = self._bounds.update(config, dt) if self._bounds else (None, None)
+        lower, upper = self._bounds.update(config, dt, t) if self._bounds else (None, None)
         preserved: list[np.ndarray] = []
         basis = np.zeros((0, n))
         qdot = np.zeros(n)
@@ -118,6 +121,7 @@ class HierarchicalQP(Resolver):
         return vt[:rank]
 
     def reset(self) -> None:
-        """Forget every level's warm start."""
+        """Forget every level's warm start and the events of the last run."""
         for backend in self.backends:
             backend.reset()
+        self.events.clear()

@@ -38,6 +38,7 @@ class ProjectedGradient(Resolver):
             raise ModelInputError(f"damping must be finite and >= 0, got {damping}")
         self.tasks = tuple(tasks)
         self.objectives = tuple(objectives)
+        self.events: list[dict] = []
         self._second_order = any(term.order == 2 for term in self.objectives)
         self.damping2 = float(damping) ** 2
         self.dim = sum(task.dim for task in self.tasks)

@@ -34,6 +34,7 @@ class WeightedQP(Resolver):
         solver: str = "daqp",
         regularization: float = 1e-6,
         fast: bool = True,
+        relax_bounds: bool = False,
     ) -> None:
         if not tasks:
             raise ModelInputError("a weighted QP needs at least one task")
@@ -45,6 +46,8 @@ class WeightedQP(Resolver):
         self.solver = solver
         self.regularization = float(regularization)
         self.backend = make_backend(solver, fast=fast)
+        self.relax_bounds = relax_bounds
+        self.events: list[dict] = []
         self._n = -1
 
     def _allocate(self, n: int) -> None:
@@ -52,7 +55,7 @@ class WeightedQP(Resolver):
         self._hessian = np.empty((n, n))
         self._linear = np.empty(n)
         self._task_linear = np.empty(n)
-        self._bounds = BoxBounds(self.limits, n)
+        self._bounds = BoxBounds(self.limits, n, self.relax_bounds, self.events)
         # lambda (I + sum k0 dt H): computed once when every Hessian is constant.
         self._objective_hessian = np.empty((n, n))
         self._constant_objective_hessian = all(
@@ -81,7 +84,7 @@ class WeightedQP(Resolver):
         np.negative(linear, out=linear)
         self._add_objectives(config, dt)
         if self._bounds:
-            lower, upper = self._bounds.update(config, dt)
+            lower, upper = self._bounds.update(config, dt, t)
             return self.backend.solve(hessian, linear, lb=lower, ub=upper)
         return self.backend.solve(hessian, linear)
 
@@ -101,5 +104,6 @@ class WeightedQP(Resolver):
             self._linear += (self.regularization * term.gain) * term.objective.gradient(config.q)
 
     def reset(self) -> None:
-        """Forget the solver's warm start."""
+        """Forget the solver's warm start and the events of the last run."""
         self.backend.reset()
+        self.events.clear()

@@ -1,0 +1,187 @@
+"""Soak: every method of the paper's two scenario files tracks its closed curve for 100 periods.
+
+Each run is the shipped scenario with two changes: the duration is 100 periods (200 s for the
+planar arm, 400 s for the spatial arm) and the step is dt = 1e-2 s instead of 1e-3 s, to keep
+the file within about a minute (20 000 and 40 000 steps per method). With the files' task gain
+K = 100 1/s that gives K dt = 1: the Euler-integrated CLIK error dynamics e+ = (1 - K dt) e are
+still stable (|1 - K dt| < 2 is the limit), and the tracking lag stays below a millimetre.
+
+What is asserted, per method, and why it holds over a long run:
+
+- every sample of q and of the task error is finite (no NaN creeps in, whatever the method);
+- methods with hard position bounds never leave the joint ranges, and methods with hard
+  velocity bounds never exceed them (to solver tolerance); the paper's objectives (OM A,
+  OM B) keep the projected gradient inside the ranges too, for 100 periods, not just two;
+- methods with an objective (OM A, OM B, posture) or with hard bounds converge to a periodic
+  joint orbit: the objective is strictly convex and is descended in the null space at rate
+  k0 (or the bounds pin the joints that would drift), so q(kT) - q((k-1)T) contracts
+  geometrically. After SETTLE_PERIODS periods the drift per period is at round-off (measured
+  <= 4e-8 deg, most <= 1e-10 deg); DRIFT_BOUND_DEG = 1e-6 deg leaves a margin of 25 and is
+  still eight orders of magnitude below the first period's drift (5 to 136 deg);
+- those methods also keep tracking: the task error after the first period stays below
+  TRACKING_BOUND_M = 2 mm (measured <= 0.54 mm; the first period includes the transient of
+  the self-motion). "QP free + bounds" is the exception: its bounds stop the joints that free
+  motion would need, so it cannot follow the whole curve (measured up to 0.34 m).
+- free motion (the pseudoinverse alone, no objective, no bounds) is not cyclic: on the planar
+  arm its drift per period never settles (measured 28 to 230 deg per period up to the 100th),
+  which is asserted as the paper's claim; on the spatial arm it decays slowly (about 1e-4 deg
+  at the 100th period) without the joints staying in range, and only finiteness is asserted.
+
+The runs go to a pool of two worker processes (the machine's two cores), longest first, and
+each test reads its own result; a selected subset (`-k`) runs only the selected methods.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Iterator
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clikqp.errors import SolverFailureError
+from clikqp.methods import method_solvers, run_method
+from clikqp.scenario import MethodSpec, Scenario, load_scenario
+
+TASKS = Path(__file__).resolve().parents[1] / "tasks"
+FILES = ("paper_planar3.toml", "paper_spatial4.toml")
+PERIODS = 100
+DT = 1e-2  # s
+SETTLE_PERIODS = 10
+DRIFT_BOUND_DEG = 1e-6
+TRACKING_BOUND_M = 2e-3
+BOUND_TOLERANCE = 1e-9  # rad (positions) and rad/s (velocities)
+
+
+def soak_scenario(file_name: str) -> Scenario:
+    """Return the shipped scenario, made to run PERIODS periods with step DT."""
+    scenario = load_scenario(TASKS / file_name)
+    period = scenario.trajectory.period
+    assert period is not None and round(period / DT) * DT == pytest.approx(period)
+    scenario.dt = DT
+    scenario.duration = PERIODS * period
+    return scenario
+
+
+@dataclass
+class Soak:
+    """What one long run leaves behind for the assertions (small enough to pickle)."""
+
+    spec: MethodSpec
+    period: float  # s
+    finite: bool
+    q_periods: np.ndarray  # (PERIODS + 1, n) rad, q at t = kT
+    q_min: np.ndarray  # (n,) rad
+    q_max: np.ndarray  # (n,) rad
+    lower: np.ndarray  # (n,) rad
+    upper: np.ndarray  # (n,) rad
+    velocity_excess: float  # rad/s, max over steps and joints of |qdot| - bound (if bounded)
+    error_after_first_period: float  # m
+    steps: int
+
+    @property
+    def drift_deg(self) -> np.ndarray:
+        """Return ||q(kT) - q((k-1)T)|| in degrees, k = 1..PERIODS."""
+        return np.rad2deg(np.linalg.norm(np.diff(self.q_periods, axis=0), axis=1))
+
+
+def soak(file_name: str, method: str) -> Soak:
+    """Run one method of one file for PERIODS periods (in a worker process)."""
+    scenario = soak_scenario(file_name)
+    spec = next(m for m in scenario.methods if m.name == method)
+    run, _ = run_method(scenario, spec, method_solvers(scenario, spec)[0])
+    per_period = round(scenario.trajectory.period / DT)
+    qdot = np.diff(run.q, axis=0) / DT
+    bound = spec.velocity_limit_scale * scenario.model.velocity_limit
+    excess = float(np.max(np.abs(qdot) - bound)) if "velocity" in spec.limits else -np.inf
+    return Soak(
+        spec=spec,
+        period=float(scenario.trajectory.period),
+        finite=bool(np.all(np.isfinite(run.q)) and np.all(np.isfinite(run.position_error))),
+        q_periods=run.q[::per_period].copy(),
+        q_min=run.q.min(axis=0),
+        q_max=run.q.max(axis=0),
+        lower=run.lower,
+        upper=run.upper,
+        velocity_excess=excess,
+        error_after_first_period=float(np.max(run.position_error[per_period:])),
+        steps=run.step_time.size,
+    )
+
+
+CASES = [(f, m.name) for f in FILES for m in load_scenario(TASKS / f).methods]
+CASE_IDS = [f"{f.removesuffix('.toml')}-{m}" for f, m in CASES]
+
+# Known gap: the daqp backend fails its second solve of a QP without constraint rows (a
+# weighted QP without limits), see test_bad_inputs.test_the_daqp_backend_solves_an_...
+DAQP_WITHOUT_CONSTRAINTS = pytest.mark.xfail(
+    strict=True, raises=SolverFailureError,
+    reason="gap: daqp_backend.py warm update with no constraint rows raises IndexError",
+)
+
+
+def _marks(file_name: str, method: str) -> list[pytest.MarkDecorator]:
+    spec = next(m for m in load_scenario(TASKS / file_name).methods if m.name == method)
+    unconstrained = spec.resolver == "weighted_qp" and not spec.limits
+    return [DAQP_WITHOUT_CONSTRAINTS] if unconstrained and spec.solver in (None, "daqp") else []
+
+
+PARAMS = [pytest.param(c, id=i, marks=_marks(*c)) for c, i in zip(CASES, CASE_IDS, strict=True)]
+
+
+@pytest.fixture(scope="module")
+def soaks(request: pytest.FixtureRequest) -> Iterator[dict[tuple[str, str], Future[Soak]]]:
+    """Start the selected soak runs in two worker processes; map case -> its future."""
+    selected = [
+        item.callspec.params["case"] for item in request.session.items
+        if item.module is request.module and hasattr(item, "callspec")
+        and "case" in item.callspec.params
+    ]
+    cases = list(dict.fromkeys(selected)) or CASES
+    # Longest first: the spatial arm has twice the steps, and QPs cost more than numpy.
+    cases.sort(key=lambda c: (c[0] != FILES[1], load_cost(c[1])))
+    workers = max(1, min(2, os.cpu_count() or 1, len(cases)))
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    futures = {case: pool.submit(soak, *case) for case in cases}
+    yield futures
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+def load_cost(method: str) -> int:
+    return 0 if method.startswith("HQP") else 1 if "QP" in method else 2
+
+
+def has_objective(spec: MethodSpec) -> bool:
+    return spec.objective != "none" or spec.posture_gain > 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", PARAMS)
+def test_a_hundred_periods_stay_finite_within_bounds_and_settle(case, soaks):
+    result = soaks[case].result()
+    spec = result.spec
+    assert result.steps == round(PERIODS * result.period / DT)
+    assert result.finite, "NaN or inf in q or in the task error"
+
+    if "position" in spec.limits or has_objective(spec):
+        below = np.max(result.lower - result.q_min)
+        above = np.max(result.q_max - result.upper)
+        assert max(below, above) <= BOUND_TOLERANCE, np.rad2deg([below, above])
+    if "velocity" in spec.limits:
+        assert result.velocity_excess <= BOUND_TOLERANCE, result.velocity_excess
+
+    drift = result.drift_deg
+    assert drift.shape == (PERIODS,)
+    if has_objective(spec) or spec.limits:
+        settled = drift[SETTLE_PERIODS:]
+        assert np.max(settled) < DRIFT_BOUND_DEG, (np.argmax(settled) + SETTLE_PERIODS, settled)
+    if has_objective(spec):
+        assert result.error_after_first_period < TRACKING_BOUND_M
+    if not has_objective(spec) and not spec.limits and case[0] == "paper_planar3.toml":
+        # The paper: free motion does not repeat. Over 100 periods it never starts to.
+        assert np.min(drift[-10:]) > 1.0, drift[-10:]
+
