@@ -2,25 +2,32 @@
 
     python benchmarks/bench_step.py [--steps 5000] [--warmup 500] [--json PATH]
         [--robots panda planar3 spatial4] [--solvers daqp proxqp quadprog osqp clarabel piqp]
+        [--resolvers projected_gradient weighted_qp hierarchical_qp] [--check-steps 20]
 
 One step is: kinematics update (Configuration.update), task Jacobian and error, QP assembly,
 solve, integration q += dt qdot.  Each resolver (projected_gradient, weighted_qp,
 hierarchical_qp; the QP ones with every solver) is driven along its scenario's trajectory, t
-advancing by dt, so the active bounds change as they do in a real run.  Per configuration:
+advancing by dt (the trajectories are periodic, so runs longer than the scenario go on around
+the curve), so the active bounds change as they do in a real run.  Per configuration:
 
-- clikqp: median and p95 over ``--steps`` steps after ``--warmup`` steps (perf_counter_ns).
+- clikqp: median and p95 (perf_counter_ns) over ``--steps`` steps from t = 0, after
+  ``--warmup`` untimed steps of the same trajectory and a rewind to q0 (solvers stay set up).
 - floor: the same step written with the least possible Python: one Pinocchio
   computeFrameJacobian + data.oMf read (closed-form numpy kinematics for the paper's arms), the
   same QP (same P, q, bounds) built with a few numpy calls into preallocated arrays, solved by the
   solver's own API with the solver object kept alive between steps.  The targets are sampled
   beforehand, so the floor pays nothing for the trajectory.
-- a breakdown of clikqp's step (instrumented second run, timing shims on the library's calls).
-- pink (only if ``import pink`` works) on the same Panda, same target, same solvers.
+- pink (Panda, daqp and proxqp, only if ``import pink`` works) on the same model and target.
+- clikqp, the floor and pink run interleaved in one loop (each keeps its own q), so that their
+  ratios hold even when the load on the machine changes during the run.
+- a breakdown of clikqp's step (instrumented second run, timing shims on the library's calls)
+  and of the floor's.
 - one 4000-step tracking run of the Panda scenario through ``clikqp.methods.run_method``.
 
-The garbage collector is paused during every timed loop (same for clikqp, floor and pink).
-This file is a benchmark, not a test: it asserts nothing that stops the run, but prints a loud
-warning when the floor and clikqp do not compute the same qdot.
+Before timing, clikqp, the floor and an exact reference (the floor's QP solved by daqp) run in
+lockstep on the same q for ``--check-steps`` steps: a loud warning says if clikqp's and the
+floor's qdot differ by more than 1e-6, and which of the two is off.  The garbage collector is
+paused during every timed loop.  This file is a benchmark, not a test.
 """
 
 from __future__ import annotations
@@ -245,24 +252,78 @@ def median_p95(ns: Array) -> tuple[float, float]:
 # ----------------------------------------------------------------------------------------------
 
 
-def time_clikqp(case: Case, resolver_name: str, solver: str, warmup: int, steps: int
-                ) -> tuple[Array, Array]:
-    """Return (per-step ns of the timed steps, final q) of one plain clikqp run."""
-    resolver, _ = make_clikqp(case, resolver_name, solver)
-    config = Configuration(case.model, case.scenario.q0)
-    q = case.scenario.q0.copy()
-    dt = case.dt
+class Stepper(Protocol):
+    """One way of running the control step, holding its own state q."""
+
+    label: str
+
+    def step(self, k: int) -> None:
+        """Run the full step k (timed)."""
+        ...
+
+    def after(self, k: int) -> None:
+        """Bookkeeping after timed step k, outside the timed window."""
+        ...
+
+    def rewind(self) -> None:
+        """Go back to the start q0 (t = 0); solver objects and warm starts stay alive."""
+        ...
+
+
+def time_interleaved(steppers: Sequence[Stepper], warmup: int, steps: int) -> list[Array]:
+    """Return the per-step ns of each stepper over the timed steps, steps run interleaved.
+
+    The warm-up runs the first `warmup` steps of the trajectory untimed; then every stepper
+    rewinds to q0 and the timed run covers steps 0 .. steps - 1 from t = 0, the run that
+    simulate() does (start transient included), with solver objects already set up.  At every
+    k each stepper runs its step k (the order alternates with k), so that clikqp, the floor and
+    pink see the same machine conditions even when the load on the machine changes.
+    """
     clock = time.perf_counter_ns
-    times = np.empty(warmup + steps, dtype=np.int64)
+    times = np.empty((len(steppers), steps), dtype=np.int64)
+    forward = list(enumerate(steppers))
+    backward = forward[::-1]
     with gc_paused():
-        for k in range(warmup + steps):
-            t = k * dt
-            start = clock()
-            config.update(q)
-            qdot = resolver.velocity(config, t, dt)
-            q += dt * qdot
-            times[k] = clock() - start
-    return times[warmup:], q
+        for k in range(warmup):
+            for stepper in steppers:
+                stepper.step(k)
+        for stepper in steppers:
+            stepper.rewind()
+        for k in range(steps):
+            for i, stepper in forward if k % 2 == 0 else backward:
+                start = clock()
+                stepper.step(k)
+                times[i, k] = clock() - start
+            for stepper in steppers:
+                stepper.after(k)
+    return list(times)
+
+
+class ClikqpStepper:
+    """clikqp's step: Configuration.update(q), resolver.velocity, q += dt qdot."""
+
+    label = "clikqp"
+
+    def __init__(self, case: Case, resolver_name: str, solver: str) -> None:
+        self.resolver, _ = make_clikqp(case, resolver_name, solver)
+        self.config = Configuration(case.model, case.scenario.q0)
+        self.q0 = case.scenario.q0
+        self.q = self.q0.copy()
+        self.dt = case.dt
+
+    def step(self, k: int) -> None:
+        """Run step k from t = k dt."""
+        dt = self.dt
+        self.config.update(self.q)
+        qdot = self.resolver.velocity(self.config, k * dt, dt)
+        self.q += dt * qdot
+
+    def after(self, k: int) -> None:
+        """Nothing to record."""
+
+    def rewind(self) -> None:
+        """Go back to q0."""
+        self.q = self.q0.copy()
 
 
 BREAKDOWN_PARTS = ("kin", "task", "traj", "bounds", "basis", "assembly", "solve", "call",
@@ -287,6 +348,7 @@ def breakdown_clikqp(case: Case, resolver_name: str, solver: str, warmup: int, s
     for k in range(warmup):  # also builds the resolver's lazily allocated buffers
         config.update(q)
         q += dt * resolver.velocity(config, k * dt, dt)
+    q = case.scenario.q0.copy()  # rewind: the timed steps are the run from t = 0
 
     watches = {name: Stopwatch() for name in ("task", "traj", "bounds", "basis", "solve", "call")}
     backends = list(getattr(resolver, "backends", [])) or (
@@ -318,8 +380,7 @@ def breakdown_clikqp(case: Case, resolver_name: str, solver: str, warmup: int, s
         traj_calls = 0
         with gc_paused():
             for i in range(steps):
-                k = warmup + i
-                t = k * dt
+                t = i * dt
                 t0 = clock()
                 config.update(q)
                 t1 = clock()
@@ -355,18 +416,36 @@ def breakdown_clikqp(case: Case, resolver_name: str, solver: str, warmup: int, s
 
 
 class PinocchioKinematics:
-    """One computeFrameJacobian (LOCAL_WORLD_ALIGNED) and a read of data.oMf[frame]."""
+    """One computeFrameJacobian (LOCAL_WORLD_ALIGNED) and a read of data.oMf[frame].
+
+    computeFrameJacobian refreshes data.oMf[frame]; when the bindings hand out live views of
+    its translation and rotation (Pinocchio 4.1 does), they are taken once and read for free.
+    """
 
     def __init__(self, arm: PinocchioArm) -> None:
         self.model = arm.model
         self.data = arm.model.createData()
         self.frame_id = arm.frame_id
+        placement = self.data.oMf[self.frame_id]
+        self.translation, self.rotation = placement.translation, placement.rotation
+        self.live = False
+        q = arm.middle + 0.3 * (arm.upper - arm.lower)
+        self(q)
+        reference = self.model.createData()
+        pin.framesForwardKinematics(self.model, reference, q)
+        expected = reference.oMf[self.frame_id]
+        self.live = bool(
+            np.allclose(self.translation, expected.translation, rtol=0.0, atol=1e-12)
+            and np.allclose(self.rotation, expected.rotation, rtol=0.0, atol=1e-12)
+        )
 
     def __call__(self, q: Array) -> tuple[Array, Array, Array]:
         """Return (position (3,), rotation (3, 3), Jacobian (6, n)) at q."""
         jacobian = pin.computeFrameJacobian(
             self.model, self.data, q, self.frame_id, LOCAL_WORLD_ALIGNED
         )
+        if self.live:
+            return self.translation, self.rotation, jacobian
         placement = self.data.oMf[self.frame_id]
         return placement.translation, placement.rotation, jacobian
 
@@ -426,9 +505,13 @@ class FloorPositionTask:
 
 
 class NativeSolver(Protocol):
-    """min 1/2 x'Px + c'x s.t. lb <= x <= ub (and A x = b), the solver object kept alive."""
+    """min 1/2 x'Px + c'x s.t. lb <= x <= ub (and A x = b), the solver object kept alive.
+
+    `inexact` counts the solves accepted with an "almost solved" status (OSQP, Clarabel).
+    """
 
     name: str
+    inexact: int
 
     def solve(
         self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None = None,
@@ -444,6 +527,7 @@ class DaqpNative:
     name = "daqp"
 
     def __init__(self) -> None:
+        self.inexact = 0
         self._model: Any = None
         self._structure = (-1, -1)
 
@@ -485,6 +569,7 @@ class ProxqpNative:
     name = "proxqp"
 
     def __init__(self) -> None:
+        self.inexact = 0
         self._qp: Any = None
         self._structure = (-1, -1)
 
@@ -519,6 +604,7 @@ class QuadprogNative:
     name = "quadprog"
 
     def __init__(self) -> None:
+        self.inexact = 0
         self._structure = (-1, -1)
 
     def solve(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None = None,
@@ -575,6 +661,7 @@ class OsqpNative:
     name = "osqp"
 
     def __init__(self) -> None:
+        self.inexact = 0
         settings = dict(SOLVER_SETTINGS["osqp"])
         self._raise_error = bool(settings.pop("raise_error", False))
         settings["verbose"] = False
@@ -615,7 +702,9 @@ class OsqpNative:
         else:
             self._solver.update(Px=px, q=c, l=lower, u=upper)
         result = self._solver.solve(raise_error=self._raise_error)
-        if result.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
+        if result.info.status_val == osqp.SolverStatus.OSQP_SOLVED_INACCURATE:
+            self.inexact += 1  # kept: the floor is for timing; the count is reported
+        elif result.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
             raise FloorSolveError(f"osqp status {result.info.status}")
         return result.x
 
@@ -626,6 +715,7 @@ class ClarabelNative:
     name = "clarabel"
 
     def __init__(self) -> None:
+        self.inexact = 0
         settings = clarabel.DefaultSettings()
         settings.verbose = False
         for key, value in SOLVER_SETTINGS["clarabel"].items():
@@ -666,7 +756,9 @@ class ClarabelNative:
         else:
             self._solver.update(P=px, q=c, b=rhs)
         solution = self._solver.solve()
-        if solution.status != clarabel.SolverStatus.Solved:
+        if solution.status == clarabel.SolverStatus.AlmostSolved:
+            self.inexact += 1  # kept: the floor is for timing; the count is reported
+        elif solution.status != clarabel.SolverStatus.Solved:
             raise FloorSolveError(f"clarabel status {solution.status}")
         return np.array(solution.x)
 
@@ -677,6 +769,7 @@ class PiqpNative:
     name = "piqp"
 
     def __init__(self) -> None:
+        self.inexact = 0
         self._solver: Any = None
         self._structure = (-1, -1)
 
@@ -896,42 +989,49 @@ class Floor:
         return self.resolver.velocity(q, jacobian, v)
 
 
-@dataclass
-class FloorRun:
-    """One timed floor run: per-step ns, final q and the share of steps with active bounds."""
+class FloorStepper:
+    """The floor's step, plus (untimed) statistics of the active bounds along the run."""
 
-    times: Array
-    q: Array
-    active_share: float
-    active_changes: int
+    label = "floor"
 
+    def __init__(self, case: Case, resolver_name: str, solver: str) -> None:
+        self.floor = Floor(case, resolver_name, solver)
+        self.q0 = case.scenario.q0
+        self.dt = case.dt
+        self.rewind()
 
-def time_floor(case: Case, resolver_name: str, solver: str, warmup: int, steps: int) -> FloorRun:
-    """Return the timed floor run of one configuration."""
-    floor = Floor(case, resolver_name, solver)
-    resolver = floor.resolver
-    q = case.scenario.q0.copy()
-    dt = case.dt
-    clock = time.perf_counter_ns
-    times = np.empty(warmup + steps, dtype=np.int64)
-    active_steps = changes = 0
-    previous: bytes = b""
-    with gc_paused():
-        for k in range(warmup + steps):
-            start = clock()
-            qdot = floor.step(q, k)
-            q += dt * qdot
-            times[k] = clock() - start
-            if resolver.lb is not None and k >= warmup:  # outside the timed window
-                mask = ((qdot - resolver.lb) < ACTIVE_TOLERANCE) | (
-                    (resolver.ub - qdot) < ACTIVE_TOLERANCE
-                )
-                active_steps += bool(mask.any())
-                key = mask.tobytes()
-                changes += k > warmup and key != previous
-                previous = key
-    share = active_steps / steps if resolver.lb is not None else float("nan")
-    return FloorRun(times[warmup:], q, share, changes)
+    def rewind(self) -> None:
+        """Go back to q0 and clear the statistics."""
+        self.q = self.q0.copy()
+        self.qdot = np.zeros_like(self.q)
+        self.active_steps = 0
+        self.active_changes = 0
+        self.timed_steps = 0
+        self._previous = b""
+
+    def step(self, k: int) -> None:
+        """Run step k from t = k dt."""
+        self.qdot = self.floor.step(self.q, k)
+        self.q += self.dt * self.qdot
+
+    def after(self, k: int) -> None:
+        """Count the timed steps with an active bound and the changes of the active set."""
+        resolver = self.floor.resolver
+        if resolver.lb is None:
+            return
+        mask = ((self.qdot - resolver.lb) < ACTIVE_TOLERANCE) | (
+            (resolver.ub - self.qdot) < ACTIVE_TOLERANCE
+        )
+        key = mask.tobytes()
+        self.active_steps += bool(mask.any())
+        self.active_changes += self.timed_steps > 0 and key != self._previous
+        self.timed_steps += 1
+        self._previous = key
+
+    @property
+    def active_share(self) -> float:
+        """Return the share of timed steps with at least one active bound (NaN: no bounds)."""
+        return self.active_steps / self.timed_steps if self.timed_steps else float("nan")
 
 
 def breakdown_floor(case: Case, resolver_name: str, solver: str, warmup: int, steps: int
@@ -946,7 +1046,11 @@ def breakdown_floor(case: Case, resolver_name: str, solver: str, warmup: int, st
     clock = time.perf_counter_ns
     kin, build, solve = np.empty(steps), np.empty(steps), np.empty(steps)
     with gc_paused():
-        for k in range(warmup + steps):
+        for k in range(warmup):
+            q += dt * floor.step(q, k)
+        q = case.scenario.q0.copy()  # rewind: the timed steps are the run from t = 0
+        watch.take()
+        for k in range(steps):
             t0 = clock()
             p, rotation, jacobian = floor.kinematics(q)
             t1 = clock()
@@ -955,31 +1059,67 @@ def breakdown_floor(case: Case, resolver_name: str, solver: str, warmup: int, st
             t2 = clock()
             q += dt * qdot
             solve_ns, _ = watch.take()
-            if k >= warmup:
-                i = k - warmup
-                kin[i], build[i], solve[i] = t1 - t0, t2 - t1 - solve_ns, solve_ns
+            kin[k], build[k], solve[k] = t1 - t0, t2 - t1 - solve_ns, solve_ns
     result = {"floor_kin_us": float(np.median(kin)) / 1e3,
               "floor_build_us": float(np.median(build)) / 1e3}
     result["floor_solve_us"] = float(np.median(solve)) / 1e3 if floor.natives else float("nan")
     return result
 
 
-def check_agreement(case: Case, resolver_name: str, solver: str, steps: int) -> float:
-    """Return max_k |qdot_clikqp - qdot_floor|_inf / max(1, |qdot|_inf), lockstep at the same q."""
+@dataclass(frozen=True)
+class Agreement:
+    """Worst relative qdot differences (inf-norm / max(1, |qdot|)) over the checked steps."""
+
+    clikqp_vs_floor: float
+    clikqp_vs_exact: float  # exact: the floor's QP solved by daqp (active set); NaN for PG
+    floor_vs_exact: float
+
+    @property
+    def ok(self) -> bool:
+        """Return whether the floor and clikqp computed the same qdot."""
+        return bool(self.clikqp_vs_floor <= CHECK_TOLERANCE)
+
+    def verdict(self) -> str:
+        """Return which side a disagreement comes from, judged against the exact solution."""
+        clikqp, floor = self.clikqp_vs_exact, self.floor_vs_exact
+        if not np.isfinite(clikqp):
+            return "the floor does NOT measure the same problem"
+        if clikqp > 10.0 * floor:
+            return "clikqp's solution is the inaccurate one (the floor solves the same QP)"
+        if floor > 10.0 * clikqp:
+            return "the floor's solution is the inaccurate one"
+        if min(clikqp, floor) > CHECK_TOLERANCE:
+            return ("both are off the exact solution by similar amounts: the solver's accuracy "
+                    "at these settings, not a different problem")
+        return "the floor does NOT measure the same problem"
+
+
+def check_agreement(case: Case, resolver_name: str, solver: str, steps: int) -> Agreement:
+    """Return how far clikqp's, the floor's and the exact qdot are apart, lockstep at the same q.
+
+    All three see the same q_k at every step (clikqp's trajectory), so any difference is the
+    problem or the solver's accuracy, not drift.
+    """
     resolver, _ = make_clikqp(case, resolver_name, solver)
     floor = Floor(case, resolver_name, solver)
+    exact = Floor(case, resolver_name, "daqp") if resolver_name != "projected_gradient" else None
     config = Configuration(case.model, case.scenario.q0)
     q = case.scenario.q0.copy()
     dt = case.dt
-    worst = 0.0
+    worst = np.zeros(3)
     for k in range(steps):
         config.update(q)
         qdot = np.array(resolver.velocity(config, k * dt, dt))
         qdot_floor = np.array(floor.step(q, k))
+        qdot_exact = np.array(exact.step(q, k)) if exact is not None else qdot_floor
         scale = max(1.0, float(np.max(np.abs(qdot))))
-        worst = max(worst, float(np.max(np.abs(qdot - qdot_floor))) / scale)
+        for i, (a, b) in enumerate(((qdot, qdot_floor), (qdot, qdot_exact),
+                                    (qdot_floor, qdot_exact))):
+            worst[i] = max(worst[i], float(np.max(np.abs(a - b))) / scale)
         q += dt * qdot
-    return worst
+    if exact is None:
+        return Agreement(float(worst[0]), float("nan"), float("nan"))
+    return Agreement(*map(float, worst))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -999,46 +1139,66 @@ def pink_version() -> str | None:
 PINK_POSTURE_COST = 1e-3  # [cost]/rad, target: the middle of the joint ranges
 
 
-def time_pink(case: Case, solver: str, warmup: int, steps: int) -> tuple[Array, float]:
-    """Return (per-step ns, max position error m) of pink on the Panda case.
+class PinkStepper:
+    """pink's step on the Panda case.
 
     One step: configuration.update(q), frame_task.set_target(pose at t + dt), solve_ik with
     FrameTask (position and orientation cost 1, gain 1) + PostureTask (cost 1e-3, target the
     joint-range middle), ConfigurationLimit (gain 1, as clikqp's position bounds) and
     VelocityLimit, then q += v dt.  Solver settings: clikqp's SOLVER_SETTINGS[solver].
     """
-    import pink
-    from pink.limits import ConfigurationLimit, VelocityLimit
-    from pink.tasks import FrameTask, PostureTask
 
-    arm = case.model
-    assert isinstance(arm, PinocchioArm)
-    model = pin.Model(arm.model)  # pink attaches attributes to the model: give it its own copy
-    configuration = pink.Configuration(model, model.createData(), case.scenario.q0)
-    frame_task = FrameTask(arm.end_frame, position_cost=1.0, orientation_cost=1.0)
-    posture_task = PostureTask(cost=PINK_POSTURE_COST)
-    posture_task.set_target(arm.middle)
-    tasks = [frame_task, posture_task]
-    limits = [ConfigurationLimit(model, config_limit_gain=1.0), VelocityLimit(model)]
-    settings = dict(SOLVER_SETTINGS[solver])
-    targets, dt = case.targets, case.dt
-    frame_id = model.getFrameId(arm.end_frame)
-    q = case.scenario.q0.copy()
-    clock = time.perf_counter_ns
-    times = np.empty(warmup + steps, dtype=np.int64)
-    worst = 0.0
-    with gc_paused():
-        for k in range(warmup + steps):
-            start = clock()
-            configuration.update(q)
-            frame_task.set_target(pin.SE3(targets.rotation[k + 1], targets.position[k + 1]))
-            v = pink.solve_ik(configuration, tasks, dt, solver=solver, limits=limits, **settings)
-            q += dt * v
-            times[k] = clock() - start
-            if k >= warmup:  # outside the timed window: tracking error at step k
-                error = configuration.data.oMf[frame_id].translation - targets.position[k]
-                worst = max(worst, float(np.linalg.norm(error)))
-    return times[warmup:], worst
+    label = "pink"
+
+    def __init__(self, case: Case, solver: str) -> None:
+        import pink
+        from pink.limits import ConfigurationLimit, VelocityLimit
+        from pink.tasks import FrameTask, PostureTask
+
+        arm = case.model
+        if not isinstance(arm, PinocchioArm):
+            raise TypeError("pink needs a Pinocchio model")
+        model = pin.Model(arm.model)  # pink attaches attributes to its model: give it a copy
+        self.solve_ik = pink.solve_ik
+        self.configuration = pink.Configuration(model, model.createData(), case.scenario.q0)
+        self.frame_task = FrameTask(arm.end_frame, position_cost=1.0, orientation_cost=1.0)
+        posture_task = PostureTask(cost=PINK_POSTURE_COST)
+        posture_task.set_target(arm.middle)
+        self.tasks = [self.frame_task, posture_task]
+        self.limits = [ConfigurationLimit(model, config_limit_gain=1.0), VelocityLimit(model)]
+        self.solver = solver
+        self.settings = dict(SOLVER_SETTINGS[solver])
+        self.targets, self.dt = case.targets, case.dt
+        self.frame_id = model.getFrameId(arm.end_frame)
+        self.q0 = case.scenario.q0
+        self.error: str | None = None
+        self.rewind()
+
+    def rewind(self) -> None:
+        """Go back to q0 and clear the tracking error."""
+        self.q = self.q0.copy()
+        self.max_error = 0.0
+
+    def step(self, k: int) -> None:
+        """Run step k: track the target pose of step k + 1."""
+        if self.error is not None:
+            return
+        targets = self.targets
+        try:
+            self.configuration.update(self.q)
+            self.frame_task.set_target(pin.SE3(targets.rotation[k + 1], targets.position[k + 1]))
+            v = self.solve_ik(self.configuration, self.tasks, self.dt, solver=self.solver,
+                              limits=self.limits, **self.settings)
+            self.q += self.dt * v
+        except Exception as exc:  # pink's failure is reported, the other steppers go on
+            self.error = f"{type(exc).__name__}: {exc}"
+
+    def after(self, k: int) -> None:
+        """Record the position error at step k (the configuration was updated at q_k)."""
+        if self.error is None:
+            placement = self.configuration.data.oMf[self.frame_id]
+            error = float(np.linalg.norm(placement.translation - self.targets.position[k]))
+            self.max_error = max(self.max_error, error)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1079,11 +1239,11 @@ def machine_lines() -> list[str]:
     ]
 
 
-def fmt(value: float | None, digits: int = 1) -> str:
-    """Return a number for a table cell, '-' for None or NaN."""
+def fmt(value: float | None, digits: int | None = 1) -> str:
+    """Return a number for a table cell ('-' for None or NaN); digits None: scientific."""
     if value is None or (isinstance(value, float) and not np.isfinite(value)):
         return "-"
-    return f"{value:.{digits}f}"
+    return f"{value:.0e}" if digits is None else f"{value:.{digits}f}"
 
 
 def print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
@@ -1100,6 +1260,18 @@ def print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
         print(line(row))
 
 
+def json_ready(record: dict[str, Any]) -> dict[str, Any]:
+    """Return the record with numpy scalars as Python numbers and NaN as null."""
+    ready: dict[str, Any] = {}
+    for key, value in record.items():
+        if isinstance(value, np.generic):
+            value = value.item()
+        if isinstance(value, float) and not np.isfinite(value):
+            value = None
+        ready[key] = value
+    return ready
+
+
 def warn_loudly(message: str) -> None:
     """Print a warning that cannot be missed."""
     bar = "!" * 100
@@ -1112,53 +1284,95 @@ def warn_loudly(message: str) -> None:
 
 
 def run_configuration(case: Case, resolver_name: str, solver: str, args: argparse.Namespace,
-                      pink_us: dict[str, float]) -> dict[str, Any]:
-    """Return the record of one robot, resolver and solver."""
+                      with_pink: bool) -> dict[str, Any]:
+    """Return the record of one robot, resolver and solver (pink alongside if `with_pink`)."""
     record: dict[str, Any] = {"robot": case.robot, "resolver": resolver_name, "solver": solver}
+    label = f"  {resolver_name:<18} {solver:<8}"
     try:
-        difference = check_agreement(case, resolver_name, solver, args.check_steps)
-        record["check_max_diff"] = difference
-        record["check_ok"] = difference <= CHECK_TOLERANCE
-        if not record["check_ok"]:
-            warn_loudly(
-                f"{case.robot} {resolver_name} {solver}: floor and clikqp qdot differ by "
-                f"{difference:.3g} (> {CHECK_TOLERANCE:g}) within the first {args.check_steps} "
-                "steps: the floor does NOT measure the same problem"
-            )
-        times, q_clikqp = time_clikqp(case, resolver_name, solver, args.warmup, args.steps)
-        floor = time_floor(case, resolver_name, solver, args.warmup, args.steps)
+        agreement = check_agreement(case, resolver_name, solver, args.check_steps)
+    except (ClikqpError, FloorSolveError, ValueError) as exc:
+        record["error"] = f"{type(exc).__name__}: {exc}"
+        print(f"{label} FAILED: {record['error']}", flush=True)
+        return floor_only(case, resolver_name, solver, args, record)
+    record.update(
+        check_max_diff=agreement.clikqp_vs_floor, check_ok=agreement.ok,
+        check_clikqp_vs_exact=agreement.clikqp_vs_exact,
+        check_floor_vs_exact=agreement.floor_vs_exact,
+    )
+    if not agreement.ok:
+        warn_loudly(
+            f"{case.robot} {resolver_name} {solver}: floor and clikqp qdot differ by "
+            f"{agreement.clikqp_vs_floor:.3g} (> {CHECK_TOLERANCE:g}) within the first "
+            f"{args.check_steps} steps; against the exact (daqp) solution of the same QP: "
+            f"clikqp {agreement.clikqp_vs_exact:.3g}, floor {agreement.floor_vs_exact:.3g}: "
+            + agreement.verdict()
+        )
+    clikqp = ClikqpStepper(case, resolver_name, solver)
+    floor = FloorStepper(case, resolver_name, solver)
+    steppers: list[Stepper] = [clikqp, floor]
+    pink = PinkStepper(case, solver) if with_pink else None
+    if pink is not None:
+        steppers.append(pink)
+    try:
+        times = time_interleaved(steppers, args.warmup, args.steps)
         parts = breakdown_clikqp(case, resolver_name, solver, args.warmup, args.steps)
         floor_parts = breakdown_floor(case, resolver_name, solver, args.warmup, args.steps)
     except (ClikqpError, FloorSolveError, ValueError) as exc:
-        print(f"  {resolver_name} {solver}: FAILED: {type(exc).__name__}: {exc}", flush=True)
-        record["error"] = f"{type(exc).__name__}: {exc}"
+        record["error"] = f"during the timed run: {type(exc).__name__}: {exc}"
+        print(f"{label} FAILED {record['error']}", flush=True)
         return record
-    step, step_p95 = median_p95(times)
-    floor_us, floor_p95 = median_p95(floor.times)
+    record["floor_inexact_solves"] = sum(n.inexact for n in floor.floor.natives)
+    step, step_p95 = median_p95(times[0])
+    floor_us, floor_p95 = median_p95(times[1])
     record.update(
         step_us=step, step_p95_us=step_p95, floor_us=floor_us, floor_p95_us=floor_p95,
         ratio_to_floor=step / floor_us,
-        final_q_drift=float(np.max(np.abs(q_clikqp - floor.q))),
+        final_q_drift=float(np.max(np.abs(clikqp.q - floor.q))),
         active_share=floor.active_share, active_set_changes=floor.active_changes,
     )
-    if case.robot == "panda" and solver in pink_us:
-        record["pink_us"] = pink_us[solver]
-        record["speedup_vs_pink"] = pink_us[solver] / step
+    line = f"{label} clikqp {step:7.1f} us  floor {floor_us:6.1f} us  ratio {step / floor_us:5.2f}"
+    if record["floor_inexact_solves"]:
+        line += f"  (floor: {record['floor_inexact_solves']} almost-solved steps kept)"
+    if pink is not None and pink.error is None:
+        pink_us, pink_p95 = median_p95(times[2])
+        record.update(pink_us=pink_us, pink_p95_us=pink_p95, speedup_vs_pink=pink_us / step,
+                      pink_max_position_error_m=pink.max_error)
+        line += f"  pink {pink_us:6.1f} us (max position error {pink.max_error * 1e6:.1f} um)"
+    elif pink is not None:
+        record["pink_error"] = pink.error
+        line += f"  pink FAILED: {pink.error}"
     record.update(parts)
     record.update(floor_parts)
-    print(f"  {resolver_name:<18} {solver:<8} clikqp {step:7.1f} us  floor {floor_us:6.1f} us  "
-          f"ratio {step / floor_us:4.2f}", flush=True)
+    print(line, flush=True)
     return record
 
 
-def print_robot(case: Case, records: Sequence[dict[str, Any]], has_pink: bool) -> None:
+def floor_only(case: Case, resolver_name: str, solver: str, args: argparse.Namespace,
+               record: dict[str, Any]) -> dict[str, Any]:
+    """Add the floor's time alone to the record of a configuration clikqp failed on."""
+    try:
+        floor = FloorStepper(case, resolver_name, solver)
+        floor_times = time_interleaved([floor], args.warmup, args.steps)[0]
+    except FloorSolveError as exc:
+        record["floor_error"] = f"{type(exc).__name__}: {exc}"
+        print(f"{'':30} floor FAILED too: {record['floor_error']}", flush=True)
+        return record
+    record["floor_us"], record["floor_p95_us"] = median_p95(floor_times)
+    record["floor_inexact_solves"] = inexact = sum(n.inexact for n in floor.floor.natives)
+    note = f" ({inexact} almost-solved steps kept)" if inexact else ""
+    print(f"{'':30} floor alone {record['floor_us']:6.1f} us{note}", flush=True)
+    return record
+
+
+def print_robot(case: Case, records: Sequence[dict[str, Any]]) -> None:
     """Print the timing table and the breakdown table of one robot."""
     done = [r for r in records if "step_us" in r]
-    print(f"\n{case.describe()}")
+    has_pink = any("pink_us" in r for r in done)
+    print(f"\n{case.robot}: clikqp, floor and pink steps interleaved in one loop")
     header = ["resolver", "solver", "clikqp med", "p95", "floor med", "p95", "ratio"]
     if has_pink:
         header += ["pink med", "vs pink"]
-    header += ["active %", "AS changes", "q drift", "check"]
+    header += ["active %", "AS changes", "q drift", "check", "clikqp err", "floor err"]
     rows = []
     for r in done:
         row = [r["resolver"], r["solver"], fmt(r["step_us"]), fmt(r["step_p95_us"]),
@@ -1168,9 +1382,13 @@ def print_robot(case: Case, records: Sequence[dict[str, Any]], has_pink: bool) -
                     fmt(r.get("speedup_vs_pink"), 2) + "x" if "speedup_vs_pink" in r else "-"]
         row += [fmt(100.0 * r["active_share"]), str(r["active_set_changes"]),
                 f"{r['final_q_drift']:.1e}",
-                f"{'ok' if r['check_ok'] else 'MISMATCH'} {r['check_max_diff']:.0e}"]
+                f"{'ok' if r['check_ok'] else 'MISMATCH'} {r['check_max_diff']:.0e}",
+                fmt(r["check_clikqp_vs_exact"], None), fmt(r["check_floor_vs_exact"], None)]
         rows.append(row)
-    print("times in us per step (median, p95); ratio = clikqp / floor")
+    print("times in us per step (median, p95); ratio = clikqp / floor; active % = timed steps "
+          "with a bound active (floor's qdot), AS changes = active-set changes; q drift = "
+          "|q_clikqp - q_floor| at the end; check = clikqp vs floor qdot over the first steps, "
+          "clikqp/floor err = vs the exact (daqp) solution of the same QP")
     print_table(header, rows)
     print("\nbreakdown of clikqp's step (medians of an instrumented run, us; shims add ~0.2 us "
           "per wrapped call)")
@@ -1196,7 +1414,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     """Return the command-line options."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=5000, help="timed steps per configuration")
-    parser.add_argument("--warmup", type=int, default=500, help="untimed steps before them (>= 1)")
+    parser.add_argument("--warmup", type=int, default=500,
+                        help="untimed steps first (>= 1); then back to q0 for the timed run")
     parser.add_argument("--json", type=Path, default=None, help="write the records here")
     parser.add_argument("--robots", nargs="+", choices=tuple(SCENARIOS), default=list(SCENARIOS))
     parser.add_argument("--solvers", nargs="+", choices=SOLVERS, default=list(SOLVERS))
@@ -1222,31 +1441,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"solvers not installed, skipped: {', '.join(skipped)}")
     version = pink_version()
     print(f"pink: {version if version else 'not importable, comparison skipped'}")
-    print(f"{args.steps} timed steps after {args.warmup} warm-up steps per configuration, "
-          f"t advancing by dt along each scenario's (periodic) trajectory; GC paused while timing")
-    count = args.warmup + args.steps + 2
+    print(f"per configuration: {args.warmup} untimed warm-up steps, then back to q0 and "
+          f"{args.steps} timed steps from t = 0, t advancing by dt along the scenario's "
+          "(periodic) trajectory; GC paused while timing")
+    count = max(args.warmup, args.steps) + 2
     records: list[dict[str, Any]] = []
     for robot in args.robots:
         case = load_case(robot, count)
-        pink_us: dict[str, float] = {}
-        if robot == "panda" and version:
-            for solver in [s for s in solvers if s in PINK_SOLVERS]:
-                try:
-                    times, worst = time_pink(case, solver, args.warmup, args.steps)
-                except Exception as exc:
-                    print(f"  pink {solver}: FAILED: {type(exc).__name__}: {exc}")
-                    continue
-                pink_us[solver] = median_p95(times)[0]
-                print(f"  pink {solver:<8} {pink_us[solver]:7.1f} us (p95 "
-                      f"{median_p95(times)[1]:.1f}); max position error {worst * 1e3:.2f} mm",
-                      flush=True)
+        print(f"\n{case.describe()}", flush=True)
         robot_records = []
         for resolver_name in args.resolvers:
             for solver in ([NUMPY] if resolver_name == "projected_gradient" else solvers):
+                with_pink = bool(version) and robot == "panda" and solver in PINK_SOLVERS
                 robot_records.append(
-                    run_configuration(case, resolver_name, solver, args, pink_us)
+                    run_configuration(case, resolver_name, solver, args, with_pink)
                 )
-        print_robot(case, robot_records, bool(pink_us))
+        print_robot(case, robot_records)
         records += robot_records
     if "panda" in args.robots and version:
         print(
@@ -1261,9 +1471,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "panda" in args.robots:
         full_run()
     failures = [r for r in records if "error" in r or not r.get("check_ok", True)]
+    for r in records:
+        if "error" in r:
+            floor = (f"; floor alone {r['floor_us']:.1f} us" if "floor_us" in r
+                     else f"; floor failed too: {r['floor_error']}" if "floor_error" in r
+                     else "")
+            print(f"clikqp failed: {r['robot']} {r['resolver']} {r['solver']}: {r['error']}"
+                  + floor)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(records, indent=2) + "\n")
+        args.json.write_text(json.dumps([json_ready(r) for r in records], indent=2) + "\n")
         print(f"\nwrote {len(records)} records to {args.json}")
     if failures:
         warn_loudly(f"{len(failures)} configuration(s) failed or mismatched the floor: "

@@ -260,12 +260,6 @@ BAD_FILES = [
             SolverNotAvailableError),
     BadFile(row('unknown solver for the file: solvers = ["nope"]'),
             (('solvers = ["daqp"]', 'solvers = ["nope"]'),), SolverNotAvailableError),
-    BadFile(row("infeasible QP: start 5 deg outside, outside_limits = 'recover', "
-                "180 deg/s velocity bound"),
-            (("q = [180, -90, -90]", 'q = [180, -165, -90]\noutside_limits = "recover"'),
-             ('name = "free"\nresolver = "projected_gradient"',
-              'name = "free"\nresolver = "weighted_qp"\nlimits = ["position", "velocity"]')),
-            InfeasibleQPError),
 ]
 
 
@@ -326,14 +320,28 @@ def test_a_bad_scenario_file_gives_one_typed_error_line_with_its_exit_code(
         assert f"{path}: field '{error.field}'" in line
 
 
-def test_an_infeasible_start_names_the_step_time_and_joint(tmp_path):
-    case = next(c for c in BAD_FILES if c.error is InfeasibleQPError)
-    path = tmp_path / "bad.toml"
-    path.write_text(scenario_text(case))
-    with pytest.raises(InfeasibleQPError) as info:
-        run_library(path)
-    assert info.value.step == 0 and info.value.time == 0.0
-    assert str(info.value).startswith("step 0, t=0 s: ") and "q2" in str(info.value)
+RECOVER_START = row("start 5 deg outside the limits with outside_limits = 'recover' and "
+                    "hard bounds (180 deg/s)")
+
+
+def test_a_start_outside_limits_in_recover_mode_comes_back_at_the_velocity_limit(tmp_path):
+    path = tmp_path / "recover.toml"
+    path.write_text(BASE.replace(
+        "q = [180, -90, -90]", 'q = [180, -165, -90]\noutside_limits = "recover"', 1
+    ))
+    scenario = load_scenario(path)
+    spec = next(m for m in scenario.methods if m.name == "WQP OM A + bounds")
+    run, metrics = run_method(scenario, spec, "daqp")
+    relaxed = [e for e in run.events if e["kind"] == "relaxed_bounds"]
+    record(RECOVER_START, "runs", f"{len(relaxed)} 'relaxed_bounds' events (q2) in the "
+           "results, then the bounds hold")
+    # 5 deg at 180 deg/s: 28 steps of 1 ms at the velocity limit, one event each.
+    assert [e["step"] for e in relaxed] == list(range(len(relaxed))) and len(relaxed) >= 27
+    assert all(e["joints"] == ["q2"] for e in relaxed)
+    inside = np.flatnonzero(run.q[:, 1] >= scenario.model.lower[1])[0]
+    np.testing.assert_allclose(np.diff(run.q[: inside + 1, 1]), np.deg2rad(180.0) * 1e-3)
+    assert np.all(run.q[inside:, 1] >= scenario.model.lower[1] - 1e-9)
+    assert metrics["events"] == run.events
 
 
 def test_an_unknown_solver_lists_the_installed_ones(tmp_path):
@@ -749,19 +757,26 @@ def test_velocity_limits_must_be_positive():
 # Solvers: infeasible steps, failures, missing solvers
 # ----------------------------------------------------------------------------------------------
 
-INFEASIBLE_LIBRARY = row("simulate from q2 5 deg below its limit with 180 deg/s bounds")
+INFEASIBLE_LIBRARY = row("simulate(allow_start_outside_limits=True) from q2 5 deg below its "
+                         "limit, 180 deg/s bounds, relax_bounds off")
+START_OUTSIDE_LIBRARY = row("simulate from q2 5 deg below its limit")
 
 
 def test_an_infeasible_step_raises_with_the_step_time_and_conflicting_joint():
+    """Bounds conflict only outside the limits: allowed there, without relaxation."""
     arm = planar_arm(np.deg2rad([180.0] * 3).tolist())
     task = PositionTask(ELLIPSE, axes=("x", "y"), gain=100.0)
     limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(arm.velocity_limit)]
     q0 = np.deg2rad([180.0, -165.0, -90.0])
     with pytest.raises(InfeasibleQPError) as info:
-        simulate(arm, WeightedQP([task], limits=limits), q0, task, duration=0.1, dt=1e-3)
+        simulate(arm, WeightedQP([task], limits=limits), q0, task, duration=0.1, dt=1e-3,
+                 allow_start_outside_limits=True)
     record(INFEASIBLE_LIBRARY, info.value)
     assert info.value.step == 0 and info.value.exit_code == 6
     assert "q2" in str(info.value) and "conflict" in str(info.value)
+    expect_error(START_OUTSIDE_LIBRARY, StartOutsideLimitsError, lambda: simulate(
+        arm, WeightedQP([task], limits=limits), q0, task, duration=0.1, dt=1e-3
+    ))
 
 
 def weighted_qp(solver: str = "daqp") -> tuple[PlanarArm, PositionTask, WeightedQP]:
@@ -1018,12 +1033,28 @@ def test_a_daqp_run_with_every_solve_failing_matches_the_quadprog_run(monkeypatc
     assert {e["kind"] for e in resolver.events} == {"fallback_solver"}
 
 
+def test_the_wrapped_resolvers_own_events_are_not_lost_behind_the_wrapper():
+    arm = planar_arm(np.deg2rad([180.0] * 3).tolist())
+    task = PositionTask(ELLIPSE, axes=("x", "y"), gain=100.0)
+    limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(arm.velocity_limit)]
+    q0 = np.deg2rad([180.0, -165.0, -90.0])
+
+    def run_with(resolver: Resolver):
+        return simulate(arm, resolver, q0, task, duration=0.05, dt=1e-3,
+                        allow_start_outside_limits=True)
+
+    bare = run_with(WeightedQP([task], limits=limits, relax_bounds=True))
+    wrapped = run_with(FallbackResolver(
+        WeightedQP([task], limits=limits, relax_bounds=True), mode="hold"
+    ))
+    assert len(bare.events) > 20 and {e["kind"] for e in bare.events} == {"relaxed_bounds"}
+    assert wrapped.events == bare.events
+    np.testing.assert_array_equal(wrapped.q, bare.q)
+
+
 ON_FAILURE_HOLD = row('on_failure = "hold" in a scenario, every QP solve failing')
 
 
-@pytest.mark.xfail(strict=True, reason="gap: methods.build_resolver ignores on_failure; "
-                   "simulate/metrics do not carry the resolver's events",
-                   raises=(ClikqpError, AssertionError, KeyError))
 def test_a_scenario_on_failure_policy_wraps_the_resolver_and_reports_events(
     tmp_path, monkeypatch
 ):
@@ -1043,7 +1074,11 @@ def test_a_scenario_on_failure_policy_wraps_the_resolver_and_reports_events(
     except ClikqpError as exc:
         record(ON_FAILURE_HOLD, exc)
         raise
-    record(ON_FAILURE_HOLD, "runs", f"{len(metrics.get('events') or [])} events in the metrics")
-    assert len(run.events) == 50 and len(metrics["events"]) == 50
-    assert all(event["kind"] == "hold" for event in run.events)
+    record(ON_FAILURE_HOLD, "runs, holding q0",
+           f"{len(metrics['events'])} 'hold' events in the results, one per step")
+    assert len(run.events) == 50 and metrics["events"] == run.events
+    assert [e["step"] for e in run.events] == list(range(50))
+    assert all(e["kind"] == "hold" and e["error_type"] == "SolverFailureError"
+               for e in run.events)
+    np.testing.assert_array_equal(run.q, np.broadcast_to(scenario.q0, run.q.shape))
 

@@ -6,8 +6,6 @@ import csv
 import json
 from pathlib import Path
 
-import pytest
-
 from clikqp.cli import main
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
@@ -25,7 +23,7 @@ RECORD_KEYS = {
 
 
 def table_rows(stdout: str, methods: list[str]) -> dict[str, list[str]]:
-    """Return, for each method, the printed table lines that start with its name."""
+    """Return, for each method, the table lines that start with its name and a column gap."""
     lines = stdout.splitlines()
     return {m: [line for line in lines if line.startswith(m + "  ")] for m in methods}
 
@@ -37,7 +35,6 @@ def test_run_prints_one_row_per_method_and_writes_metrics_and_figures(tmp_path, 
     assert code == 0, captured.err
     assert captured.err == ""
     rows = table_rows(captured.out, RUN_METHODS)
-    # "OM A" is a prefix of no other selected name followed by two spaces, so one line each.
     assert all(len(found) == 1 for found in rows.values()), rows
     records = json.loads((out / "metrics.json").read_text())
     assert isinstance(records, list)
@@ -71,8 +68,8 @@ def test_run_rejects_a_method_the_file_does_not_list(tmp_path, capsys):
     assert "nope" in err
 
 
-@pytest.mark.parametrize("solvers", [["daqp", "quadprog"]])
-def test_bench_writes_one_record_per_scenario_method_and_solver(tmp_path, capsys, solvers):
+def test_bench_writes_one_record_per_scenario_method_and_solver(tmp_path, capsys):
+    solvers = ["daqp", "quadprog"]
     out = tmp_path / "bench"
     code = main([
         "bench", str(PLANAR), str(SPATIAL), "--solvers", *solvers, "--no-plots", "--quiet",

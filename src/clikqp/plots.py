@@ -91,6 +91,11 @@ def plot_tracking(runs: dict[str, RunResult], path: Path) -> Path:
     path_ax.set_xlabel(f"{labels[a]} (m)")
     path_ax.set_ylabel(f"{labels[b]} (m)")
     path_ax.set_title("End-frame path")
+    # The start is often exact (error 0): scale the axis to the errors after it.
+    later = np.concatenate([run.position_error[1:] for run in runs.values()])
+    later = later[np.isfinite(later) & (later > 0)]
+    if later.size:
+        error_ax.set_ylim(bottom=max(0.3 * later.min(), 1e-10))
     error_ax.set_xlabel("t (s)")
     error_ax.set_ylabel("position error (m)")
     error_ax.set_title("Tracking error")

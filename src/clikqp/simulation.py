@@ -72,19 +72,17 @@ def simulate(
     t = np.arange(steps + 1) * dt
     q = np.empty((steps + 1, n))
     position = np.empty((steps + 1, 3))
-    desired = np.full((steps + 1, 3), np.nan)
-    errors = np.empty((steps + 1, 2))
+    rotation = np.empty((steps + 1, 3, 3))
     step_time = np.empty(steps)
     trajectory = getattr(primary, "trajectory", None)
     resolver.reset()
     clock = time.perf_counter
     qk = config.q.copy()
     for k in range(steps + 1):
+        # Only copies in the loop: the errors are evaluated for all samples after the run.
         q[k] = config.q
         position[k] = config.position
-        errors[k] = primary.error_norms(config, t[k])
-        if trajectory is not None:
-            desired[k] = trajectory.evaluate(t[k]).position
+        rotation[k] = config.rotation
         if k == steps:
             break
         start = clock()
@@ -100,13 +98,18 @@ def simulate(
         qk += dt * qdot
         config.update(qk)
         step_time[k] = clock() - start
+    position_error, orientation_error = primary.error_norms_many(t, position, rotation)
+    desired = (
+        trajectory.evaluate_many(t)[0] if trajectory is not None
+        else np.full((steps + 1, 3), np.nan)
+    )
     return RunResult(
         t=t,
         q=q,
         position=position,
         desired_position=desired,
-        position_error=errors[:, 0],
-        orientation_error=errors[:, 1],
+        position_error=position_error,
+        orientation_error=orientation_error,
         step_time=step_time,
         lower=model.lower.copy(),
         upper=model.upper.copy(),

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clikqp.errors import ModelInputError
-from clikqp.rotations import exp3
+from clikqp.rotations import skew
 
 
 @dataclass
@@ -37,6 +37,14 @@ class Trajectory(ABC):
     @abstractmethod
     def evaluate(self, t: float) -> Sample:
         """Return the desired pose and twist at time t (s), possibly a shared, reused object."""
+
+    def evaluate_many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return positions (N, 3) m and rotations (N, 3, 3) at the times (N,) s."""
+        positions, rotations = np.empty((len(times), 3)), np.empty((len(times), 3, 3))
+        for i, t in enumerate(times):
+            sample = self.evaluate(float(t))
+            positions[i], rotations[i] = sample.position, sample.rotation
+        return positions, rotations
 
     def sample(self, t: float) -> Sample:
         """Return an independent copy of the desired pose and twist at time t (s)."""
@@ -75,7 +83,6 @@ class ClosedCurve(Trajectory):
             self.cos[k] = _vector3(row, f"cos[{k}]")
         for k, row in enumerate(sin):
             self.sin[k] = _vector3(row, f"sin[{k}]")
-        self.k = np.arange(1, harmonics + 1, dtype=float)
         self.rotation0 = np.eye(3) if rotation is None else np.array(rotation, dtype=float)
         if self.rotation0.shape != (3, 3) or not np.allclose(
             self.rotation0 @ self.rotation0.T, np.eye(3), atol=1e-9
@@ -89,36 +96,62 @@ class ClosedCurve(Trajectory):
         self.amplitude = float(rotation_amplitude)
         if not np.isfinite(self.amplitude):
             raise ModelInputError(f"rotation_amplitude must be finite, got {rotation_amplitude}")
-        # Rows: center, cos_1..cos_K, sin_1..sin_K. One (2, 1 + 2K) coefficient matrix times
-        # this basis gives position and velocity together: the hot path is one product.
-        self._basis = np.vstack((self.center, self.cos, self.sin))
-        self._coefficients = np.zeros((2, 1 + 2 * harmonics))
-        self._coefficients[0, 0] = 1.0
-        self._both = np.empty((2, 3))
-        self._world_axis = self.rotation0 @ self.axis
+        self._basis = self._stacked_basis()
+        self._coefficients = np.empty(self._basis.shape[0])
+        self._out = np.empty(18)
         self._time = np.nan
-        self._sample = Sample(self._both[0], self._both[1], self.rotation0.copy(), np.zeros(3))
+        self._sample = _split(self._out)
+
+    def _stacked_basis(self) -> np.ndarray:
+        """Rows whose weighted sum is [p (3), pdot (3), R (9, row-major), omega (3)].
+
+        Rodrigues about a fixed unit axis: exp(a [u]x) = I + sin(a) [u]x + (1 - cos a) [u]x^2,
+        so R(t) = R0 + sin(a) R0 [u]x + (1 - cos a) R0 [u]x^2 and omega = R0 u adot.
+        """
+        harmonics = self.cos.shape[0]
+        basis = np.zeros((4 * harmonics + 5, 18))
+        basis[0, 0:3] = self.center
+        basis[1 : 1 + harmonics, 0:3] = self.cos
+        basis[1 + harmonics : 1 + 2 * harmonics, 0:3] = self.sin
+        basis[1 + 2 * harmonics : 1 + 3 * harmonics, 3:6] = self.cos
+        basis[1 + 3 * harmonics : 1 + 4 * harmonics, 3:6] = self.sin
+        cross = skew(self.axis)
+        row = 1 + 4 * harmonics
+        basis[row, 6:15] = self.rotation0.ravel()
+        basis[row + 1, 6:15] = (self.rotation0 @ cross).ravel()
+        basis[row + 2, 6:15] = (self.rotation0 @ cross @ cross).ravel()
+        basis[row + 3, 15:18] = self.rotation0 @ self.axis
+        return basis
+
+    def _coefficients_at(self, t: float) -> list[float]:
+        omega, harmonics = self.omega, self.cos.shape[0]
+        cosines = [math.cos(k * omega * t) for k in range(1, harmonics + 1)]
+        sines = [math.sin(k * omega * t) for k in range(1, harmonics + 1)]
+        rates_cos = [-k * omega * sk for k, sk in enumerate(sines, start=1)]
+        rates_sin = [k * omega * ck for k, ck in enumerate(cosines, start=1)]
+        swing = self.amplitude * math.sin(omega * t)
+        swing_rate = self.amplitude * omega * math.cos(omega * t)
+        return [1.0, *cosines, *sines, *rates_cos, *rates_sin,
+                1.0, math.sin(swing), 1.0 - math.cos(swing), swing_rate]
 
     def evaluate(self, t: float) -> Sample:
         """Return the desired pose and twist at time t (s), a reused object cached by t."""
-        if t == self._time:
-            return self._sample
-        coefficients, harmonics, omega = self._coefficients, self.k.size, self.omega
-        for k in range(1, harmonics + 1):
-            c, s = math.cos(k * omega * t), math.sin(k * omega * t)
-            coefficients[0, k], coefficients[0, harmonics + k] = c, s
-            coefficients[1, k], coefficients[1, harmonics + k] = -k * omega * s, k * omega * c
-        np.dot(coefficients, self._basis, out=self._both)
-        sample = self._sample
-        if self.amplitude != 0.0:
-            swing = self.amplitude * math.sin(omega * t)
-            np.dot(self.rotation0, exp3(self.axis * swing), out=sample.rotation)
-            np.multiply(
-                self._world_axis, self.amplitude * omega * math.cos(omega * t),
-                out=sample.angular_velocity,
-            )
-        self._time = t
-        return sample
+        if t != self._time:
+            self._coefficients[:] = self._coefficients_at(t)
+            np.dot(self._coefficients, self._basis, out=self._out)
+            self._time = t
+        return self._sample
+
+    def evaluate_many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return positions (N, 3) m and rotations (N, 3, 3) at the times (N,) s."""
+        coefficients = np.array([self._coefficients_at(float(t)) for t in times])
+        out = coefficients @ self._basis
+        return out[:, 0:3], out[:, 6:15].reshape(-1, 3, 3)
+
+
+def _split(out: np.ndarray) -> Sample:
+    """Return a Sample whose arrays are views into one (18,) buffer."""
+    return Sample(out[0:3], out[3:6], out[6:15].reshape(3, 3), out[15:18])
 
 
 def _vector3(values: object, what: str) -> np.ndarray:

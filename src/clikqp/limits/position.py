@@ -31,6 +31,14 @@ class PositionLimit(Limit):
         self.gain = float(gain)
         self._scratch = np.empty_like(self.lower)
 
+    def write(self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Set the bounds (rad/s) that keep q + qdot dt within [q_min, q_max]."""
+        scale = self.gain / dt
+        np.subtract(self.lower, config.q, out=lower)
+        lower *= scale
+        np.subtract(self.upper, config.q, out=upper)
+        upper *= scale
+
     def intersect(
         self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray
     ) -> None:

@@ -22,6 +22,11 @@ class VelocityLimit(Limit):
             raise ModelInputError(f"velocity limits must be positive (rad/s): {self.bound}")
         self._negative_bound = -self.bound
 
+    def write(self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Set the bounds (rad/s) to +- the velocity limit."""
+        lower[...] = self._negative_bound
+        upper[...] = self.bound
+
     def intersect(
         self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray
     ) -> None:

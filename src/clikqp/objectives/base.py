@@ -14,6 +14,10 @@ class Objective(ABC):
     # True when the Hessian does not depend on q, so resolvers may compute it once.
     constant_hessian: bool = False
 
+    def diagonal_affine_gradient(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Return (d, c) with grad Phi(q) = d * (q - c) for every q, or None if not of that form."""
+        return None
+
     @abstractmethod
     def value(self, q: np.ndarray) -> float:
         """Return Phi(q) (dimensionless)."""

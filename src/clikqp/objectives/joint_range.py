@@ -36,6 +36,10 @@ class LiegeoisObjective(_NormalisedDistance):
         self._hessian_diagonal = 2.0 / (n * self.range**2)
         self._hessian = np.diag(self._hessian_diagonal)
 
+    def diagonal_affine_gradient(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (2 / (n range^2), qbar): grad Phi = d * (q - qbar)."""
+        return self._hessian_diagonal, self.middle
+
     def value(self, q: np.ndarray) -> float:
         """Return Phi(q) (dimensionless)."""
         u = self.normalised(q)

@@ -19,6 +19,10 @@ class PostureObjective(Objective):
         self.reference = np.array(reference, dtype=float)
         self._hessian = np.eye(self.reference.size)
 
+    def diagonal_affine_gradient(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (1, q_ref): grad Phi = q - q_ref."""
+        return np.ones(self.reference.size), self.reference
+
     def value(self, q: np.ndarray) -> float:
         """Return Phi(q), rad^2."""
         d = q - self.reference

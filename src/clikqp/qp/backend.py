@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import importlib
+import math
 from abc import ABC, abstractmethod
 from functools import lru_cache
+from typing import NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
@@ -96,16 +98,50 @@ def make_backend(solver: str, fast: bool = True) -> QPBackend:
 # ----------------------------------------------------------------------------------------------
 
 
-def check_box(solver: str, lb: Array | None, ub: Array | None) -> None:
-    """Return None if lb <= ub everywhere; raise InfeasibleQPError naming each lb_i > ub_i."""
-    if lb is None or ub is None:
-        return
-    bad = lb > ub
-    if bad.any():
+def check_inputs(
+    solver: str,
+    P: Array,
+    q: Array,
+    G: Array | None,
+    h: Array | None,
+    A: Array | None,
+    b: Array | None,
+    lb: Array | None,
+    ub: Array | None,
+) -> None:
+    """Return None if the data is usable; raise SolverFailureError / InfeasibleQPError if not.
+
+    NaN or inf in P, q, G, h, A, b (NaN in lb, ub) is refused before any solver sees it: some
+    solvers would spin to their iteration limit, others silently ignore a NaN row.  Bounds with
+    lb_i > ub_i are reported by index.  Cost: a few dot products (NaN and inf propagate through
+    them) and one comparison, ~3 us.
+    """
+    flat = P.ravel()
+    total = flat.dot(flat) + q.dot(q)
+    if G is not None and h is not None:
+        flat = G.ravel()
+        total += flat.dot(flat) + h.dot(h)
+    if A is not None and b is not None:
+        flat = A.ravel()
+        total += flat.dot(flat) + b.dot(b)
+    if not math.isfinite(total):
+        data = {"P": P, "q": q, "G": G, "h": h, "A": A, "b": b}
+        bad = [k for k, M in data.items() if M is not None and not np.isfinite(M).all()]
+        raise SolverFailureError(
+            f"QP data not finite ({', '.join(bad)} contain NaN or inf); not passed to {solver}"
+        )
+    if lb is not None and ub is not None:
+        if (lb <= ub).all():
+            return
+        if np.isnan(lb).any() or np.isnan(ub).any():
+            raise SolverFailureError(f"QP bounds contain NaN; not passed to {solver}")
         conflicts = ", ".join(
-            f"lb[{i}]={lb[i]:.6g} > ub[{i}]={ub[i]:.6g}" for i in np.flatnonzero(bad)
+            f"lb[{i}]={lb[i]:.6g} > ub[{i}]={ub[i]:.6g}" for i in np.flatnonzero(lb > ub)
         )
         raise InfeasibleQPError(f"QP infeasible ({solver}, not solved): {conflicts}")
+    for bound in (lb, ub):
+        if bound is not None and np.isnan(bound).any():
+            raise SolverFailureError(f"QP bounds contain NaN; not passed to {solver}")
 
 
 def diagnose_conflicts(
@@ -154,9 +190,35 @@ def is_primal_infeasible_status(status: object) -> bool:
     return "primalinfeasible" in text and "closest" not in text
 
 
+def lp_feasible(
+    n: int,
+    G: Array | None,
+    h: Array | None,
+    A: Array | None,
+    b: Array | None,
+    lb: Array | None,
+    ub: Array | None,
+) -> bool | None:
+    """Return True/False if an LP (scipy HiGHS) finds the constraints feasible/infeasible."""
+    from scipy.optimize import linprog
+
+    bounds = np.column_stack([
+        np.full(n, -np.inf) if lb is None else lb,
+        np.full(n, np.inf) if ub is None else ub,
+    ])
+    try:
+        result = linprog(
+            np.zeros(n), A_ub=G, b_ub=h, A_eq=A, b_eq=b, bounds=bounds, method="highs"
+        )
+    except ValueError:
+        return None
+    return {0: True, 2: False}.get(result.status)
+
+
 def raise_failure(
     solver: str,
     status: object,
+    n: int,
     G: Array | None,
     h: Array | None,
     A: Array | None,
@@ -164,14 +226,32 @@ def raise_failure(
     lb: Array | None,
     ub: Array | None,
     infeasible: bool | None = None,
-) -> None:
-    """Raise InfeasibleQPError (status or visible conflicts say so) or else SolverFailureError."""
+) -> NoReturn:
+    """Raise InfeasibleQPError if the QP is infeasible, else SolverFailureError (always raises).
+
+    A row that cannot hold anywhere in the box is named.  Otherwise (failure path only) an LP
+    decides: infeasible constraints give an InfeasibleQPError whatever the solver's status said;
+    a solver that claims infeasibility while the LP finds a feasible point gets a
+    SolverFailureError saying so.
+    """
     conflicts = diagnose_conflicts(G, h, A, b, lb, ub)
+    if conflicts:
+        detail = "; ".join(conflicts)
+        raise InfeasibleQPError(f"QP infeasible ({solver}, status {status}): {detail}")
     if infeasible is None:
         infeasible = is_primal_infeasible_status(status)
-    if conflicts or infeasible:
-        detail = "; ".join(conflicts) if conflicts else "no single row conflicts with the box"
-        raise InfeasibleQPError(f"QP infeasible ({solver}, status {status}): {detail}")
+    feasible = lp_feasible(n, G, h, A, b, lb, ub)
+    if feasible is False or (infeasible and feasible is None):
+        how = "confirmed by an LP" if feasible is False else "not confirmed by an LP"
+        raise InfeasibleQPError(
+            f"QP infeasible ({solver}, status {status}; {how}): the rows and bounds conflict"
+            " jointly (no single row conflicts with the box bounds)"
+        )
+    if infeasible:
+        raise SolverFailureError(
+            f"QP solver {solver} failed (status {status}): it reports the QP infeasible, "
+            "but an LP finds a point satisfying every constraint"
+        )
     raise SolverFailureError(f"QP solver {solver} failed (status {status})")
 
 
@@ -179,7 +259,7 @@ def check_solution(solver: str, x: Array | None, status: object) -> Array:
     """Return x (n,) unchanged if present and finite; raise SolverFailureError otherwise."""
     if x is None:
         raise SolverFailureError(f"QP solver {solver} returned no solution (status {status})")
-    if not np.isfinite(x).all():
+    if not math.isfinite(x.dot(x)):
         raise SolverFailureError(
             f"QP solver {solver} returned a non-finite solution (status {status}): {x}"
         )

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import daqp
 import numpy as np
 
 from clikqp.errors import SolverFailureError
-from clikqp.qp.backend import Array, QPBackend, check_box, check_solution, raise_failure
+from clikqp.qp.backend import Array, QPBackend, check_inputs, check_solution, raise_failure
 from clikqp.qp.settings import SOLVER_SETTINGS
 
 DAQP_INF = 1e30  # DAQP treats |bound| >= 1e30 as "no bound"
@@ -70,7 +71,7 @@ class DaqpBackend(QPBackend):
         ub: Array | None = None,
     ) -> Array:
         """Return the minimiser x (n,); raise InfeasibleQPError or SolverFailureError."""
-        check_box(self.name, lb, ub)
+        check_inputs(self.name, P, q, G, h, A, b, lb, ub)
         n = q.shape[0]
         m_in = 0 if G is None else G.shape[0]
         m_eq = 0 if A is None else A.shape[0]
@@ -79,7 +80,7 @@ class DaqpBackend(QPBackend):
             self._allocate(n, m_in, m_eq, box)
         bupper, blower, rows = self._bupper, self._blower, self._rows
         n_box = n if box else 0
-        if box:
+        if box:  # clamp: a warm-started daqp.Model returns NaN (exitflag 1) given +-inf bounds
             if ub is None:
                 bupper[:n] = DAQP_INF
             else:
@@ -109,9 +110,11 @@ class DaqpBackend(QPBackend):
         if exitflag != 1:
             self._model = None
             raise_failure(
-                self.name, _describe(exitflag), G, h, A, b, lb, ub, infeasible=exitflag == -1
+                self.name, _describe(exitflag), n, G, h, A, b, lb, ub, infeasible=exitflag == -1
             )
-        return check_solution(self.name, x, _describe(exitflag))
+        if x is not None and math.isfinite(x.dot(x)):
+            return x
+        return check_solution(self.name, x, _describe(exitflag))  # raises
 
     def _run(self, P: Array, q: Array, warm: bool) -> tuple[int, Array | None]:
         """Return (exitflag, x) after an update of the live model (warm) or a fresh setup."""

@@ -1,4 +1,4 @@
-"""Native ProxQP backend: one dense ``proxqp.dense.QP`` kept alive, warm started from its last result."""
+"""Native ProxQP backend: one dense ``proxqp.dense.QP`` kept alive, warm started between calls."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 from proxsuite import proxqp
 
 from clikqp.errors import SolverFailureError
-from clikqp.qp.backend import Array, QPBackend, check_box, check_solution, raise_failure
+from clikqp.qp.backend import Array, QPBackend, check_inputs, check_solution, raise_failure
 from clikqp.qp.settings import PROXQP_NATIVE_SETTINGS
 
 _SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
@@ -53,7 +53,7 @@ class ProxqpBackend(QPBackend):
         ub: Array | None = None,
     ) -> Array:
         """Return the minimiser x (n,); raise InfeasibleQPError or SolverFailureError."""
-        check_box(self.name, lb, ub)
+        check_inputs(self.name, P, q, G, h, A, b, lb, ub)
         n = q.shape[0]
         m_in = 0 if G is None else G.shape[0]
         m_eq = 0 if A is None else A.shape[0]
@@ -82,7 +82,7 @@ class ProxqpBackend(QPBackend):
         if status != _SOLVED:
             self._qp = None
             raise_failure(
-                self.name, status, G, h, A, b, lb, ub, infeasible=status == _PRIMAL_INFEASIBLE
+                self.name, status, n, G, h, A, b, lb, ub, infeasible=status == _PRIMAL_INFEASIBLE
             )
         return check_solution(self.name, x, status)
 

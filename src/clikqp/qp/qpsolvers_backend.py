@@ -10,12 +10,21 @@ import qpsolvers
 import scipy.sparse as spa
 
 from clikqp.errors import SolverFailureError
-from clikqp.qp.backend import Array, QPBackend, check_box, check_solution, raise_failure
-from clikqp.qp.settings import SOLVER_SETTINGS
+from clikqp.qp.backend import (
+    Array,
+    QPBackend,
+    check_inputs,
+    check_solution,
+    is_primal_infeasible_status,
+    raise_failure,
+)
+from clikqp.qp.settings import SOLVER_FALLBACK_SETTINGS, SOLVER_SETTINGS
 
 # Solvers whose qpsolvers interface converts dense matrices to CSC itself (with a warning and a
 # fresh conversion each call): we hand them CSC matrices whose values are refreshed in place.
 _NEEDS_CSC = frozenset({"osqp", "clarabel"})
+# Solvers whose claims of primal infeasibility are worth a retry (see settings.py).
+_UNRELIABLE_INFEASIBILITY = frozenset({"proxqp"})
 # Solvers whose qpsolvers interface uses ``initvals`` (the others ignore it).
 _WARM_STARTS = frozenset({"osqp", "proxqp", "daqp"})
 
@@ -61,6 +70,8 @@ class QpsolversBackend(QPBackend):
             raise ValueError(f"qpsolvers does not provide solver {name!r}")
         self.name = name
         self._settings = dict(SOLVER_SETTINGS.get(name, {}) if settings is None else settings)
+        fallback = SOLVER_FALLBACK_SETTINGS.get(name)
+        self._fallback = None if fallback is None else {**self._settings, **fallback}
         self._sparse = name in _NEEDS_CSC
         self._warm_starts = name in _WARM_STARTS
         self._P_csc, self._G_csc, self._A_csc = _DenseCSC(), _DenseCSC(), _DenseCSC()
@@ -82,7 +93,7 @@ class QpsolversBackend(QPBackend):
         ub: Array | None = None,
     ) -> Array:
         """Return the minimiser x (n,); raise InfeasibleQPError or SolverFailureError."""
-        check_box(self.name, lb, ub)
+        check_inputs(self.name, P, q, G, h, A, b, lb, ub)
         if self._sparse:
             problem = qpsolvers.Problem(
                 self._P_csc(P), q,
@@ -92,28 +103,41 @@ class QpsolversBackend(QPBackend):
             )
         else:
             problem = qpsolvers.Problem(P, q, G, h, A, b, lb, ub)
-        x_prev = self._x_prev
-        initvals = x_prev if self._warm_starts and x_prev is not None and x_prev.shape == q.shape else None
-        self._x_prev = None
+        x_prev, self._x_prev = self._x_prev, None
+        warm = self._warm_starts and x_prev is not None and x_prev.shape == q.shape
+        initvals = x_prev if warm else None
+
+        found, x, status, proven = self._call(problem, initvals, self._settings)
+        if not found and not proven and self._fallback is not None:
+            if self.name in _UNRELIABLE_INFEASIBILITY or not is_primal_infeasible_status(status):
+                found, x, status, proven = self._call(problem, None, self._fallback)
+        if not found:
+            raise_failure(
+                self.name, status, q.shape[0], G, h, A, b, lb, ub,
+                infeasible=True if proven else None,
+            )
+        x = check_solution(self.name, x, status)
+        self._x_prev = x
+        return x
+
+    def _call(
+        self, problem: qpsolvers.Problem, initvals: Array | None, settings: dict[str, Any]
+    ) -> tuple[bool, Array | None, object, bool]:
+        """Return (found, x, status, proven_infeasible) of one qpsolvers call."""
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 solution = qpsolvers.solve_problem(
-                    problem, solver=self.name, initvals=initvals, **self._settings
+                    problem, solver=self.name, initvals=initvals, **settings
                 )
         except Exception as exc:
             raise SolverFailureError(
                 f"QP solver {self.name} raised {type(exc).__name__}: {exc}"
             ) from exc
         status = _status_of(solution, caught)
-        if not solution.found:
-            # quadprog (dual active set, exact) only fails without a warning when it has proven
-            # the constraints inconsistent; qpsolvers hides its "no solution" message.
-            proven = self.name == "quadprog" and not caught
-            raise_failure(
-                self.name, "constraints are inconsistent" if proven else status,
-                G, h, A, b, lb, ub, infeasible=True if proven else None,
-            )
-        x = check_solution(self.name, solution.x, status)
-        self._x_prev = x
-        return x
+        # quadprog (dual active set, exact) only fails without a warning when it has proven the
+        # constraints inconsistent; qpsolvers swallows its "no solution" message.
+        proven = not solution.found and self.name == "quadprog" and not caught
+        if proven:
+            status = "constraints are inconsistent"
+        return bool(solution.found), solution.x, status, proven

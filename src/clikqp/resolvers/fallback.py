@@ -30,9 +30,11 @@ class FallbackResolver(Resolver):
     Every recovery appends one dict to :attr:`events`: ``time`` (s), ``kind``
     (``"fallback_solver"`` or ``"hold"``), ``error`` and ``error_type`` (the primary's
     exception), plus ``fallback_error`` / ``fallback_error_type`` when the fallback failed too.
-    The step index is not known here; the simulation can add it. :meth:`reset` clears the
-    events together with both resolvers' state, since a reset marks the start of a new run
-    (``simulate`` calls it first): read the events of a run before starting the next one.
+    Events the wrapped resolvers record themselves (say, relaxed bounds) are forwarded to
+    :attr:`events` in the order they happen, so the wrapper hides none of them.
+    The step index is not known here; the simulation can add it. :meth:`reset` resets both
+    resolvers and starts a new, empty events list, since a reset marks the start of a new run
+    (``simulate`` calls it first); a list taken from an earlier run keeps its events.
     """
 
     def __init__(
@@ -51,7 +53,7 @@ class FallbackResolver(Resolver):
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
         """Return qdot (n,) rad/s from the primary, else the fallback, else zeros (mode hold)."""
         try:
-            return _finite_or_raise(self.primary, config, t, dt)
+            return self._attempt(self.primary, config, t, dt)
         except RECOVERABLE_ERRORS as exc:
             primary_error: SolverFailureError | InfeasibleQPError = exc
         # A failed solve may leave a poisoned warm start behind: the next step starts cold.
@@ -64,7 +66,7 @@ class FallbackResolver(Resolver):
         }
         if self.fallback is not None:
             try:
-                qdot = _finite_or_raise(self.fallback, config, t, dt)
+                qdot = self._attempt(self.fallback, config, t, dt)
             except RECOVERABLE_ERRORS as exc:
                 self.fallback.reset()
                 if self.mode != "hold":
@@ -80,8 +82,20 @@ class FallbackResolver(Resolver):
         self.events.append(event)
         return np.zeros(config.nq)
 
+    def _attempt(
+        self, resolver: Resolver, config: Configuration, t: float, dt: float
+    ) -> np.ndarray:
+        """Return one resolver's qdot (n,) rad/s; forward the events it recorded meanwhile."""
+        own: list[dict[str, object]] = getattr(resolver, "events", [])
+        seen = len(own)
+        try:
+            return _finite_or_raise(resolver, config, t, dt)
+        finally:
+            # Its own events (relaxed bounds, say) would otherwise be lost behind the wrapper.
+            self.events.extend(own[seen:])
+
     def reset(self) -> None:
-        """Forget both resolvers' warm starts and clear :attr:`events` (a new run starts)."""
+        """Forget both resolvers' warm starts and start a new :attr:`events` list (a new run)."""
         self.primary.reset()
         if self.fallback is not None:
             self.fallback.reset()

@@ -62,34 +62,42 @@ class WeightedQP(Resolver):
             term.order == 1 or term.objective.constant_hessian for term in self.objectives
         )
         self._objective_dt = np.nan
+        # lambda sum k0 grad Phi = slope * q - offset when every gradient is diagonal-affine.
+        self._slope = np.zeros(n)
+        self._offset = np.zeros(n)
+        self._affine = True
+        for term in self.objectives:
+            form = term.objective.diagonal_affine_gradient()
+            if form is None:
+                self._affine = False
+                break
+            d, c = form
+            self._slope += self.regularization * term.gain * d
+            self._offset += self.regularization * term.gain * d * c
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
         """Return the QP's minimiser qdot (n,) rad/s."""
         if config.nq != self._n:
             self._allocate(config.nq)
-        hessian, linear = self._hessian, self._linear
-        for i, task in enumerate(self.tasks):
+        hessian, linear, task_linear = self._hessian, self._linear, self._task_linear
+        self._objective_cost(config, dt)
+        for task in self.tasks:
             jacobian, v = task.compute(config, t)
-            if i == 0:
-                np.matmul(jacobian.T, jacobian, out=hessian)
-                np.matmul(jacobian.T, v, out=linear)
-                if task.weight != 1.0:
-                    hessian *= task.weight
-                    linear *= task.weight
+            if task.weight == 1.0:
+                hessian += np.matmul(jacobian.T, jacobian)
+                linear -= np.matmul(jacobian.T, v, out=task_linear)
             else:
                 hessian += task.weight * (jacobian.T @ jacobian)
-                np.matmul(jacobian.T, v, out=self._task_linear)
-                self._task_linear *= task.weight
-                linear += self._task_linear
-        np.negative(linear, out=linear)
-        self._add_objectives(config, dt)
+                np.matmul(jacobian.T, v, out=task_linear)
+                task_linear *= task.weight
+                linear -= task_linear
         if self._bounds:
             lower, upper = self._bounds.update(config, dt, t)
             return self.backend.solve(hessian, linear, lb=lower, ub=upper)
         return self.backend.solve(hessian, linear)
 
-    def _add_objectives(self, config: Configuration, dt: float) -> None:
-        """Add lambda (I + sum k0 dt H) and lambda sum k0 grad Phi to the QP cost."""
+    def _objective_cost(self, config: Configuration, dt: float) -> None:
+        """Set the QP cost to its objective part: lambda (I + sum k0 dt H), lambda sum k0 grad."""
         objective_hessian = self._objective_hessian
         if not self._constant_objective_hessian or dt != self._objective_dt:
             objective_hessian.fill(0.0)
@@ -99,7 +107,12 @@ class WeightedQP(Resolver):
                     objective_hessian += (term.gain * dt) * term.objective.hessian(config.q)
             objective_hessian *= self.regularization
             self._objective_dt = dt
-        self._hessian += objective_hessian
+        self._hessian[...] = objective_hessian
+        if self._affine:
+            np.multiply(self._slope, config.q, out=self._linear)
+            self._linear -= self._offset
+            return
+        self._linear.fill(0.0)
         for term in self.objectives:
             self._linear += (self.regularization * term.gain) * term.objective.gradient(config.q)
 

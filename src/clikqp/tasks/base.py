@@ -51,3 +51,20 @@ class Task(ABC):
     def error_norms(self, config: Configuration, t: float) -> tuple[float, float]:
         """Return (position error m, orientation error rad); NaN where the task has none."""
         return float("nan"), float("nan")
+
+    def error_norms_many(
+        self, times: np.ndarray, positions: np.ndarray, rotations: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Return position errors (N,) m and orientation errors (N,) rad of recorded frames.
+
+        `positions` (N, 3) and `rotations` (N, 3, 3) are the end frame at `times` (N,); a run
+        records them and evaluates the errors once at the end, off the control loop.
+        """
+        nan = np.full(len(times), np.nan)
+        return nan, nan.copy()
+
+
+def geodesic_angles(desired: np.ndarray, actual: np.ndarray) -> np.ndarray:
+    """Return the rotation angles (N,) rad of R_d R^T for stacks of rotations (N, 3, 3)."""
+    cosine = 0.5 * (np.einsum("nij,nij->n", desired, actual) - 1.0)
+    return np.arccos(np.clip(cosine, -1.0, 1.0))

@@ -14,7 +14,7 @@ import numpy as np
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.rotations import euler_zyx, euler_zyx_rate_matrix, log3, wrap_angle
-from clikqp.tasks.base import Task
+from clikqp.tasks.base import Task, geodesic_angles
 from clikqp.trajectories import Trajectory
 
 ORIENTATION_ERRORS = ("log", "euler")
@@ -71,3 +71,10 @@ class OrientationTask(Task):
         """Return (NaN, geodesic orientation error rad)."""
         rotation_desired = self.trajectory.evaluate(t).rotation
         return float("nan"), float(np.linalg.norm(log3(rotation_desired @ config.rotation.T)))
+
+    def error_norms_many(
+        self, times: np.ndarray, positions: np.ndarray, rotations: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Return NaN position errors (N,) and geodesic orientation errors (N,) rad."""
+        _, desired = self.trajectory.evaluate_many(times)
+        return np.full(len(times), np.nan), geodesic_angles(desired, rotations)

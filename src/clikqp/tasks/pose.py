@@ -6,7 +6,7 @@ import numpy as np
 
 from clikqp.configuration import Configuration
 from clikqp.rotations import log3
-from clikqp.tasks.base import Task
+from clikqp.tasks.base import Task, geodesic_angles
 from clikqp.tasks.orientation import OrientationTask
 from clikqp.tasks.position import PositionTask
 from clikqp.trajectories import Trajectory
@@ -68,3 +68,13 @@ class PoseTask(Task):
     def error_norms(self, config: Configuration, t: float) -> tuple[float, float]:
         """Return (position error norm m, geodesic orientation error rad)."""
         return self.position.error_norms(config, t)[0], self.orientation.error_norms(config, t)[1]
+
+    def error_norms_many(
+        self, times: np.ndarray, positions: np.ndarray, rotations: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Return position errors (N,) m and geodesic orientation errors (N,) rad."""
+        desired_positions, desired_rotations = self.trajectory.evaluate_many(times)
+        return (
+            np.linalg.norm(desired_positions - positions, axis=1),
+            geodesic_angles(desired_rotations, rotations),
+        )

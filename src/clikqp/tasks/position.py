@@ -59,8 +59,16 @@ class PositionTask(Task):
 
     def error(self, config: Configuration, t: float) -> np.ndarray:
         """Return p_d - p on the task axes, shape (m,), metres."""
-        return self.trajectory.evaluate(t).position[self.rows] - config.position[self.rows]
+        return self.trajectory.sample(t).position[self.rows] - config.position[self.rows]
 
     def error_norms(self, config: Configuration, t: float) -> tuple[float, float]:
         """Return (position error norm m, NaN)."""
         return float(np.linalg.norm(self.error(config, t))), float("nan")
+
+    def error_norms_many(
+        self, times: np.ndarray, positions: np.ndarray, rotations: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Return position errors (N,) m on the task axes and NaN orientation errors (N,)."""
+        desired, _ = self.trajectory.evaluate_many(times)
+        error = np.linalg.norm((desired - positions)[:, self.rows], axis=1)
+        return error, np.full(len(times), np.nan)

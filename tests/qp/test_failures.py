@@ -1,0 +1,185 @@
+"""Infeasible or broken QPs raise typed errors; a backend never returns None or NaN."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import clikqp.qp.daqp_backend as daqp_backend
+import clikqp.qp.proxqp_backend as proxqp_backend
+import clikqp.qp.qpsolvers_backend as qpsolvers_backend
+from clikqp.errors import InfeasibleQPError, SolverFailureError, SolverNotAvailableError
+from clikqp.qp import available_solvers, make_backend
+
+from .test_reference_solver import QP, random_qp, reference_solve
+
+SOLVERS = ["osqp", "proxqp", "daqp", "quadprog", "clarabel", "piqp"]
+PATHS = [(s, True) for s in SOLVERS] + [("daqp", False), ("proxqp", False)]
+PATH_IDS = [f"{s}-{'native' if f and s in ('daqp', 'proxqp') else 'qpsolvers'}" for s, f in PATHS]
+
+P3 = np.array([[2.0, 0.5, 0.0], [0.5, 1.0, 0.1], [0.0, 0.1, 1.5]])
+Q3 = np.array([-4.0, 1.0, 0.5])
+BOX = {"lb": -np.ones(3), "ub": np.ones(3)}
+
+INFEASIBLE = {
+    "lb above ub": QP(P3, Q3, lb=np.array([-1.0, 0.5, -1.0]), ub=np.array([1.0, 0.2, 1.0])),
+    "row impossible inside the box": QP(
+        P3, Q3, G=np.array([[1.0, 1.0, 0.0]]), h=np.array([-2.5]), **BOX
+    ),
+    "two contradictory rows": QP(
+        P3, Q3, G=np.array([[1.0, 1.0, 0.0], [-1.0, -1.0, 0.0]]), h=np.array([-0.5, -0.5])
+    ),
+    "contradictory equalities": QP(
+        P3, Q3, A=np.array([[1.0, 0.0, 1.0], [1.0, 0.0, 1.0]]), b=np.array([0.0, 1.0])
+    ),
+    "equality outside the box": QP(
+        P3, Q3, A=np.array([[1.0, 1.0, 1.0]]), b=np.array([4.0]), **BOX
+    ),
+    "rows and box jointly": QP(
+        P3, Q3, G=np.array([[1.0, 1.0, 0.0], [1.0, -1.0, 0.0]]), h=np.array([-1.2, -1.2]),
+        **BOX,
+    ),
+}
+
+
+def backend_for(solver: str, fast: bool = True):
+    """Return the backend; a solver that is not installed fails the test here, loudly."""
+    if solver not in available_solvers():
+        pytest.fail(f"QP solver {solver!r} is not installed; installed: {available_solvers()}")
+    return make_backend(solver, fast=fast)
+
+
+@pytest.mark.parametrize(("solver", "fast"), PATHS, ids=PATH_IDS)
+@pytest.mark.parametrize("case", list(INFEASIBLE))
+def test_infeasible_problems_raise_infeasible_qp_error_and_never_return(solver, fast, case) -> None:
+    qp = INFEASIBLE[case]
+    with pytest.raises(InfeasibleQPError) as info:
+        x = backend_for(solver, fast).solve(**qp.args())
+        pytest.fail(f"{solver} returned {x} for an infeasible QP ({case})")
+    message = str(info.value)
+    assert solver in message
+    # Either the conflict is named, or an independent LP confirmed the solver's verdict.
+    assert any(key in message for key in ("lb[", "row G[", "row A[", "confirmed by an LP"))
+
+
+@pytest.mark.parametrize(("solver", "fast"), PATHS, ids=PATH_IDS)
+def test_conflicting_bounds_are_named_in_the_error(solver, fast) -> None:
+    with pytest.raises(InfeasibleQPError, match=r"lb\[1\]=0\.5 > ub\[1\]=0\.2"):
+        backend_for(solver, fast).solve(**INFEASIBLE["lb above ub"].args())
+
+
+@pytest.mark.parametrize(("solver", "fast"), PATHS, ids=PATH_IDS)
+def test_a_row_that_cannot_hold_inside_the_box_is_named(solver, fast) -> None:
+    with pytest.raises(InfeasibleQPError, match=r"row G\[0\]"):
+        backend_for(solver, fast).solve(**INFEASIBLE["row impossible inside the box"].args())
+    with pytest.raises(InfeasibleQPError, match=r"row A\[0\]"):
+        backend_for(solver, fast).solve(**INFEASIBLE["equality outside the box"].args())
+
+
+@pytest.mark.parametrize(("solver", "fast"), PATHS, ids=PATH_IDS)
+def test_a_backend_recovers_after_an_infeasible_step(solver, fast) -> None:
+    backend = backend_for(solver, fast)
+    rng = np.random.default_rng(12)
+    good = [random_qp(rng, 3, n_ineq=2, n_eq=0) for _ in range(3)]
+    bad = QP(good[0].P, good[0].q, good[0].G, np.array([-50.0, -50.0]), lb=good[0].lb,
+             ub=good[0].ub)
+    backend.solve(**good[0].args())
+    with pytest.raises((InfeasibleQPError, SolverFailureError)):
+        backend.solve(**bad.args())
+    for qp in good[1:]:
+        np.testing.assert_allclose(backend.solve(**qp.args()), reference_solve(qp), atol=1e-6)
+
+
+@pytest.mark.parametrize(("solver", "fast"), PATHS, ids=PATH_IDS)
+@pytest.mark.parametrize("where", ["P", "q", "G", "h", "A", "b", "lb", "ub"])
+def test_nan_in_the_data_raises_instead_of_returning_garbage(solver, fast, where) -> None:
+    # A NaN in an inactive row would simply be ignored by some solvers: it must be refused.
+    qp = QP(P3, Q3, G=np.array([[1.0, 1.0, 0.0]]), h=np.array([5.0]),
+            A=np.array([[0.0, 0.0, 1.0]]), b=np.array([0.1]), **BOX)
+    args = qp.args()
+    args[where] = args[where].copy()
+    args[where].flat[0] = np.nan
+    with pytest.raises(SolverFailureError, match="NaN"):
+        backend_for(solver, fast).solve(**args)
+
+
+def test_unknown_solver_raises_listing_the_installed_ones() -> None:
+    with pytest.raises(SolverNotAvailableError) as info:
+        make_backend("gurobi-deluxe")
+    assert info.value.available == available_solvers()
+    for name in SOLVERS:
+        assert name in str(info.value)
+    assert "gurobi-deluxe" in str(info.value)
+
+
+def test_solver_names_are_case_insensitive() -> None:
+    assert make_backend("DAQP").name == "daqp"
+
+
+# --- what the solver does is checked, not trusted --------------------------------------------
+
+
+class _Boom(RuntimeError):
+    pass
+
+
+def test_an_exception_inside_qpsolvers_becomes_a_solver_failure(monkeypatch) -> None:
+    def explode(*args, **kwargs):
+        raise _Boom("segfault averted")
+
+    monkeypatch.setattr(qpsolvers_backend.qpsolvers, "solve_problem", explode)
+    with pytest.raises(SolverFailureError, match="quadprog raised _Boom") as info:
+        make_backend("quadprog").solve(P3, Q3, **BOX)
+    assert isinstance(info.value.__cause__, _Boom)
+
+
+def test_an_exception_inside_daqp_becomes_a_solver_failure(monkeypatch) -> None:
+    class Model:
+        def __init__(self) -> None:
+            self.settings: dict[str, float] = {}
+
+        def setup(self, *args):
+            raise _Boom("bad workspace")
+
+    monkeypatch.setattr(daqp_backend.daqp, "Model", Model)
+    with pytest.raises(SolverFailureError, match="daqp raised _Boom") as info:
+        make_backend("daqp").solve(P3, Q3, **BOX)
+    assert isinstance(info.value.__cause__, _Boom)
+
+
+def test_an_exception_inside_proxqp_becomes_a_solver_failure(monkeypatch) -> None:
+    def explode(*args, **kwargs):
+        raise _Boom("bad dims")
+
+    monkeypatch.setattr(proxqp_backend.proxqp.dense, "QP", explode)
+    with pytest.raises(SolverFailureError, match="proxqp raised _Boom") as info:
+        make_backend("proxqp").solve(P3, Q3, **BOX)
+    assert isinstance(info.value.__cause__, _Boom)
+
+
+@pytest.mark.parametrize("bad_x", [None, np.array([np.nan, 0.0, 0.0])], ids=["None", "NaN"])
+def test_a_reported_success_without_a_finite_solution_is_a_failure(monkeypatch, bad_x) -> None:
+    real = qpsolvers_backend.qpsolvers.solve_problem
+
+    def lying(problem, **kwargs):
+        solution = real(problem, **kwargs)
+        solution.found, solution.x = True, bad_x
+        return solution
+
+    monkeypatch.setattr(qpsolvers_backend.qpsolvers, "solve_problem", lying)
+    with pytest.raises(SolverFailureError, match="osqp"):
+        make_backend("osqp").solve(P3, Q3, **BOX)
+
+
+def test_a_false_claim_of_infeasibility_is_reported_as_a_solver_failure(monkeypatch) -> None:
+    real = qpsolvers_backend.qpsolvers.solve_problem
+
+    def pessimistic(problem, **kwargs):
+        solution = real(problem, **kwargs)
+        solution.found = False
+        solution.extras = {"status": "primal infeasible"}
+        return solution
+
+    monkeypatch.setattr(qpsolvers_backend.qpsolvers, "solve_problem", pessimistic)
+    with pytest.raises(SolverFailureError, match="an LP finds a point"):
+        make_backend("clarabel").solve(P3, Q3, **BOX)

@@ -1,0 +1,144 @@
+"""The native DAQP and ProxQP backends give the qpsolvers path's answer, warm start or not."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from clikqp.qp import available_solvers, make_backend
+from clikqp.qp.daqp_backend import DaqpBackend
+from clikqp.qp.proxqp_backend import ProxqpBackend
+from clikqp.qp.qpsolvers_backend import QpsolversBackend
+
+from .test_reference_solver import QP, drifting_sequence, random_qp, reference_solve
+
+FAST_SOLVERS = ["daqp", "proxqp"]
+NATIVE = {"daqp": DaqpBackend, "proxqp": ProxqpBackend}
+TOL_SAME = 1e-8
+
+
+def both_paths(solver: str):
+    """Return (native, qpsolvers) backends; a solver that is not installed fails loudly."""
+    if solver not in available_solvers():
+        pytest.fail(f"QP solver {solver!r} is not installed; installed: {available_solvers()}")
+    fast, general = make_backend(solver, fast=True), make_backend(solver, fast=False)
+    assert isinstance(fast, NATIVE[solver])
+    assert isinstance(general, QpsolversBackend)
+    return fast, general
+
+
+def active_set(qp: QP, x: np.ndarray, tol: float = 1e-9) -> frozenset[str]:
+    active = {f"lb{i}" for i in np.flatnonzero(np.abs(x - qp.lb) < tol)}
+    active |= {f"ub{i}" for i in np.flatnonzero(np.abs(x - qp.ub) < tol)}
+    if qp.G is not None:
+        active |= {f"G{j}" for j in np.flatnonzero(np.abs(qp.G @ x - qp.h) < tol)}
+    return frozenset(active)
+
+
+def test_make_backend_picks_the_native_path_only_for_daqp_and_proxqp() -> None:
+    for solver in available_solvers():
+        backend = make_backend(solver)
+        assert backend.name == solver
+        expected = NATIVE.get(solver, QpsolversBackend)
+        assert isinstance(backend, expected), (solver, backend)
+        assert isinstance(make_backend(solver, fast=False), QpsolversBackend)
+
+
+@pytest.mark.parametrize("solver", FAST_SOLVERS)
+def test_fast_path_equals_the_qpsolvers_path_on_random_problems(solver) -> None:
+    fast, general = both_paths(solver)
+    rng = np.random.default_rng(77)
+    compared = 0
+    for _ in range(150):
+        qp = random_qp(rng)
+        x_fast = fast.solve(**qp.args())
+        np.testing.assert_allclose(x_fast, reference_solve(qp), atol=1e-6)
+        general.reset()
+        try:
+            x_general = general.solve(**qp.args())
+        except Exception as exc:  # only ProxQP's known false infeasibility through qpsolvers
+            assert solver == "proxqp" and "an LP finds a point" in str(exc), exc
+            continue
+        np.testing.assert_allclose(x_fast, x_general, atol=TOL_SAME, rtol=0)
+        compared += 1
+    assert compared >= 145
+
+
+@pytest.mark.parametrize("n_eq", [0, 1], ids=["no-equality", "one-equality"])
+@pytest.mark.parametrize("solver", FAST_SOLVERS)
+def test_warm_started_fast_path_stays_exact_over_300_drifting_steps(solver, n_eq) -> None:
+    fast, general = both_paths(solver)
+    sequence = drifting_sequence(np.random.default_rng(5 + n_eq), n=7, steps=300, n_eq=n_eq)
+    active_sets = set()
+    for k, qp in enumerate(sequence):
+        x_fast = fast.solve(**qp.args())
+        x_general = general.solve(**qp.args())
+        np.testing.assert_allclose(x_fast, x_general, atol=TOL_SAME, rtol=0, err_msg=f"step {k}")
+        if k % 10 == 0:
+            np.testing.assert_allclose(x_fast, reference_solve(qp), atol=1e-8, err_msg=f"step {k}")
+        active_sets.add(active_set(qp, x_fast))
+    assert len(active_sets) >= 5, "the sequence should move through several active sets"
+
+
+@pytest.mark.parametrize("solver", FAST_SOLVERS)
+def test_fast_path_keeps_one_solver_alive_while_the_structure_is_unchanged(solver) -> None:
+    fast, _ = both_paths(solver)
+    sequence = drifting_sequence(np.random.default_rng(1), n=7, steps=20)
+    fast.solve(**sequence[0].args())
+    live = fast._model if solver == "daqp" else fast._qp
+    for qp in sequence[1:]:
+        fast.solve(**qp.args())
+        assert (fast._model if solver == "daqp" else fast._qp) is live
+
+
+@pytest.mark.parametrize("solver", FAST_SOLVERS)
+def test_fast_path_follows_changes_of_dimension_and_structure(solver) -> None:
+    fast, _ = both_paths(solver)
+    rng = np.random.default_rng(3)
+    shapes = [(7, 2, 0), (7, 2, 0), (4, 0, 1), (7, 2, 0), (7, 3, 1), (2, 1, 0), (2, 0, 0)]
+    for n, n_ineq, n_eq in shapes * 3:
+        qp = random_qp(rng, n, n_ineq=n_ineq, n_eq=n_eq, box=bool(rng.integers(0, 2)))
+        np.testing.assert_allclose(fast.solve(**qp.args()), reference_solve(qp), atol=1e-8)
+
+
+@pytest.mark.parametrize("solver", FAST_SOLVERS)
+def test_lower_or_upper_bounds_may_come_and_go_between_calls(solver) -> None:
+    fast, _ = both_paths(solver)
+    qp = random_qp(np.random.default_rng(8), 5, n_ineq=1, n_eq=0)
+    variants = [
+        QP(qp.P, qp.q, qp.G, qp.h, lb=qp.lb, ub=qp.ub),
+        QP(qp.P, qp.q, qp.G, qp.h, lb=qp.lb),
+        QP(qp.P, qp.q, qp.G, qp.h, ub=qp.ub),
+        QP(qp.P, qp.q, qp.G, qp.h, lb=qp.lb, ub=qp.ub),
+    ]
+    for variant in variants * 2:
+        np.testing.assert_allclose(
+            fast.solve(**variant.args()), reference_solve(variant), atol=1e-8
+        )
+
+
+@pytest.mark.parametrize("solver", FAST_SOLVERS)
+def test_reset_gives_the_same_answer_as_a_fresh_backend(solver) -> None:
+    fast, _ = both_paths(solver)
+    sequence = drifting_sequence(np.random.default_rng(2), n=6, steps=40)
+    for qp in sequence[:-1]:
+        fast.solve(**qp.args())
+    fast.reset()
+    fresh, _ = both_paths(solver)
+    np.testing.assert_allclose(
+        fast.solve(**sequence[-1].args()), fresh.solve(**sequence[-1].args()), atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("solver", ["osqp", "proxqp", "daqp", "quadprog", "clarabel", "piqp"])
+@pytest.mark.parametrize("fast", [True, False], ids=["default-path", "qpsolvers-path"])
+def test_a_returned_solution_is_not_overwritten_by_the_next_solve(solver, fast) -> None:
+    if solver not in available_solvers():
+        pytest.fail(f"QP solver {solver!r} is not installed; installed: {available_solvers()}")
+    backend = make_backend(solver, fast=fast)
+    first, second = drifting_sequence(np.random.default_rng(4), n=5, steps=200)[::150][:2]
+    x1 = backend.solve(**first.args())
+    kept = x1.copy()
+    x2 = backend.solve(**second.args())
+    np.testing.assert_array_equal(x1, kept)
+    assert not np.allclose(x1, x2)
