@@ -863,10 +863,9 @@ def test_a_missing_solver_lists_the_installed_ones():
 DAQP_TWICE = row("the daqp backend asked to solve an unconstrained QP a second time")
 
 
-@pytest.mark.xfail(strict=True, reason="gap: daqp_backend.py warm update with no constraint rows "
-                   "raises IndexError (every weighted QP without limits fails at step 1)",
-                   raises=SolverFailureError)
 def test_the_daqp_backend_solves_an_unconstrained_qp_twice():
+    """It once failed its warm update without constraint rows (every weighted QP without
+    limits then failed at step 1)."""
     backend = make_backend("daqp")
     P, q = np.eye(2), np.array([1.0, -2.0])
     np.testing.assert_allclose(backend.solve(P, q), [-1.0, 2.0])
@@ -883,10 +882,9 @@ PIQP_READ_ONLY = row("hierarchical QP with hard bounds and solver piqp")
 
 
 @pytest.mark.skipif("piqp" not in available_solvers(), reason="piqp is not installed")
-@pytest.mark.xfail(strict=True, reason="gap: hierarchical_qp.py clips the backend's returned "
-                   "array in place (np.clip(..., out=qdot)); piqp's is read-only -> ValueError",
-                   raises=ValueError)
 def test_a_hierarchical_qp_with_piqp_and_bounds_gives_a_finite_step_or_a_typed_error():
+    """hierarchical_qp.py clips the backend's returned array in place; piqp's was read-only
+    (a ValueError traceback) until the qpsolvers backend returned its own copy."""
     from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 
     arm = planar_arm([3.0] * 3)

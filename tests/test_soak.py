@@ -43,7 +43,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from clikqp.errors import SolverFailureError
 from clikqp.methods import method_solvers, run_method
 from clikqp.scenario import MethodSpec, Scenario, load_scenario
 
@@ -116,21 +115,6 @@ def soak(file_name: str, method: str) -> Soak:
 CASES = [(f, m.name) for f in FILES for m in load_scenario(TASKS / f).methods]
 CASE_IDS = [f"{f.removesuffix('.toml')}-{m}" for f, m in CASES]
 
-# Known gap: the daqp backend fails its second solve of a QP without constraint rows (a
-# weighted QP without limits), see test_bad_inputs.test_the_daqp_backend_solves_an_...
-DAQP_WITHOUT_CONSTRAINTS = pytest.mark.xfail(
-    strict=True, raises=SolverFailureError,
-    reason="gap: daqp_backend.py warm update with no constraint rows raises IndexError",
-)
-
-
-def _marks(file_name: str, method: str) -> list[pytest.MarkDecorator]:
-    spec = next(m for m in load_scenario(TASKS / file_name).methods if m.name == method)
-    unconstrained = spec.resolver == "weighted_qp" and not spec.limits
-    return [DAQP_WITHOUT_CONSTRAINTS] if unconstrained and spec.solver in (None, "daqp") else []
-
-
-PARAMS = [pytest.param(c, id=i, marks=_marks(*c)) for c, i in zip(CASES, CASE_IDS, strict=True)]
 
 
 @pytest.fixture(scope="module")
@@ -160,7 +144,7 @@ def has_objective(spec: MethodSpec) -> bool:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", PARAMS)
+@pytest.mark.parametrize("case", CASES, ids=CASE_IDS)
 def test_a_hundred_periods_stay_finite_within_bounds_and_settle(case, soaks):
     result = soaks[case].result()
     spec = result.spec

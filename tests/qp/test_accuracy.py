@@ -113,9 +113,11 @@ CONSTRAINT_KINDS = {
 def test_any_subset_of_constraint_kinds_may_be_absent(solver, fast, kind) -> None:
     P = np.array([[2.0, 0.5, 0.0], [0.5, 1.0, 0.1], [0.0, 0.1, 1.5]])
     qp = QP(P, np.array([-4.0, 1.0, 0.5]), **CONSTRAINT_KINDS[kind])
-    x = backend_for(solver, fast).solve(**qp.args())
-    assert x.shape == (3,)
-    np.testing.assert_allclose(x, reference_solve(qp), atol=TOL_X)
+    backend = backend_for(solver, fast)
+    for _ in range(3):  # the first solve is cold, the next ones take the warm path
+        x = backend.solve(**qp.args())
+        assert x.shape == (3,)
+        np.testing.assert_allclose(x, reference_solve(qp), atol=TOL_X)
 
 
 @pytest.mark.parametrize(("solver", "fast"), PATHS, ids=PATH_IDS)

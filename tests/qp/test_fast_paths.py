@@ -142,3 +142,18 @@ def test_a_returned_solution_is_not_overwritten_by_the_next_solve(solver, fast) 
     x2 = backend.solve(**second.args())
     np.testing.assert_array_equal(x1, kept)
     assert not np.allclose(x1, x2)
+
+
+@pytest.mark.parametrize("solver", ["osqp", "proxqp", "daqp", "quadprog", "clarabel", "piqp"])
+@pytest.mark.parametrize("fast", [True, False], ids=["default-path", "qpsolvers-path"])
+def test_the_caller_owns_the_returned_array_and_may_overwrite_it(solver, fast) -> None:
+    if solver not in available_solvers():
+        pytest.fail(f"QP solver {solver!r} is not installed; installed: {available_solvers()}")
+    backend = make_backend(solver, fast=fast)
+    qp = drifting_sequence(np.random.default_rng(6), n=5, steps=10)[3]
+    expected = reference_solve(qp)
+    for _ in range(3):
+        x = backend.solve(**qp.args())
+        assert x.dtype == np.float64 and x.shape == (5,) and x.flags.writeable
+        np.testing.assert_allclose(x, expected, atol=1e-6)
+        x[:] = 1e6  # e.g. clipped or scaled in place by a resolver

@@ -67,11 +67,15 @@ def test_weighted_qp_without_active_bounds_reproduces_the_projected_gradient_ste
 
 
 @pytest.mark.parametrize(("name", "arm", "task"), list(cases()), ids=lambda x: str(x)[:8])
-@pytest.mark.parametrize("order", [1, 2])
+@pytest.mark.parametrize("objective", ["om_a", "om_b"])
 def test_hierarchical_qp_task_then_objective_is_the_projected_gradient_step(
-    name, arm, task, order
+    name, arm, task, objective
 ):
-    term = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 250.0, order=order)
+    # Order 1: level 2 is min 1/2 ||qdot + k0 grad||^2 on {J qdot = J qdot_1}, whose solution
+    # is exactly J+ v + (I - J+ J) qdot_0. (Order 2 weights that projection by I + k0 dt H.)
+    phi = (LiegeoisObjective(arm.lower, arm.upper) if objective == "om_a"
+           else PNormObjective(arm.lower, arm.upper, 6))
+    term = ObjectiveTerm(phi, 250.0, order=1)
     paper = ProjectedGradient([task], [term])
     hqp = HierarchicalQP([[task], [term]], solver="daqp")
     for config, t in well_conditioned_states(arm, task, 30, seed=8):

@@ -264,3 +264,25 @@ def check_solution(solver: str, x: Array | None, status: object) -> Array:
             f"QP solver {solver} returned a non-finite solution (status {status}): {x}"
         )
     return x
+
+
+def enforce_box(solver: str, x: Array, lb: Array | None, ub: Array | None) -> Array:
+    """Return x (n,) clipped in place into [lb, ub]; raise SolverFailureError if it was far out.
+
+    Solvers satisfy bounds only to their tolerance (DAQP, OSQP: ~1e-11 here): a returned step
+    that crossed a joint limit by that much would still cross it.  Violations up to
+    1e-6 * max(1, |x|) are clipped away (the optimum moves by as much), larger ones mean the
+    solver's answer is not a solution.
+    """
+    worst = 0.0
+    if ub is not None:
+        worst = float(np.max(x - ub))
+    if lb is not None:
+        worst = max(worst, float(np.max(lb - x)))
+    if worst > 0.0:
+        if worst > 1e-6 * max(1.0, float(np.max(np.abs(x)))):
+            raise SolverFailureError(
+                f"QP solver {solver} returned a point {worst:.3g} outside its box bounds"
+            )
+        np.clip(x, lb, ub, out=x)
+    return x

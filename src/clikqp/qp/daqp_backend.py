@@ -9,7 +9,14 @@ import daqp
 import numpy as np
 
 from clikqp.errors import SolverFailureError
-from clikqp.qp.backend import Array, QPBackend, check_inputs, check_solution, raise_failure
+from clikqp.qp.backend import (
+    Array,
+    QPBackend,
+    check_inputs,
+    check_solution,
+    enforce_box,
+    raise_failure,
+)
 from clikqp.qp.settings import SOLVER_SETTINGS
 
 DAQP_INF = 1e30  # DAQP treats |bound| >= 1e30 as "no bound"
@@ -112,17 +119,18 @@ class DaqpBackend(QPBackend):
             raise_failure(
                 self.name, _describe(exitflag), n, G, h, A, b, lb, ub, infeasible=exitflag == -1
             )
-        if x is not None and math.isfinite(x.dot(x)):
-            return x
-        return check_solution(self.name, x, _describe(exitflag))  # raises
+        if x is None or not math.isfinite(x.dot(x)):
+            x = check_solution(self.name, x, _describe(exitflag))  # raises
+        return enforce_box(self.name, x, lb, ub)
 
     def _run(self, P: Array, q: Array, warm: bool) -> tuple[int, Array | None]:
         """Return (exitflag, x) after an update of the live model (warm) or a fresh setup."""
         if warm and self._model is not None:
-            rows = self._rows if self._rows.shape[0] else None  # daqp's update rejects 0 rows
-            flag = self._model.update(
-                H=P, f=q, A=rows, bupper=self._bupper, blower=self._blower
-            )
+            # daqp's update raises IndexError on empty arrays: pass None (= unchanged) instead.
+            rows = self._rows if self._rows.shape[0] else None
+            upper = self._bupper if self._bupper.shape[0] else None
+            lower = self._blower if self._blower.shape[0] else None
+            flag = self._model.update(H=P, f=q, A=rows, bupper=upper, blower=lower)
             if flag < 0:
                 return flag, None
         else:

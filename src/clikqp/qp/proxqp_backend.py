@@ -8,7 +8,14 @@ import numpy as np
 from proxsuite import proxqp
 
 from clikqp.errors import SolverFailureError
-from clikqp.qp.backend import Array, QPBackend, check_inputs, check_solution, raise_failure
+from clikqp.qp.backend import (
+    Array,
+    QPBackend,
+    check_inputs,
+    check_solution,
+    enforce_box,
+    raise_failure,
+)
 from clikqp.qp.settings import PROXQP_NATIVE_SETTINGS
 
 _SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
@@ -84,7 +91,7 @@ class ProxqpBackend(QPBackend):
             raise_failure(
                 self.name, status, n, G, h, A, b, lb, ub, infeasible=status == _PRIMAL_INFEASIBLE
             )
-        return check_solution(self.name, x, status)
+        return enforce_box(self.name, check_solution(self.name, x, status), lb, ub)
 
     def _run(
         self,

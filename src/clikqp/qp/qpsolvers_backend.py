@@ -15,6 +15,7 @@ from clikqp.qp.backend import (
     QPBackend,
     check_inputs,
     check_solution,
+    enforce_box,
     is_primal_infeasible_status,
     raise_failure,
 )
@@ -117,6 +118,9 @@ class QpsolversBackend(QPBackend):
                 infeasible=True if proven else None,
             )
         x = check_solution(self.name, x, status)
+        if not x.flags.writeable:  # piqp hands out a read-only view on its own memory
+            x = x.copy()
+        x = enforce_box(self.name, x, lb, ub)
         self._x_prev = x
         return x
 

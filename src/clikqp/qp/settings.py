@@ -106,5 +106,6 @@ PROXQP_NATIVE_SETTINGS: dict[str, Any] = {
     "eps_duality_gap_rel": 0.0,
     "default_mu_in": 1e-2,
     "eps_primal_inf": 0.0,
+    "eps_dual_inf": 0.0,
     "max_iter": 500,
 }

@@ -44,6 +44,55 @@ class ObjectiveTerm:
             hessian += (self.gain * dt) * self.objective.hessian(q)
 
 
+class ObjectiveCost:
+    """The objective part of a QP cost, with what does not depend on q computed once:
+
+    hessian = diagonal I + scale sum_o k0_o dt H_o (order-2 terms),
+    linear  = scale sum_o k0_o grad Phi_o(q).
+    """
+
+    def __init__(
+        self, terms: Sequence[ObjectiveTerm], n: int, scale: float, diagonal: float
+    ) -> None:
+        self.terms = tuple(terms)
+        self.scale, self.diagonal = float(scale), float(diagonal)
+        self._hessian = np.empty((n, n))
+        self._constant_hessian = all(
+            term.order == 1 or term.objective.constant_hessian for term in self.terms
+        )
+        self._dt = np.nan
+        # scale sum k0 grad Phi = slope * q - offset when every gradient is diagonal-affine.
+        self._slope, self._offset = np.zeros(n), np.zeros(n)
+        self._affine = True
+        for term in self.terms:
+            form = term.objective.diagonal_affine_gradient()
+            if form is None:
+                self._affine = False
+                break
+            self._slope += self.scale * term.gain * form[0]
+            self._offset += self.scale * term.gain * form[0] * form[1]
+
+    def write(self, q: np.ndarray, dt: float, hessian: np.ndarray, linear: np.ndarray) -> None:
+        """Overwrite hessian (n, n) and linear (n,) with the objective part of the cost."""
+        if not self._constant_hessian or dt != self._dt:
+            own = self._hessian
+            own.fill(0.0)
+            for term in self.terms:
+                if term.order == 2:
+                    own += (term.gain * dt) * term.objective.hessian(q)
+            own *= self.scale
+            own.flat[:: own.shape[0] + 1] += self.diagonal
+            self._dt = dt
+        hessian[...] = self._hessian
+        if self._affine:
+            np.multiply(self._slope, q, out=linear)
+            linear -= self._offset
+            return
+        linear.fill(0.0)
+        for term in self.terms:
+            linear += (self.scale * term.gain) * term.objective.gradient(q)
+
+
 class Resolver(ABC):
     """Solves one CLIK step: returns qdot for the tasks, objectives and limits it was built with.
 

@@ -10,7 +10,7 @@ from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit
 from clikqp.qp import make_backend
-from clikqp.resolvers.base import BoxBounds, ObjectiveTerm, Resolver
+from clikqp.resolvers.base import BoxBounds, ObjectiveCost, ObjectiveTerm, Resolver
 from clikqp.tasks.base import Task
 
 Level = Sequence[Task | ObjectiveTerm]
@@ -62,6 +62,13 @@ class HierarchicalQP(Resolver):
         self._linear = np.empty(n)
         self._bounds = BoxBounds(self.limits, n, self.relax_bounds, self.events)
         self._identity = np.eye(n)
+        self._objective_costs = []
+        for level in self.levels:
+            terms = [item for item in level if isinstance(item, ObjectiveTerm)]
+            # The objective terms of a level share one 1/2 ||qdot||^2, as in the
+            # projected-gradient method: their minimiser is then qdot_0 in a free null space.
+            diagonal = self.level_regularization + (1.0 if terms else 0.0)
+            self._objective_costs.append(ObjectiveCost(terms, n, scale=1.0, diagonal=diagonal))
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
         """Return qdot (n,) rad/s, the solution of the last level that still had freedom."""
@@ -70,52 +77,65 @@ class HierarchicalQP(Resolver):
             self._allocate(n)
         lower, upper = self._bounds.update(config, dt, t) if self._bounds else (None, None)
         preserved: list[np.ndarray] = []
-        basis = np.zeros((0, n))
+        basis: np.ndarray | None = None
         qdot = np.zeros(n)
-        for level, backend in zip(self.levels, self.backends, strict=True):
-            rows = self._level_cost(level, config, t, dt)
-            if basis.shape[0] == 0:
+        last = len(self.levels) - 1
+        for index, (level, backend) in enumerate(zip(self.levels, self.backends, strict=True)):
+            rows = self._level_cost(index, level, config, t, dt)
+            if basis is None:
                 qdot = backend.solve(self._hessian, self._linear, lb=lower, ub=upper)
             else:
                 if lower is not None:
                     # Keep the previous optimum strictly feasible so the equalities are exact.
-                    np.clip(qdot, lower, upper, out=qdot)
+                    qdot = np.clip(qdot, lower, upper)
                 qdot = backend.solve(
                     self._hessian, self._linear, A=basis, b=basis @ qdot, lb=lower, ub=upper
                 )
+            if index == last:
+                break
             preserved.append(rows)
-            basis = self._row_basis(np.vstack(preserved))
+            basis = self._row_basis(preserved[0] if len(preserved) == 1 else np.vstack(preserved))
             if basis.shape[0] == n:
                 break
         return qdot
 
     def _level_cost(
-        self, level: Sequence[Task | ObjectiveTerm], config: Configuration, t: float, dt: float
+        self,
+        index: int,
+        level: Sequence[Task | ObjectiveTerm],
+        config: Configuration,
+        t: float,
+        dt: float,
     ) -> np.ndarray:
         """Fill the level's QP cost; return the rows whose image the next levels must keep."""
-        n = self._n
         hessian, linear = self._hessian, self._linear
-        hessian.fill(0.0)
-        hessian.flat[:: n + 1] = self.level_regularization
-        linear.fill(0.0)
-        rows = []
-        if any(isinstance(item, ObjectiveTerm) for item in level):
-            # The objective terms of a level share one 1/2 ||qdot||^2, as in the
-            # projected-gradient method: their minimiser is then qdot_0 in a free null space.
-            hessian.flat[:: n + 1] += 1.0
-            rows.append(self._identity)
+        objective = self._objective_costs[index]
+        objective.write(config.q, dt, hessian, linear)
+        rows = [self._identity] if objective.terms else []
         for item in level:
-            if isinstance(item, ObjectiveTerm):
-                item.add_cost(config.q, dt, hessian, linear)
-            else:
+            if isinstance(item, Task):
                 jacobian, v = item.compute(config, t)
                 hessian += item.weight * (jacobian.T @ jacobian)
                 linear -= item.weight * (jacobian.T @ v)
-                rows.append(jacobian.copy())
-        return np.vstack(rows)
+                rows.append(jacobian)
+        # The rows stay valid for this step: each task fills its buffer once per step.
+        return rows[0] if len(rows) == 1 else np.vstack(rows)
 
     def _row_basis(self, rows: np.ndarray) -> np.ndarray:
-        """Return an orthonormal basis (r, n) of the row space of `rows`."""
+        """Return rows (r, n) spanning the row space of `rows`, linearly independent.
+
+        Rows of full rank serve as they are (a Cholesky of rows rows^T proves it cheaply);
+        otherwise an SVD gives an orthonormal basis of their row space.
+        """
+        if rows.shape[0] <= rows.shape[1]:
+            try:
+                factor = np.linalg.cholesky(rows @ rows.T)
+            except np.linalg.LinAlgError:
+                pass
+            else:
+                diagonal = np.abs(np.diag(factor))
+                if diagonal.min() > np.sqrt(self.rank_tolerance) * max(1.0, diagonal.max()):
+                    return rows
         _, singular, vt = np.linalg.svd(rows, full_matrices=False)
         rank = int(np.sum(singular > self.rank_tolerance * max(1.0, singular[0])))
         return vt[:rank]
