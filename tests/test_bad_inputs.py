@@ -357,8 +357,6 @@ START_OUTSIDE = next(c for c in BAD_FILES if c.error is StartOutsideLimitsError)
 UNKNOWN_SOLVER = next(c for c in BAD_FILES if c.label.startswith("unknown solver in a method"))
 
 
-@pytest.mark.xfail(strict=True, reason="gap: run-time scenario errors do not name the file/field",
-                   raises=AssertionError)
 @pytest.mark.parametrize(
     ("case", "field"), [(START_OUTSIDE, "start.q"), (UNKNOWN_SOLVER, "methods[5].solver")],
     ids=["start outside limits", "unknown solver"],
@@ -398,8 +396,6 @@ HUGE_DURATION = row("duration = 1e12 s (10^15 steps)")
 NESTED_LEVELS = row('levels = [[["task"]]] (a list where a name is expected)')
 
 
-@pytest.mark.xfail(strict=True, reason="gap: scenario.py truncates order = 1.5 to 1 silently",
-                   raises=pytest.fail.Exception)
 def test_a_fractional_objective_order_is_a_scenario_error(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text(BASE.replace("order = 2", "order = 1.5", 1))
@@ -413,8 +409,6 @@ def test_a_fractional_objective_order_is_a_scenario_error(tmp_path):
         pytest.fail("order = 1.5 was accepted")
 
 
-@pytest.mark.xfail(strict=True, reason="gap: scenario.py never checks [defaults] for unknown keys",
-                   raises=pytest.fail.Exception)
 def test_an_unknown_field_in_defaults_is_a_scenario_error(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text(BASE.replace("k0 = 250.0", "k0 = 250.0\nk00 = 3", 1))
@@ -428,8 +422,6 @@ def test_an_unknown_field_in_defaults_is_a_scenario_error(tmp_path):
         pytest.fail("[defaults] k00 was accepted")
 
 
-@pytest.mark.xfail(strict=True, reason="gap: simulate allocates 10^15 steps -> MemoryError",
-                   raises=MemoryError)
 def test_a_duration_too_long_to_store_is_a_typed_error(tmp_path, capsys):
     path = tmp_path / "bad.toml"
     path.write_text(BASE.replace("duration = 0.05", "duration = 1e12", 1))
@@ -443,8 +435,6 @@ def test_a_duration_too_long_to_store_is_a_typed_error(tmp_path, capsys):
     assert code != 0
 
 
-@pytest.mark.xfail(strict=True, reason="gap: scenario.py tests `x in set` on an unhashable list",
-                   raises=TypeError)
 def test_a_nested_list_in_levels_is_a_scenario_error(tmp_path):
     path = tmp_path / "bad.toml"
     text = BASE.replace(
@@ -544,8 +534,12 @@ def test_a_mutated_scenario_document_loads_or_raises_a_scenario_error(document):
         parse_scenario(data, path)
     except ScenarioError as exc:
         assert str(path) in str(exc) and exc.field
+    except (StartOutsideLimitsError, SolverNotAvailableError) as exc:
+        # A mutated unit or limit can put the start outside; both errors name file and field.
+        assert str(path) in str(exc) and "field '" in str(exc)
     record(FUZZ_ROW, "ScenarioError or loads", "each mutation loads or raises ScenarioError "
-           "(exit 2) naming the file and the field")
+           "(exit 2) naming the file and the field, or StartOutsideLimitsError (exit 4) / "
+           "SolverNotAvailableError (exit 9) naming them")
 
 
 @given(source=st.sampled_from(SHIPPED), data=st.data())
@@ -656,10 +650,6 @@ NAN_TARGET_HOLD = row("a trajectory that returns inf from t = 0.5 s, weighted QP
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
-@pytest.mark.xfail(strict=True, reason="gap: a QP resolver passes a non-finite task velocity to "
-                   "the solver, so a bad target is reported as SolverFailureError (and a hold "
-                   "policy then hides it); it should raise NonFiniteError before solving",
-                   raises=AssertionError)
 def test_a_nan_target_is_not_mistaken_for_a_solver_failure_that_a_hold_policy_hides():
     arm = planar_arm()
     task = PositionTask(NaNAfter(0.5, float("inf")), axes=("x", "y"), gain=100.0)
@@ -678,8 +668,6 @@ def test_a_nan_target_is_not_mistaken_for_a_solver_failure_that_a_hold_policy_hi
 NAN_LAST_TARGET = row("a trajectory that returns NaN only at the last sample t = duration")
 
 
-@pytest.mark.xfail(strict=True, reason="gap: simulate never checks the target samples it stores",
-                   raises=pytest.fail.Exception)
 def test_a_nan_target_at_the_last_sample_is_not_returned_silently():
     arm = planar_arm()
     task = PositionTask(NaNAfter(1.0), axes=("x", "y"), gain=100.0)
@@ -717,8 +705,6 @@ COMPLEX_Q = row("q = np.array([1j, 0, 0]) (complex dtype)")
 TEXT_Q = row('q = ["1", "2", "3"] (strings)')
 
 
-@pytest.mark.xfail(strict=True, reason="gap: models/base.py _finite_vector casts any dtype",
-                   raises=pytest.fail.Exception)
 @pytest.mark.parametrize(
     ("label", "q"), [(COMPLEX_Q, np.array([1j, 0.0, 0.0])), (TEXT_Q, ["1", "2", "3"])],
     ids=["complex", "strings"],

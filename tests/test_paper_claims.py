@@ -72,5 +72,5 @@ def test_case_b_objectives_keep_joints_in_range_and_repeat_in_the_second_period(
 def test_hard_bounds_keep_every_qp_method_in_range(case, request):
     for name, record in request.getfixturevalue(case).items():
         if "bounds" in name:
-            assert max(record["violation_deg"]) == 0.0, name
+            assert max(record["violation_deg"]) < 1e-9, name  # rounding of q + qdot dt
             assert record["max_error_m"] < 1e-3, name

@@ -17,7 +17,7 @@ from hypothesis import assume, given, reject
 from hypothesis import strategies as st
 
 from clikqp.configuration import Configuration
-from clikqp.errors import InfeasibleQPError, NonFiniteError, SolverFailureError
+from clikqp.errors import NonFiniteError
 from clikqp.limits.base import Limit
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
@@ -255,17 +255,10 @@ def test_undamped_projected_gradient_raises_at_the_stretched_planar_pose():
 # ----------------------------------------------------------------------------------------------
 
 
-# Known gap (see test_hierarchical_qp_with_quadprog_solves_a_level_pinned_at_its_bounds): a
-# lower level whose feasible set the bounds shrink to (nearly) a point can be reported
-# infeasible, often by quadprog, rarely by daqp. Those examples are rejected here so that
-# the other properties keep running.
-# The backends report it as InfeasibleQPError, or as SolverFailureError once they have checked
-# (by an LP) that the constraints are in fact feasible.
-LEVEL_PINNED_AT_BOUNDS = (InfeasibleQPError, SolverFailureError)
-KNOWN_GAPS: dict[str, tuple[type[Exception], ...]] = {
-    "hierarchical_qp_quadprog_bounds": LEVEL_PINNED_AT_BOUNDS,
-    "hierarchical_qp_daqp_bounds": LEVEL_PINNED_AT_BOUNDS,  # rarer: ~1 example in 2000
-}
+# No known gaps: a lower hierarchical level whose feasible set the bounds shrink to a point
+# used to be reported infeasible (mostly by quadprog); HierarchicalQP now keeps the higher
+# level's step there and records an event (see the pinned-level test below).
+KNOWN_GAPS: dict[str, tuple[type[Exception], ...]] = {}
 
 
 def step(kind: str, arm: RobotModel, task: PositionTask, term: ObjectiveTerm,
@@ -311,18 +304,14 @@ def test_every_resolver_is_finite_for_a_stretched_arm_and_an_unreachable_target(
         assert np.all(np.isfinite(qdot)), kind
 
 
-@pytest.mark.xfail(strict=True, reason="gap: hierarchical_qp.py level 2 over a point-like "
-                   "feasible set (level 1 saturates every bound) -> quadprog says infeasible",
-                   raises=LEVEL_PINNED_AT_BOUNDS)
 def test_hierarchical_qp_with_quadprog_solves_a_level_pinned_at_its_bounds():
     # Found by the finiteness property (about 1 example in 16 with quadprog, none with daqp):
     # joint 1 is at its lower limit, the target is out of reach, and the level-1 optimum
     # saturates the velocity bounds of joints 1 and 2 (and q3 at its limit allows only
     # qdot3 >= 0). Level 2 keeps J qdot = J qdot_1 within the same bounds: a feasible set
     # that is (nearly) the single point qdot_1, which quadprog reports as inconsistent.
-    # The fix belongs in HierarchicalQP: keep the higher level's qdot (it is feasible and
-    # optimal for every level above) when a lower level's QP fails, or drop the rows that
-    # pinned joints make redundant.
+    # HierarchicalQP keeps the higher level's qdot there (it is feasible and optimal for every
+    # level above, and the only point of level 2's feasible set) and records the event.
     arm = PlanarArm(
         [0.3010800269133037, 0.07939916530106461, 0.23927433141286653],
         [-1.1734936635350541, -3.192837858105326, -4.397648100042355],

@@ -33,14 +33,22 @@ class StartOutsideLimitsError(ClikqpError, ValueError):
 
     exit_code = 4
 
-    def __init__(self, joints: list[str], q: list[float], lower: list[float], upper: list[float]):
+    def __init__(
+        self,
+        joints: list[str],
+        q: list[float],
+        lower: list[float],
+        upper: list[float],
+        where: str = "",
+    ):
         self.joints, self.q, self.lower, self.upper = joints, q, lower, upper
         parts = [
             f"{j}={qi:.6g} not in [{lo:.6g}, {hi:.6g}]"
             for j, qi, lo, hi in zip(joints, q, lower, upper, strict=True)
         ]
         super().__init__(
-            "start configuration outside the joint limits (rad): " + ", ".join(parts)
+            (f"{where}: " if where else "")
+            + "start configuration outside the joint limits (rad): " + ", ".join(parts)
             + "; use start_outside_limits = 'recover' to drive it back inside"
         )
 
@@ -90,9 +98,10 @@ class SolverNotAvailableError(ClikqpError, ValueError):
 
     exit_code = 9
 
-    def __init__(self, solver: str, available: list[str]):
+    def __init__(self, solver: str, available: list[str], where: str = ""):
         self.solver, self.available = solver, available
         super().__init__(
-            f"QP solver '{solver}' is not available; installed solvers: "
+            (f"{where}: " if where else "")
+            + f"QP solver '{solver}' is not available; installed solvers: "
             + (", ".join(sorted(available)) or "none")
         )

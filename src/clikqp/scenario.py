@@ -15,8 +15,10 @@ from typing import Any
 import numpy as np
 
 from clikqp.configuration import Configuration
-from clikqp.errors import ClikqpError, ModelInputError, ScenarioError
+from clikqp.errors import ClikqpError, ModelInputError, ScenarioError, SolverNotAvailableError
 from clikqp.models.base import RobotModel
+from clikqp.qp import available_solvers
+from clikqp.simulation import MAX_STEPS, check_start
 from clikqp.tasks.base import Task
 from clikqp.trajectories import ClosedCurve, Trajectory
 
@@ -195,7 +197,7 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
     model = _wrap_model_errors(root, "robot", lambda: _make_model(root.table_("robot"), path))
     start = root.table_("start")
     q0 = start.vector("q", model.nq, angles=True)
-    outside = start.choice("outside_limits", ("reject", "recover"), "reject")
+    outside_mode = start.choice("outside_limits", ("reject", "recover"), "reject")
     start.check_unknown()
 
     sim = root.table_("simulation")
@@ -203,12 +205,16 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
     duration = sim.number("duration", positive=True)
     if duration < dt:
         raise sim.fail("duration", f"must be at least one step (dt = {dt} s)", duration)
+    if duration / dt > MAX_STEPS:
+        raise sim.fail("duration", f"more than {MAX_STEPS:.0e} steps of dt = {dt} s", duration)
     sim.check_unknown()
 
     try:
         start_config = Configuration(model, q0)
     except ModelInputError as exc:
         raise start.fail("q", str(exc)) from exc
+    if outside_mode == "reject":
+        check_start(model, q0, where=f"{path}: field '{start.field('q')}'")
     trajectory = _wrap_model_errors(
         root, "trajectory", lambda: _make_trajectory(root.table_("trajectory"), start_config)
     )
@@ -219,9 +225,23 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
     if not methods_raw:
         raise root.fail("methods", "must list at least one method")
     defaults = root.table_("defaults", {})
+    for key in defaults.table:
+        if key not in _METHOD_FIELDS or key == "name":
+            raise defaults.fail(key, "unknown method field")
     methods = [
         _read_method(path, entry, i, defaults.table, scale) for i, entry in enumerate(methods_raw)
     ]
+    installed = available_solvers()
+    for i, method in enumerate(methods):
+        for key in ("solver", "fallback_solver"):
+            solver = getattr(method, key)
+            if solver is not None and solver not in installed:
+                raise SolverNotAvailableError(
+                    solver, installed, where=f"{path}: field 'methods[{i}].{key}'"
+                )
+    for solver in solvers:
+        if solver not in installed:
+            raise SolverNotAvailableError(solver, installed, where=f"{path}: field 'solvers'")
     names = [m.name for m in methods]
     if len(set(names)) != len(names):
         raise root.fail("methods", "method names must be unique", names)
@@ -229,7 +249,7 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
     scenario = Scenario(
         path=path, name=name, description=description, model=model, q0=q0,
         trajectory=trajectory, task_spec=task_spec, dt=dt, duration=duration,
-        methods=methods, solvers=solvers, start_outside_limits=outside, raw=data,
+        methods=methods, solvers=solvers, start_outside_limits=outside_mode, raw=data,
     )
     _wrap_model_errors(root, "task", scenario.make_task)
     return scenario
@@ -403,7 +423,7 @@ def _read_method(
     spec.k0 = m.number("k0", 0.0, nonneg=True)
     if spec.objective != "none" and spec.k0 <= 0.0:
         raise m.fail("k0", f"objective '{spec.objective}' needs a gain k0 > 0", spec.k0)
-    spec.order = int(m.number("order", 1.0))
+    spec.order = m.get("order", int, 1, "1 or 2")
     if spec.order not in (1, 2):
         raise m.fail("order", "expected 1 (gradient) or 2 (gradient and Hessian)", spec.order)
     spec.damping = m.number("damping", 0.0, nonneg=True)
@@ -425,7 +445,9 @@ def _read_method(
     levels = m.get("levels", list, [], "a list of levels, each a list of names")
     allowed = {"task", "objective", "posture"}
     for i, level in enumerate(levels):
-        if not isinstance(level, list) or not level or any(x not in allowed for x in level):
+        if not isinstance(level, list) or not level or any(
+            not isinstance(x, str) or x not in allowed for x in level
+        ):
             raise m.fail(f"levels[{i}]", f"expected a non-empty list of {sorted(allowed)}", level)
     spec.levels = tuple(tuple(level) for level in levels)
     if spec.levels and spec.resolver != "hierarchical_qp":

@@ -14,6 +14,9 @@ from clikqp.models.base import RobotModel
 from clikqp.resolvers.base import Resolver
 from clikqp.tasks.base import Task
 
+# A run stores every sample: past this many steps it would not fit in memory.
+MAX_STEPS = 10**8
+
 
 @dataclass
 class RunResult:
@@ -34,14 +37,14 @@ class RunResult:
     events: list[dict] = field(default_factory=list)
 
 
-def check_start(model: RobotModel, q0: np.ndarray) -> None:
+def check_start(model: RobotModel, q0: np.ndarray, where: str = "") -> None:
     """Raise StartOutsideLimitsError if q0 (n,) rad lies outside the model's joint limits."""
     outside = (q0 < model.lower) | (q0 > model.upper)
     if outside.any():
         idx = [int(i) for i in outside.nonzero()[0]]
         raise StartOutsideLimitsError(
             [model.joint_names[i] for i in idx], q0[idx].tolist(),
-            model.lower[idx].tolist(), model.upper[idx].tolist(),
+            model.lower[idx].tolist(), model.upper[idx].tolist(), where=where,
         )
 
 
@@ -66,6 +69,8 @@ def simulate(
         raise ModelInputError(f"time step dt must be positive (s), got {dt}")
     if not (np.isfinite(duration) and duration > 0.0):
         raise ModelInputError(f"duration must be positive (s), got {duration}")
+    if duration / dt > MAX_STEPS:
+        raise ModelInputError(f"duration / dt = {duration / dt:.3g} steps exceeds {MAX_STEPS:.0e}")
     steps = round(duration / dt)
     config = Configuration(model, q0)
     n = model.nq
@@ -103,6 +108,12 @@ def simulate(
         trajectory.evaluate_many(t)[0] if trajectory is not None
         else np.full((steps + 1, 3), np.nan)
     )
+    if trajectory is not None and not np.isfinite(desired).all():
+        # A target that turns non-finite after the last solved step would go unnoticed.
+        k = int(np.flatnonzero(~np.isfinite(desired).all(axis=1))[0])
+        raise NonFiniteError(
+            f"the desired trajectory is not finite: {desired[k].tolist()}"
+        ).at(k, float(t[k]))
     return RunResult(
         t=t,
         q=q,

@@ -108,6 +108,24 @@ def random_qp(
     return QP(P, q, G, h, A, b, lb, ub, meta={"x_free": x_free, "center": center})
 
 
+def ik_like_qp(
+    rng: np.random.Generator, n: int, k: int, damping: float, *, box: bool = True
+) -> QP:
+    """Return a weighted IK step: ||J x - v||^2 + damping (||x||^2 + 2 g'x) s.t. |x| <= 0.8.
+
+    With k < n the Hessian J'J + damping I is nearly singular (condition ~ 1/damping) and the
+    objective gradient g acts in the null space of J, where the curvature is only ``damping``:
+    an iterative solver's residual r then leaves an error of about r / damping in x.
+    """
+    J = rng.standard_normal((k, n))
+    v = 2.0 * rng.standard_normal(k)
+    g = rng.standard_normal(n)
+    P = J.T @ J + damping * np.eye(n)
+    q = -J.T @ v + damping * g
+    bound = np.full(n, 0.8)
+    return QP(0.5 * (P + P.T), q, lb=-bound if box else None, ub=bound if box else None)
+
+
 def drifting_sequence(rng: np.random.Generator, n: int, steps: int, n_eq: int = 0) -> list[QP]:
     """Return ``steps`` QPs whose P, q, bounds and rows drift smoothly (active set changes)."""
     P0, P1 = random_spd(rng, n), random_spd(rng, n)

@@ -79,8 +79,11 @@ def test_hierarchical_qp_task_then_objective_is_the_projected_gradient_step(
     paper = ProjectedGradient([task], [term])
     hqp = HierarchicalQP([[task], [term]], solver="daqp")
     for config, t in well_conditioned_states(arm, task, 30, seed=8):
+        # Exact up to level 1's 1e-9 regularisation, a relative bias of 1e-9 / sigma^2 < 1e-6.
+        expected = paper.velocity(config, t, DT)
         np.testing.assert_allclose(
-            hqp.velocity(config, t, DT), paper.velocity(config, t, DT), atol=1e-7, rtol=0
+            hqp.velocity(config, t, DT), expected,
+            atol=1e-6 * max(1.0, np.abs(expected).max()), rtol=0,
         )
 
 

@@ -68,9 +68,12 @@ class RobotModel(ABC):
 
 def _finite_vector(values: object, n: int, what: str, allow_inf: bool) -> np.ndarray:
     try:
-        array = np.array(values, dtype=float)
+        raw = np.asarray(values)
     except (TypeError, ValueError) as exc:
         raise ModelInputError(f"{what} must be numbers, got {values!r}") from exc
+    if raw.dtype.kind not in "biuf":
+        raise ModelInputError(f"{what} must be real numbers, got {values!r} ({raw.dtype})")
+    array = raw.astype(float)
     if array.shape != (n,):
         raise ModelInputError(f"{what} must have shape ({n},), got shape {array.shape}")
     bad = np.isnan(array) if allow_inf else ~np.isfinite(array)

@@ -16,6 +16,7 @@ from clikqp.qp.backend import (
     enforce_box,
     raise_failure,
 )
+from clikqp.qp.kkt import polish as polish_solution
 from clikqp.qp.settings import PROXQP_NATIVE_SETTINGS
 
 _SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
@@ -23,12 +24,17 @@ _PRIMAL_INFEASIBLE = proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE
 
 
 class ProxqpBackend(QPBackend):
-    """ProxQP dense with native box constraints: ``init`` once per structure, then ``update``."""
+    """ProxQP dense with native box constraints: ``init`` once per structure, then ``update``.
+
+    Its answer is polished to the exact optimum of the active set it identifies (kkt.polish)
+    unless ``polish`` is False.
+    """
 
     name = "proxqp"
 
-    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+    def __init__(self, settings: dict[str, Any] | None = None, polish: bool = True) -> None:
         self._settings = dict(PROXQP_NATIVE_SETTINGS if settings is None else settings)
+        self.polish = polish
         self._qp: Any = None
         self._structure: tuple[int, int, int, bool, bool] | None = None
         self._row_lower = np.empty(0)
@@ -91,7 +97,12 @@ class ProxqpBackend(QPBackend):
             raise_failure(
                 self.name, status, n, G, h, A, b, lb, ub, infeasible=status == _PRIMAL_INFEASIBLE
             )
-        return enforce_box(self.name, check_solution(self.name, x, status), lb, ub)
+        x = check_solution(self.name, x, status)
+        if self.polish:
+            polished = polish_solution(x, P, q, G, h, A, b, lb, ub)
+            if polished is not None:
+                x = polished
+        return enforce_box(self.name, x, lb, ub)
 
     def _run(
         self,

@@ -19,11 +19,14 @@ from clikqp.qp.backend import (
     is_primal_infeasible_status,
     raise_failure,
 )
+from clikqp.qp.kkt import polish as polish_solution
 from clikqp.qp.settings import SOLVER_FALLBACK_SETTINGS, SOLVER_SETTINGS
 
 # Solvers whose qpsolvers interface converts dense matrices to CSC itself (with a warning and a
 # fresh conversion each call): we hand them CSC matrices whose values are refreshed in place.
 _NEEDS_CSC = frozenset({"osqp", "clarabel"})
+# Iterative solvers: their answer is polished to the exact optimum of its active set (kkt.polish).
+_ITERATIVE = frozenset({"osqp", "proxqp", "clarabel", "piqp"})
 # Solvers whose claims of primal infeasibility are worth a retry (see settings.py).
 _UNRELIABLE_INFEASIBILITY = frozenset({"proxqp"})
 # Solvers whose qpsolvers interface uses ``initvals`` (the others ignore it).
@@ -64,12 +67,20 @@ def _status_of(solution: qpsolvers.Solution, caught: list[warnings.WarningMessag
 
 
 class QpsolversBackend(QPBackend):
-    """Backend calling ``qpsolvers.solve_problem`` with ``SOLVER_SETTINGS[name]``."""
+    """Backend calling ``qpsolvers.solve_problem`` with ``SOLVER_SETTINGS[name]``.
 
-    def __init__(self, name: str, settings: dict[str, Any] | None = None) -> None:
+    The answer of an iterative solver (``polish``, on by default for osqp, proxqp, clarabel and
+    piqp) is replaced by the exact optimum of the active set it identifies when the KKT
+    conditions certify that point (kkt.polish); otherwise it is returned as the solver gave it.
+    """
+
+    def __init__(
+        self, name: str, settings: dict[str, Any] | None = None, polish: bool | None = None
+    ) -> None:
         if name not in qpsolvers.available_solvers:
             raise ValueError(f"qpsolvers does not provide solver {name!r}")
         self.name = name
+        self.polish = name in _ITERATIVE if polish is None else polish
         self._settings = dict(SOLVER_SETTINGS.get(name, {}) if settings is None else settings)
         fallback = SOLVER_FALLBACK_SETTINGS.get(name)
         self._fallback = None if fallback is None else {**self._settings, **fallback}
@@ -120,6 +131,10 @@ class QpsolversBackend(QPBackend):
         x = check_solution(self.name, x, status)
         if not x.flags.writeable:  # piqp hands out a read-only view on its own memory
             x = x.copy()
+        if self.polish:
+            polished = polish_solution(x, P, q, G, h, A, b, lb, ub)
+            if polished is not None:
+                x = polished
         x = enforce_box(self.name, x, lb, ub)
         self._x_prev = x
         return x

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from clikqp.configuration import Configuration
-from clikqp.errors import ModelInputError
+from clikqp.errors import InfeasibleQPError, ModelInputError, SolverFailureError
 from clikqp.limits.base import Limit
 from clikqp.qp import make_backend
 from clikqp.resolvers.base import BoxBounds, ObjectiveCost, ObjectiveTerm, Resolver
@@ -25,6 +25,8 @@ class HierarchicalQP(Resolver):
     is exactly {qdot : J qdot = J qdot*}, so the equality rows (compressed to an orthonormal
     basis of their row space) make lower levels unable to disturb higher ones. Once the
     preserved rows span R^n the solution is fixed and the remaining levels are skipped.
+    If a solver fails on a lower level (its feasible set can shrink to a point when the bounds
+    saturate), the higher levels' step is kept and a "lower_level_skipped" event recorded.
     """
 
     name = "hierarchical_qp"
@@ -88,9 +90,19 @@ class HierarchicalQP(Resolver):
                 if lower is not None:
                     # Keep the previous optimum strictly feasible so the equalities are exact.
                     qdot = np.clip(qdot, lower, upper)
-                qdot = backend.solve(
-                    self._hessian, self._linear, A=basis, b=basis @ qdot, lb=lower, ub=upper
-                )
+                try:
+                    qdot = backend.solve(
+                        self._hessian, self._linear, A=basis, b=basis @ qdot, lb=lower, ub=upper
+                    )
+                except (InfeasibleQPError, SolverFailureError) as exc:
+                    # The higher levels' step satisfies every constraint of this level, so its
+                    # QP is feasible; a solver that says otherwise has met a nearly point-like
+                    # feasible set (bounds saturated). Keeping that step keeps every priority.
+                    self.events.append({
+                        "time": t, "kind": "lower_level_skipped", "level": index,
+                        "error": str(exc), "error_type": type(exc).__name__,
+                    })
+                    break
             if index == last:
                 break
             preserved.append(rows)
