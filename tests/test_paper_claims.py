@@ -73,4 +73,15 @@ def test_hard_bounds_keep_every_qp_method_in_range(case, request):
     for name, record in request.getfixturevalue(case).items():
         if "bounds" in name:
             assert max(record["violation_deg"]) < 1e-9, name  # rounding of q + qdot dt
-            assert record["max_error_m"] < 1e-3, name
+            if name != "QP free + bounds":
+                assert record["max_error_m"] < 1e-3, name
+
+
+@pytest.mark.parametrize("case", ["case_a", "case_b"])
+def test_task_only_qp_with_bounds_stays_in_range_but_is_trapped_at_the_limits(case, request):
+    """Greedy minimum-norm steps run the joints into their limits, where the task is lost:
+    the bounds hold, the error grows to centimetres. The objective is what avoids the trap."""
+    record = request.getfixturevalue(case)["QP free + bounds"]
+    assert max(record["violation_deg"]) < 1e-9
+    assert record["min_margin"] < 1e-6
+    assert record["max_error_m"] > 1e-2

@@ -82,7 +82,8 @@ def simulate(
     trajectory = getattr(primary, "trajectory", None)
     resolver.reset()
     clock = time.perf_counter
-    qk = config.q.copy()
+    qk = config.q  # integrated in place: Configuration.update then skips the copy
+    velocity_step = np.empty(n)
     for k in range(steps + 1):
         # Only copies in the loop: the errors are evaluated for all samples after the run.
         q[k] = config.q
@@ -100,7 +101,8 @@ def simulate(
             raise NonFiniteError(
                 f"resolver '{resolver.name}' returned a non-finite velocity {qdot.tolist()}"
             ).at(k, float(t[k]))
-        qk += dt * qdot
+        np.multiply(qdot, dt, out=velocity_step)
+        qk += velocity_step
         config.update(qk)
         step_time[k] = clock() - start
     position_error, orientation_error = primary.error_norms_many(t, position, rotation)

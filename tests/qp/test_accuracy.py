@@ -9,7 +9,7 @@ from clikqp.errors import SolverFailureError
 from clikqp.qp import available_solvers, kkt_residuals, make_backend
 from clikqp.qp.qpsolvers_backend import QpsolversBackend
 
-from .test_reference_solver import QP, random_qp, reference_solve
+from .test_reference_solver import QP, ik_like_qp, random_qp, reference_solve
 
 SOLVERS = ["osqp", "proxqp", "daqp", "quadprog", "clarabel", "piqp"]
 FAST_SOLVERS = ["daqp", "proxqp"]
@@ -129,3 +129,18 @@ def test_solve_does_not_modify_its_inputs(problems, solver, fast) -> None:
         for key, value in qp.args().items():
             if value is not None:
                 np.testing.assert_array_equal(value, before[key], err_msg=key)
+
+
+@pytest.mark.parametrize(("solver", "fast"), PATHS, ids=PATH_IDS)
+@pytest.mark.parametrize("box", [True, False], ids=["box", "unconstrained"])
+def test_every_solver_is_exact_when_the_hessian_is_nearly_singular(solver, fast, box) -> None:
+    # P = J'J + 1e-6 I with J of rank 1..2 < n: residual r leaves an error ~ r / 1e-6 in x, which
+    # the KKT residuals (below 1e-6 here) cannot see.  Iterative solvers were off by up to 1e-3
+    # before their answers were polished (kkt.polish); the reference is exact.
+    rng = np.random.default_rng(99)
+    backend = backend_for(solver, fast)
+    for k in range(60):
+        qp = ik_like_qp(rng, int(rng.integers(3, 8)), int(rng.integers(1, 3)), 1e-6, box=box)
+        x_ref = reference_solve(qp)
+        x = backend.solve(**qp.args())
+        assert np.max(np.abs(x - x_ref)) <= 1e-7, f"{solver}: problem {k}"

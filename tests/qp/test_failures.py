@@ -176,10 +176,31 @@ def test_a_false_claim_of_infeasibility_is_reported_as_a_solver_failure(monkeypa
 
     def pessimistic(problem, **kwargs):
         solution = real(problem, **kwargs)
-        solution.found = False
+        solution.found, solution.x = False, None
         solution.extras = {"status": "primal infeasible"}
         return solution
 
     monkeypatch.setattr(qpsolvers_backend.qpsolvers, "solve_problem", pessimistic)
     with pytest.raises(SolverFailureError, match="an LP finds a point"):
         make_backend("clarabel").solve(P3, Q3, **BOX)
+
+
+@pytest.mark.parametrize("solver", ["osqp", "clarabel", "piqp", "proxqp"])
+def test_an_unconverged_status_with_a_kkt_certified_point_returns_the_optimum(
+    monkeypatch, solver
+) -> None:
+    # e.g. clarabel's AlmostSolved on degenerate hierarchical-QP levels: the point is checked,
+    # not the status, and a point the KKT conditions certify is the optimum.
+    real = qpsolvers_backend.qpsolvers.solve_problem
+
+    def modest(problem, **kwargs):
+        solution = real(problem, **kwargs)
+        solution.found = False
+        solution.x = solution.x + 1e-7  # close, but not converged
+        solution.extras = {"status": "AlmostSolved"}
+        return solution
+
+    monkeypatch.setattr(qpsolvers_backend.qpsolvers, "solve_problem", modest)
+    qp = QP(P3, Q3, G=np.array([[1.0, 1.0, 0.0]]), h=np.array([0.5]), **BOX)
+    x = make_backend(solver, fast=False).solve(**qp.args())
+    np.testing.assert_allclose(x, reference_solve(qp), atol=1e-12)

@@ -10,6 +10,7 @@ from typing import NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dposv
 
 from clikqp.errors import InfeasibleQPError, SolverFailureError, SolverNotAvailableError
 
@@ -285,4 +286,18 @@ def enforce_box(solver: str, x: Array, lb: Array | None, ub: Array | None) -> Ar
                 f"QP solver {solver} returned a point {worst:.3g} outside its box bounds"
             )
         np.clip(x, lb, ub, out=x)
+    return x
+
+
+def solve_unconstrained(solver: str, P: Array, q: Array) -> Array:
+    """Return x (n,) solving P x = -q by Cholesky; raise SolverFailureError unless P is SPD.
+
+    Used for clarabel QPs without any constraint: qpsolvers hands those to SciPy's LSQR
+    instead, which calls an SPD problem with condition number 1e6 "unbounded below".
+    """
+    _, x, info = dposv(P, -q, lower=1)
+    if info != 0:
+        raise SolverFailureError(
+            f"QP has no constraints and P is not positive definite (Cholesky failed); {solver}"
+        )
     return x

@@ -164,6 +164,11 @@ def kkt_residuals(
     }
 
 
+# A multiplier of -mu on a wrongly kept constraint moves x by about mu / lambda_min(P): when the
+# solver did not even converge, only a near-exact sign certificate is trusted.
+UNCONVERGED_DUAL_TOL = 1e-12
+
+
 def polish(
     x: Array,
     P: Array,
@@ -175,14 +180,15 @@ def polish(
     lb: Array | None = None,
     ub: Array | None = None,
     *,
-    guess_tol: float = 1e-6,
+    guess_tol: float = 1e-4,
     feas_tol: float = 1e-9,
     dual_tol: float = 1e-9,
 ) -> Array | None:
     """Return the exact minimiser (n,) near x, certified by the KKT conditions, or None.
 
-    The constraints within ``guess_tol`` of being tight at x (an approximate solution) are taken
-    as the active set and the equality-constrained QP on it is solved exactly; then a violated
+    The constraints within ``guess_tol`` (relative to 1 + |bound|) of being tight at x, an
+    approximate solution, are taken as the active set; the equality-constrained QP on it is
+    solved exactly; then a violated
     constraint is added, or one with a negative multiplier dropped, until the point is primal
     feasible with non-negative multipliers, which proves it optimal (P SPD); at most 2 (m + 1)
     rounds for m inequalities.  None when that does not happen (singular system, no convergence).

@@ -16,6 +16,7 @@ from clikqp.qp.backend import (
     enforce_box,
     raise_failure,
 )
+from clikqp.qp.kkt import UNCONVERGED_DUAL_TOL
 from clikqp.qp.kkt import polish as polish_solution
 from clikqp.qp.settings import PROXQP_NATIVE_SETTINGS
 
@@ -92,16 +93,16 @@ class ProxqpBackend(QPBackend):
             raise SolverFailureError(
                 f"QP solver {self.name} raised {type(exc).__name__}: {exc}"
             ) from exc
-        if status != _SOLVED:
+        polished = None
+        if self.polish and x is not None and np.isfinite(x).all():
+            dual_tol = 1e-9 if status == _SOLVED else UNCONVERGED_DUAL_TOL
+            polished = polish_solution(x, P, q, G, h, A, b, lb, ub, dual_tol=dual_tol)
+        if status != _SOLVED and polished is None:  # a KKT-certified point wins over a status
             self._qp = None
             raise_failure(
                 self.name, status, n, G, h, A, b, lb, ub, infeasible=status == _PRIMAL_INFEASIBLE
             )
-        x = check_solution(self.name, x, status)
-        if self.polish:
-            polished = polish_solution(x, P, q, G, h, A, b, lb, ub)
-            if polished is not None:
-                x = polished
+        x = check_solution(self.name, x if polished is None else polished, status)
         return enforce_box(self.name, x, lb, ub)
 
     def _run(
@@ -117,7 +118,7 @@ class ProxqpBackend(QPBackend):
         u_box: Array | None,
         warm: bool,
     ) -> tuple[Any, Array | None]:
-        """Return (status, x copy) after update + warm solve, or init + cold solve."""
+        """Return (status, copy of x, converged or not) after update + warm or init + cold."""
         box = l_box is not None
         if warm:
             qp = self._qp
@@ -136,9 +137,8 @@ class ProxqpBackend(QPBackend):
             self._qp = qp
         qp.solve()
         status = qp.results.info.status
-        if status != _SOLVED:
-            return status, None
         # results.x is a view on the solver's memory, overwritten by the next solve: copy it.
         x = np.array(qp.results.x)
-        qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        if status == _SOLVED:
+            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         return status, x

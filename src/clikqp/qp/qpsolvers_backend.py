@@ -18,7 +18,9 @@ from clikqp.qp.backend import (
     enforce_box,
     is_primal_infeasible_status,
     raise_failure,
+    solve_unconstrained,
 )
+from clikqp.qp.kkt import UNCONVERGED_DUAL_TOL
 from clikqp.qp.kkt import polish as polish_solution
 from clikqp.qp.settings import SOLVER_FALLBACK_SETTINGS, SOLVER_SETTINGS
 
@@ -106,6 +108,8 @@ class QpsolversBackend(QPBackend):
     ) -> Array:
         """Return the minimiser x (n,); raise InfeasibleQPError or SolverFailureError."""
         check_inputs(self.name, P, q, G, h, A, b, lb, ub)
+        if self.name == "clarabel" and G is None and A is None and lb is None and ub is None:
+            return solve_unconstrained(self.name, P, q)  # qpsolvers would use LSQR instead
         if self._sparse:
             problem = qpsolvers.Problem(
                 self._P_csc(P), q,
@@ -119,10 +123,27 @@ class QpsolversBackend(QPBackend):
         warm = self._warm_starts and x_prev is not None and x_prev.shape == q.shape
         initvals = x_prev if warm else None
 
-        found, x, status, proven = self._call(problem, initvals, self._settings)
-        if not found and not proven and self._fallback is not None:
-            if self.name in _UNRELIABLE_INFEASIBILITY or not is_primal_infeasible_status(status):
-                found, x, status, proven = self._call(problem, None, self._fallback)
+        attempts = [(initvals, self._settings)]
+        if self._fallback is not None:
+            attempts.append((None, self._fallback))
+        for initial, settings in attempts:
+            found, x, status, proven = self._call(problem, initial, settings)
+            if found:
+                x = check_solution(self.name, x, status)
+                if self.polish:
+                    polished = polish_solution(x, P, q, G, h, A, b, lb, ub)
+                    if polished is not None:
+                        x = polished
+                break
+            # A point the KKT conditions certify is the optimum, whatever the status says
+            # (e.g. clarabel's AlmostSolved, OSQP's max_iter a hair short of its tolerance).
+            certified = self._certify(x, P, q, G, h, A, b, lb, ub)
+            if certified is not None:
+                x, found = certified, True
+                break
+            claims_infeasible = proven or is_primal_infeasible_status(status)
+            if claims_infeasible and self.name not in _UNRELIABLE_INFEASIBILITY:
+                break
         if not found:
             raise_failure(
                 self.name, status, q.shape[0], G, h, A, b, lb, ub,
@@ -131,13 +152,26 @@ class QpsolversBackend(QPBackend):
         x = check_solution(self.name, x, status)
         if not x.flags.writeable:  # piqp hands out a read-only view on its own memory
             x = x.copy()
-        if self.polish:
-            polished = polish_solution(x, P, q, G, h, A, b, lb, ub)
-            if polished is not None:
-                x = polished
         x = enforce_box(self.name, x, lb, ub)
         self._x_prev = x
         return x
+
+    def _certify(
+        self,
+        x: Array | None,
+        P: Array,
+        q: Array,
+        G: Array | None,
+        h: Array | None,
+        A: Array | None,
+        b: Array | None,
+        lb: Array | None,
+        ub: Array | None,
+    ) -> Array | None:
+        """Return the KKT-certified optimum (n,) near an unconverged x, or None."""
+        if not self.polish or x is None or x.shape != q.shape or not np.isfinite(x).all():
+            return None
+        return polish_solution(x, P, q, G, h, A, b, lb, ub, dual_tol=UNCONVERGED_DUAL_TOL)
 
     def _call(
         self, problem: qpsolvers.Problem, initvals: Array | None, settings: dict[str, Any]

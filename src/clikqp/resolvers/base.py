@@ -55,6 +55,7 @@ class ObjectiveCost:
         self, terms: Sequence[ObjectiveTerm], n: int, scale: float, diagonal: float
     ) -> None:
         self.terms = tuple(terms)
+        self.size = n
         self.scale, self.diagonal = float(scale), float(diagonal)
         self._hessian = np.empty((n, n))
         self._constant_hessian = all(
@@ -71,6 +72,20 @@ class ObjectiveCost:
                 break
             self._slope += self.scale * term.gain * form[0]
             self._offset += self.scale * term.gain * form[0] * form[1]
+
+    @property
+    def diagonal_hessian(self) -> bool:
+        """Return True if the objective Hessian is a constant diagonal matrix."""
+        return self._affine and self._constant_hessian
+
+    def minimiser(self, q: np.ndarray, dt: float) -> np.ndarray:
+        """Return -hessian^-1 linear (n,): the step that minimises this cost alone."""
+        n = q.size
+        hessian, linear = np.empty((n, n)), np.empty(n)
+        self.write(q, dt, hessian, linear)
+        if self.diagonal_hessian:
+            return -linear / np.diagonal(hessian)
+        return -np.linalg.solve(hessian, linear)
 
     def write(self, q: np.ndarray, dt: float, hessian: np.ndarray, linear: np.ndarray) -> None:
         """Overwrite hessian (n, n) and linear (n,) with the objective part of the cost."""

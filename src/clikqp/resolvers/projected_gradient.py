@@ -5,10 +5,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.linalg.lapack import dgesv
 
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError, NonFiniteError
-from clikqp.resolvers.base import ObjectiveTerm, Resolver, stack_tasks
+from clikqp.resolvers.base import ObjectiveCost, ObjectiveTerm, Resolver, stack_tasks
 from clikqp.tasks.base import Task
 
 
@@ -39,48 +40,43 @@ class ProjectedGradient(Resolver):
         self.tasks = tuple(tasks)
         self.objectives = tuple(objectives)
         self.events: list[dict] = []
-        self._second_order = any(term.order == 2 for term in self.objectives)
         self.damping2 = float(damping) ** 2
         self.dim = sum(task.dim for task in self.tasks)
         self._jacobian: np.ndarray | None = None
         self._v = np.empty(self.dim)
-        self._rhs = np.empty((self.dim, 2))
+        self._rhs = np.empty((self.dim, 2), order="F")
+        self._objective: ObjectiveCost | None = None
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
         """Return qdot (n,) rad/s from the stacked tasks and the projected objective gradient."""
         n = config.nq
-        if self._jacobian is None or self._jacobian.shape[1] != n:
-            self._jacobian = np.empty((self.dim, n))
-        jacobian, v = self._jacobian, self._v
-        stack_tasks(self.tasks, config, t, jacobian, v)
+        if len(self.tasks) == 1:
+            jacobian, v = self.tasks[0].compute(config, t)
+        else:
+            if self._jacobian is None or self._jacobian.shape[1] != n:
+                self._jacobian = np.empty((self.dim, n))
+            jacobian, v = self._jacobian, self._v
+            stack_tasks(self.tasks, config, t, jacobian, v)
         gram = jacobian @ jacobian.T
         if self.damping2:
             gram.flat[:: self.dim + 1] += self.damping2
         qdot0 = self.descent_velocity(config.q, dt)
         # One factorisation serves both the particular and the homogeneous part.
-        self._rhs[:, 0] = v
-        self._rhs[:, 1] = jacobian @ qdot0
-        try:
-            y = np.linalg.solve(gram, self._rhs)
-        except np.linalg.LinAlgError as exc:
+        rhs = self._rhs
+        rhs[:, 0] = v
+        np.matmul(jacobian, qdot0, out=rhs[:, 1])
+        _, _, y, info = dgesv(gram, rhs)
+        if info != 0:
             raise NonFiniteError(
                 "singular task Jacobian: the pseudoinverse does not exist here; "
                 "set a damping > 0 (damped least squares)"
-            ) from exc
+            )
         qdot = jacobian.T @ (y[:, 0] - y[:, 1])
         qdot += qdot0
         return qdot
 
     def descent_velocity(self, q: np.ndarray, dt: float) -> np.ndarray:
         """Return qdot_0 (n,) rad/s, the objectives' (damped, for order 2) descent velocity."""
-        qdot0 = np.zeros(q.size)
-        if not self.objectives:
-            return qdot0
-        if not self._second_order:
-            for term in self.objectives:
-                qdot0 += term.descent_velocity(q)
-            return qdot0
-        hessian = np.eye(q.size)
-        for term in self.objectives:
-            term.add_cost(q, dt, hessian, qdot0)
-        return -np.linalg.solve(hessian, qdot0)
+        if self._objective is None or self._objective.size != q.size:
+            self._objective = ObjectiveCost(self.objectives, q.size, scale=1.0, diagonal=1.0)
+        return self._objective.minimiser(q, dt)
