@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit
 from clikqp.limits.position import PositionLimit
@@ -97,7 +100,9 @@ def _build_core(
             [task], objectives + posture, limits, solver=solver,
             regularization=spec.regularization, fast=fast, relax_bounds=relax,
         )
-    named = {"task": [task], "objective": objectives, "posture": posture}
+    named: dict[str, Sequence[Task | ObjectiveTerm]] = {
+        "task": [task], "objective": objectives, "posture": posture,
+    }
     levels = spec.levels or (("task",), ("objective", "posture"))
     built = []
     for level in levels:
@@ -119,7 +124,7 @@ def run_method(
         scenario.model, resolver, scenario.q0, task, scenario.duration, scenario.dt,
         allow_start_outside_limits=scenario.start_outside_limits == "recover",
     )
-    metrics = {"method": spec.name, "resolver": spec.resolver, "solver": solver}
+    metrics: dict[str, Any] = {"method": spec.name, "resolver": spec.resolver, "solver": solver}
     metrics.update(compute_metrics(run))
     metrics["events"] = run.events
     return run, metrics

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -14,7 +15,7 @@ import numpy as np
 
 from clikqp.simulation import RunResult
 
-LIMIT_STYLE = {"color": "#c0392b", "linestyle": "--", "linewidth": 1.0}
+LIMIT_STYLE: dict[str, Any] = {"color": "#c0392b", "linestyle": "--", "linewidth": 1.0}
 
 
 def slug(name: str) -> str:
@@ -136,7 +137,7 @@ def _scalar(value: object) -> float:
 
 
 def _pad_to_limits(
-    ax: plt.Axes, run: RunResult, joint: int, runs: object = None
+    ax: plt.Axes, run: RunResult, joint: int, runs: Iterable[RunResult] | None = None
 ) -> None:
     """Keep both limits in view unless the range is far wider than the motion."""
     all_runs = list(runs) if runs is not None else [run]

@@ -26,7 +26,7 @@ def _cell(record: dict, key: str, fmt: str) -> str:
     if fmt == "mm":
         return "-" if value is None else f"{1e3 * value:.4f}"
     if fmt == "violation":
-        worst = [(v, i) for i, v in enumerate(value) if v > 0.0]
+        worst = [(v, i) for i, v in enumerate(value or []) if v > 0.0]
         return "none" if not worst else " ".join(f"q{i + 1}:{v:.1f}" for v, i in worst)
     if fmt == "list":
         return " ".join(f"{v:.3g}" for v in value) if value else "-"

@@ -113,7 +113,7 @@ class _Reader:
 
     def number(
         self, key: str, default: Any = ..., positive: bool = False, nonneg: bool = False
-    ) -> float:
+    ) -> Any:
         value = self.get(key, float, default, "a number")
         if value is None:
             return value
@@ -133,7 +133,7 @@ class _Reader:
 
     def vector(
         self, key: str, size: int | None = None, angles: bool = False, default: Any = ...
-    ) -> np.ndarray:
+    ) -> Any:
         value = self.get(key, list, default, "a list of numbers")
         if value is None:
             return value
@@ -358,7 +358,7 @@ def _make_trajectory(table: _Reader, start: Configuration) -> Trajectory:
 
 
 def _read_task(table: _Reader) -> dict[str, Any]:
-    spec = {"type": table.choice("type", TASK_TYPES)}
+    spec: dict[str, Any] = {"type": table.choice("type", TASK_TYPES)}
     if spec["type"] == "position":
         axes = table.get("axes", list, ["x", "y", "z"])
         if not axes or any(a not in ("x", "y", "z") for a in axes) or len(set(axes)) != len(axes):

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clikqp.errors import ModelInputError
+from clikqp.models.base import Vector
 from clikqp.rotations import skew
 
 
@@ -64,11 +65,11 @@ class ClosedCurve(Trajectory):
     def __init__(
         self,
         period: float,
-        center: Sequence[float],
-        cos: Sequence[Sequence[float]] = (),
-        sin: Sequence[Sequence[float]] = (),
+        center: Vector,
+        cos: Sequence[Vector] = (),
+        sin: Sequence[Vector] = (),
         rotation: np.ndarray | None = None,
-        rotation_axis: Sequence[float] = (0.0, 0.0, 1.0),
+        rotation_axis: Vector = (0.0, 0.0, 1.0),
         rotation_amplitude: float = 0.0,
     ) -> None:
         if not (np.isfinite(period) and period > 0.0):

@@ -9,6 +9,9 @@ import numpy as np
 
 from clikqp.errors import ModelInputError
 
+# Anything that converts to a float vector: a list, a tuple or a numpy array.
+Vector = Sequence[float] | np.ndarray
+
 
 class RobotModel(ABC):
     """A serial arm with n joints and one end frame.
@@ -27,9 +30,9 @@ class RobotModel(ABC):
     def _set_limits(
         self,
         names: Sequence[str],
-        lower: Sequence[float],
-        upper: Sequence[float],
-        velocity_limit: Sequence[float] | None = None,
+        lower: Vector,
+        upper: Vector,
+        velocity_limit: Vector | None = None,
     ) -> None:
         self.joint_names = tuple(names)
         n = len(self.joint_names)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clikqp.errors import ModelInputError
-from clikqp.models.base import RobotModel
+from clikqp.models.base import RobotModel, Vector
 
 
 @dataclass(frozen=True)
@@ -28,10 +28,10 @@ class ModifiedDHArm(RobotModel):
     def __init__(
         self,
         links: Sequence[DHLink],
-        lower: Sequence[float],
-        upper: Sequence[float],
-        tool: Sequence[float] = (0.0, 0.0, 0.0),
-        velocity_limit: Sequence[float] | None = None,
+        lower: Vector,
+        upper: Vector,
+        tool: Vector = (0.0, 0.0, 0.0),
+        velocity_limit: Vector | None = None,
         name: str = "dh",
     ) -> None:
         if len(links) < 1:

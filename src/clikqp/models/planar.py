@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 
 from clikqp.errors import ModelInputError
-from clikqp.models.base import RobotModel
+from clikqp.models.base import RobotModel, Vector
 
 
 class PlanarArm(RobotModel):
@@ -15,10 +13,10 @@ class PlanarArm(RobotModel):
 
     def __init__(
         self,
-        link_lengths: Sequence[float],
-        lower: Sequence[float],
-        upper: Sequence[float],
-        velocity_limit: Sequence[float] | None = None,
+        link_lengths: Vector,
+        lower: Vector,
+        upper: Vector,
+        velocity_limit: Vector | None = None,
         name: str = "planar",
     ) -> None:
         lengths = np.array(link_lengths, dtype=float)

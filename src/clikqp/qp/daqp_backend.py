@@ -87,7 +87,7 @@ class DaqpBackend(QPBackend):
             self._allocate(n, m_in, m_eq, box)
         bupper, blower, rows = self._bupper, self._blower, self._rows
         n_box = n if box else 0
-        if box:  # clamp: a warm-started daqp.Model returns NaN (exitflag 1) given +-inf bounds
+        if box:  # clamp: daqp.Model returned NaN x with exitflag 1 for +-inf bounds (with rows)
             if ub is None:
                 bupper[:n] = DAQP_INF
             else:

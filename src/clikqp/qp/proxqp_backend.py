@@ -118,7 +118,7 @@ class ProxqpBackend(QPBackend):
         u_box: Array | None,
         warm: bool,
     ) -> tuple[Any, Array | None]:
-        """Return (status, copy of x, converged or not) after update + warm or init + cold."""
+        """Return (status, copy of x) after update + warm solve, or init + cold solve."""
         box = l_box is not None
         if warm:
             qp = self._qp

@@ -9,6 +9,11 @@ quadprog 5e-13.  With the settings below every solver stays below 5e-8 on the sa
 (below 3e-7 relative to max(1, |x|) with the cost or x scaled by 1e-3..1e3).  Keys are the
 keyword names that qpsolvers 4.13's ``solve_problem`` forwards to each solver (checked in
 qpsolvers/solvers/*.py).
+
+Settings alone cannot make an iterative solver (OSQP, ProxQP, Clarabel, PIQP) exact when P is
+nearly singular (P = J'J + 1e-6 I: errors up to 1e-3 with the settings below): the backends
+therefore polish their answers to the exact optimum of the active set they identify, certified
+by the KKT conditions (kkt.polish).  The settings make that active set right.
 """
 
 from __future__ import annotations

@@ -151,7 +151,8 @@ class BoxBounds:
         self, limits: Sequence[Limit], n: int, relax: bool = False, events: list | None = None
     ) -> None:
         self.limits = tuple(limits)
-        self._first, self._others = (self.limits[0], self.limits[1:]) if limits else (None, ())
+        self._first: Limit | None = self.limits[0] if self.limits else None
+        self._others: tuple[Limit, ...] = self.limits[1:]
         self.lower = np.full(n, -np.inf)
         self.upper = np.full(n, np.inf)
         self._conflict = np.empty(n, dtype=bool)
@@ -165,7 +166,8 @@ class BoxBounds:
         self, config: Configuration, dt: float, t: float = float("nan")
     ) -> tuple[np.ndarray, np.ndarray]:
         """Return (lower, upper) velocity bounds (n,) rad/s; raise if any joint's are empty."""
-        self._first.write(config, dt, self.lower, self.upper)
+        if self._first is not None:
+            self._first.write(config, dt, self.lower, self.upper)
         for limit in self._others:
             limit.intersect(config, dt, self.lower, self.upper)
         if np.greater(self.lower, self.upper, out=self._conflict).any():
