@@ -558,6 +558,9 @@ def test_a_truncated_or_line_deleted_scenario_file_loads_or_raises_a_scenario_er
         load_scenario(path)
     except ScenarioError as exc:
         assert str(path) in str(exc)
+    except (StartOutsideLimitsError, SolverNotAvailableError) as exc:
+        # Deleting `angles = "deg"` puts the start outside; both errors name file and field.
+        assert str(path) in str(exc) and "field '" in str(exc)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -124,8 +124,13 @@ class ClosedCurve(Trajectory):
         basis[row + 3, 15:18] = self.rotation0 @ self.axis
         return basis
 
-    def _coefficients_at(self, t: float) -> list[float]:
+    def _coefficients_at(self, t: float) -> list[float] | tuple[float, ...]:
         omega, harmonics = self.omega, self.cos.shape[0]
+        if harmonics == 1:  # the common ellipse or circle, without building lists
+            c, s = math.cos(omega * t), math.sin(omega * t)
+            swing = self.amplitude * s
+            return (1.0, c, s, -omega * s, omega * c, 1.0, math.sin(swing),
+                    1.0 - math.cos(swing), self.amplitude * omega * c)
         cosines = [math.cos(k * omega * t) for k in range(1, harmonics + 1)]
         sines = [math.sin(k * omega * t) for k in range(1, harmonics + 1)]
         rates_cos = [-k * omega * sk for k, sk in enumerate(sines, start=1)]

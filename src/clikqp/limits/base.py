@@ -10,19 +10,21 @@ from clikqp.configuration import Configuration
 
 
 class Limit(ABC):
-    """A hard bound lower <= qdot <= upper (rad/s), intersected with the other limits."""
+    """A hard bound lower <= qdot <= upper (rad/s), intersected with the other limits.
+
+    Bounds travel as one (2, n) array, row 0 the lower and row 1 the upper bound, so that a
+    limit updates both sides in one array operation.
+    """
 
     name: str
 
     @abstractmethod
-    def write(self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray) -> None:
-        """Overwrite lower (n,) and upper (n,) with this limit's velocity bounds (rad/s)."""
+    def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
+        """Overwrite bounds (2, n) with this limit's (lower, upper) velocity bounds, rad/s."""
 
-    def intersect(
-        self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray
-    ) -> None:
-        """Tighten lower (n,) and upper (n,) in place with this limit's velocity bounds."""
-        own_lower, own_upper = np.empty_like(lower), np.empty_like(upper)
-        self.write(config, dt, own_lower, own_upper)
-        np.maximum(lower, own_lower, out=lower)
-        np.minimum(upper, own_upper, out=upper)
+    def intersect(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
+        """Tighten bounds (2, n) in place with this limit's velocity bounds."""
+        own = np.empty_like(bounds)
+        self.write(config, dt, own)
+        np.maximum(bounds[0], own[0], out=bounds[0])
+        np.minimum(bounds[1], own[1], out=bounds[1])

@@ -29,24 +29,9 @@ class PositionLimit(Limit):
         self.lower = lower + margin
         self.upper = upper - margin
         self.gain = float(gain)
-        self._scratch = np.empty_like(self.lower)
+        self._limits = np.vstack((self.lower, self.upper))
 
-    def write(self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray) -> None:
-        """Set the bounds (rad/s) that keep q + qdot dt within [q_min, q_max]."""
-        scale = self.gain / dt
-        np.subtract(self.lower, config.q, out=lower)
-        lower *= scale
-        np.subtract(self.upper, config.q, out=upper)
-        upper *= scale
-
-    def intersect(
-        self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray
-    ) -> None:
-        """Tighten the bounds (rad/s) so that q + qdot dt stays within [q_min, q_max]."""
-        scale, scratch = self.gain / dt, self._scratch
-        np.subtract(self.lower, config.q, out=scratch)
-        scratch *= scale
-        np.maximum(lower, scratch, out=lower)
-        np.subtract(self.upper, config.q, out=scratch)
-        scratch *= scale
-        np.minimum(upper, scratch, out=upper)
+    def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
+        """Set bounds (2, n) to gain ([q_min; q_max] - q) / dt, rad/s."""
+        np.subtract(self._limits, config.q, out=bounds)
+        bounds *= self.gain / dt

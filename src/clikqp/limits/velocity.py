@@ -20,16 +20,17 @@ class VelocityLimit(Limit):
         self.bound = scale * np.asarray(velocity_limit, dtype=float)
         if np.any(~(self.bound > 0.0)):
             raise ModelInputError(f"velocity limits must be positive (rad/s): {self.bound}")
-        self._negative_bound = -self.bound
+        self._bounds = np.vstack((-self.bound, self.bound))
+        # Elementwise clamps: the lower row against -v_max, the upper row against v_max (the
+        # other row meets -inf or inf and is left as it is).
+        self._floor = np.vstack((-self.bound, np.full_like(self.bound, -np.inf)))
+        self._ceiling = np.vstack((np.full_like(self.bound, np.inf), self.bound))
 
-    def write(self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray) -> None:
-        """Set the bounds (rad/s) to +- the velocity limit."""
-        lower[...] = self._negative_bound
-        upper[...] = self.bound
+    def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
+        """Set bounds (2, n) to (-v_max, v_max), rad/s."""
+        bounds[...] = self._bounds
 
-    def intersect(
-        self, config: Configuration, dt: float, lower: np.ndarray, upper: np.ndarray
-    ) -> None:
-        """Tighten the bounds (rad/s) to +- the velocity limit."""
-        np.maximum(lower, self._negative_bound, out=lower)
-        np.minimum(upper, self.bound, out=upper)
+    def intersect(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
+        """Tighten bounds (2, n) to within +- v_max."""
+        np.maximum(bounds, self._floor, out=bounds)
+        np.minimum(bounds, self._ceiling, out=bounds)

@@ -277,15 +277,18 @@ def enforce_box(solver: str, x: Array, lb: Array | None, ub: Array | None) -> Ar
     """
     worst = 0.0
     if ub is not None:
-        worst = float(np.max(x - ub))
+        worst = (x - ub).max()
     if lb is not None:
-        worst = max(worst, float(np.max(lb - x)))
+        worst = max(worst, (lb - x).max())
     if worst > 0.0:
-        if worst > 1e-6 * max(1.0, float(np.max(np.abs(x)))):
+        if worst > 1e-6 * max(1.0, abs(x).max()):
             raise SolverFailureError(
                 f"QP solver {solver} returned a point {worst:.3g} outside its box bounds"
             )
-        np.clip(x, lb, ub, out=x)
+        if ub is not None:
+            np.minimum(x, ub, out=x)
+        if lb is not None:
+            np.maximum(x, lb, out=x)
     return x
 
 

@@ -47,6 +47,8 @@ class DaqpBackend(QPBackend):
         self._settings = dict(SOLVER_SETTINGS["daqp"] if settings is None else settings)
         self._model: daqp.Model | None = None
         self._structure: tuple[int, int, int, bool] | None = None
+        self._box_structure: tuple[int, int, int, bool] | None = None
+        self._box_size = -1
         self._bupper = self._blower = np.empty(0)
         self._rows = np.empty((0, 0))
         self._sense = np.empty(0, dtype=np.intc)
@@ -64,6 +66,7 @@ class DaqpBackend(QPBackend):
         self._sense = np.zeros(n_box + m_in + m_eq, dtype=np.intc)
         self._sense[n_box + m_in:] = _SENSE_EQUALITY
         self._structure = (n, m_in, m_eq, box)
+        self._box_structure, self._box_size = (n, 0, 0, True), n
         self._model = None
 
     def solve(
@@ -78,6 +81,10 @@ class DaqpBackend(QPBackend):
         ub: Array | None = None,
     ) -> Array:
         """Return the minimiser x (n,); raise InfeasibleQPError or SolverFailureError."""
+        if G is None and A is None and lb is not None and ub is not None:
+            x = self._solve_box(P, q, lb, ub)
+            if x is not None:
+                return x
         check_inputs(self.name, P, q, G, h, A, b, lb, ub)
         n = q.shape[0]
         m_in = 0 if G is None else G.shape[0]
@@ -122,6 +129,26 @@ class DaqpBackend(QPBackend):
         if x is None or not math.isfinite(x.dot(x)):
             x = check_solution(self.name, x, _describe(exitflag))  # raises
         return enforce_box(self.name, x, lb, ub)
+
+    def _solve_box(self, P: Array, q: Array, lb: Array, ub: Array) -> Array | None:
+        """Return x for a warm box-only QP in a few array operations, or None to take the
+        general path (which checks, diagnoses and raises). The hot path of a control loop.
+
+        daqp copies the data on update and handles infinite simple bounds itself, so the
+        bounds go in as they are; the answer is clipped into them (daqp meets them to 1e-9).
+        """
+        if self._structure != self._box_structure or q.shape[0] != self._box_size:
+            return None
+        model = self._model
+        if model is None or model.update(H=P, f=q, bupper=ub, blower=lb) < 0:
+            return None
+        x, _, exitflag, _ = model.solve()
+        # Non-finite data shows in x (NaN and inf propagate through the solve): the general
+        # path then checks the inputs and raises. A false alarm only costs that path.
+        if exitflag != 1 or not math.isfinite(x.dot(x)):
+            return None
+        np.minimum(x, ub, out=x)
+        return np.maximum(x, lb, out=x)
 
     def _run(self, P: Array, q: Array, warm: bool) -> tuple[int, Array | None]:
         """Return (exitflag, x) after an update of the live model (warm) or a fresh setup."""

@@ -89,6 +89,16 @@ class ObjectiveCost:
 
     def write(self, q: np.ndarray, dt: float, hessian: np.ndarray, linear: np.ndarray) -> None:
         """Overwrite hessian (n, n) and linear (n,) with the objective part of the cost."""
+        self._update_hessian(q, dt)
+        hessian[...] = self._hessian
+        self.write_linear(q, linear)
+
+    def add_hessian(self, q: np.ndarray, dt: float, hessian: np.ndarray) -> None:
+        """Add the objective part of the Hessian to hessian (n, n) in place."""
+        self._update_hessian(q, dt)
+        hessian += self._hessian
+
+    def _update_hessian(self, q: np.ndarray, dt: float) -> None:
         if not self._constant_hessian or dt != self._dt:
             own = self._hessian
             own.fill(0.0)
@@ -98,7 +108,9 @@ class ObjectiveCost:
             own *= self.scale
             own.flat[:: own.shape[0] + 1] += self.diagonal
             self._dt = dt
-        hessian[...] = self._hessian
+
+    def write_linear(self, q: np.ndarray, linear: np.ndarray) -> None:
+        """Overwrite linear (n,) with scale sum k0 grad Phi(q)."""
         if self._affine:
             np.multiply(self._slope, q, out=linear)
             linear -= self._offset
@@ -143,8 +155,10 @@ class BoxBounds:
 
     Bounds conflict only when q is outside its position limits and the velocity limit is too
     small to come back in one step. With `relax`, each conflicting joint then gets the bound
-    nearer zero on both sides (it returns at its velocity limit) and an event is recorded;
-    without it the step raises InfeasibleQPError.
+    nearer zero on both sides (it returns at its velocity limit) and an event is recorded.
+    Without it the bounds go to the solver unchecked (q inside its limits cannot conflict, and
+    the hot path stays short); a solver that reports them infeasible is answered by
+    `explain`, which names the joints.
     """
 
     def __init__(
@@ -153,8 +167,8 @@ class BoxBounds:
         self.limits = tuple(limits)
         self._first: Limit | None = self.limits[0] if self.limits else None
         self._others: tuple[Limit, ...] = self.limits[1:]
-        self.lower = np.full(n, -np.inf)
-        self.upper = np.full(n, np.inf)
+        self.bounds = np.vstack((np.full(n, -np.inf), np.full(n, np.inf)))
+        self.lower, self.upper = self.bounds[0], self.bounds[1]
         self._conflict = np.empty(n, dtype=bool)
         self.relax = relax
         self.events = [] if events is None else events
@@ -165,24 +179,27 @@ class BoxBounds:
     def update(
         self, config: Configuration, dt: float, t: float = float("nan")
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Return (lower, upper) velocity bounds (n,) rad/s; raise if any joint's are empty."""
+        """Return (lower, upper) velocity bounds (n,) rad/s, relaxed where they conflict."""
         if self._first is not None:
-            self._first.write(config, dt, self.lower, self.upper)
+            self._first.write(config, dt, self.bounds)
         for limit in self._others:
-            limit.intersect(config, dt, self.lower, self.upper)
+            limit.intersect(config, dt, self.bounds)
+        if self.relax and np.greater(self.lower, self.upper, out=self._conflict).any():
+            bad = np.flatnonzero(self._conflict)
+            nearer_zero = np.where(
+                np.abs(self.lower[bad]) < np.abs(self.upper[bad]), self.lower[bad], self.upper[bad]
+            )
+            self.lower[bad] = self.upper[bad] = nearer_zero
+            self.events.append({
+                "time": t, "kind": "relaxed_bounds",
+                "joints": [config.model.joint_names[i] for i in bad],
+            })
+        return self.lower, self.upper
+
+    def explain(self, config: Configuration) -> None:
+        """Raise InfeasibleQPError naming the joints whose bounds conflict, if any do."""
         if np.greater(self.lower, self.upper, out=self._conflict).any():
             bad = np.flatnonzero(self._conflict)
-            if self.relax:
-                nearer_zero = np.where(
-                    np.abs(self.lower[bad]) < np.abs(self.upper[bad]),
-                    self.lower[bad], self.upper[bad],
-                )
-                self.lower[bad] = self.upper[bad] = nearer_zero
-                self.events.append({
-                    "time": t, "kind": "relaxed_bounds",
-                    "joints": [config.model.joint_names[i] for i in bad],
-                })
-                return self.lower, self.upper
             names = [config.model.joint_names[i] for i in bad]
             raise InfeasibleQPError(
                 "joint velocity bounds conflict (lower > upper) for "
@@ -192,4 +209,3 @@ class BoxBounds:
                 )
                 + f" at q = {np.round(config.q, 6).tolist()} rad"
             )
-        return self.lower, self.upper

@@ -85,7 +85,11 @@ class HierarchicalQP(Resolver):
         for index, (level, backend) in enumerate(zip(self.levels, self.backends, strict=True)):
             rows = self._level_cost(index, level, config, t, dt)
             if basis is None:
-                qdot = backend.solve(self._hessian, self._linear, lb=lower, ub=upper)
+                try:
+                    qdot = backend.solve(self._hessian, self._linear, lb=lower, ub=upper)
+                except InfeasibleQPError:
+                    self._bounds.explain(config)
+                    raise
             else:
                 if lower is not None:
                     # Keep the previous optimum strictly feasible so the equalities are exact.

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from clikqp.configuration import Configuration
-from clikqp.errors import ModelInputError
+from clikqp.errors import InfeasibleQPError, ModelInputError
 from clikqp.limits.base import Limit
 from clikqp.qp import make_backend
 from clikqp.resolvers.base import BoxBounds, ObjectiveCost, ObjectiveTerm, Resolver
@@ -62,24 +62,35 @@ class WeightedQP(Resolver):
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
         """Return the QP's minimiser qdot (n,) rad/s."""
-        if config.nq != self._n:
-            self._allocate(config.nq)
+        q = config.q
+        if q.shape[0] != self._n:
+            self._allocate(q.shape[0])
         hessian, linear, task_linear = self._hessian, self._linear, self._task_linear
-        self._objective.write(config.q, dt, hessian, linear)
+        self._objective.write_linear(q, linear)
+        first = True
         for task in self.tasks:
             jacobian, v = task.compute(config, t)
-            if task.weight == 1.0:
-                hessian += np.matmul(jacobian.T, jacobian)
-                linear -= np.matmul(jacobian.T, v, out=task_linear)
+            weight = task.weight
+            if first:  # the first task writes the Hessian: no fill, no temporary
+                np.matmul(jacobian.T, jacobian, out=hessian)
+                if weight != 1.0:
+                    hessian *= weight
+                first = False
             else:
-                hessian += task.weight * (jacobian.T @ jacobian)
-                np.matmul(jacobian.T, v, out=task_linear)
-                task_linear *= task.weight
-                linear -= task_linear
-        if self._bounds:
-            lower, upper = self._bounds.update(config, dt, t)
+                hessian += weight * (jacobian.T @ jacobian)
+            np.matmul(jacobian.T, v, out=task_linear)
+            if weight != 1.0:
+                task_linear *= weight
+            linear -= task_linear
+        self._objective.add_hessian(q, dt, hessian)
+        if not self._bounds:
+            return self.backend.solve(hessian, linear)
+        lower, upper = self._bounds.update(config, dt, t)
+        try:
             return self.backend.solve(hessian, linear, lb=lower, ub=upper)
-        return self.backend.solve(hessian, linear)
+        except InfeasibleQPError:
+            self._bounds.explain(config)
+            raise
 
     def reset(self) -> None:
         """Forget the solver's warm start and the events of the last run."""
