@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -42,37 +43,52 @@ class ModifiedDHArm(RobotModel):
         if self.tool.shape != (3,) or not np.all(np.isfinite(self.tool)):
             raise ModelInputError(f"tool offset must be 3 finite numbers (m): {tool!r}")
         self._set_limits([f"q{i + 1}" for i in range(len(links))], lower, upper, velocity_limit)
-        # The constant part RotX(alpha) TransX(a) of each link, computed once.
-        self._fixed = []
-        for link in self.links:
-            ca, sa = np.cos(link.alpha), np.sin(link.alpha)
-            t = np.eye(4)
-            t[:3, :3] = ((1.0, 0.0, 0.0), (0.0, ca, -sa), (0.0, sa, ca))
-            t[0, 3] = link.a
-            self._fixed.append(t)
-        self._axes = np.empty((len(links), 3))
-        self._origins = np.empty((len(links), 3))
+        self._trig_alpha = [(math.cos(link.alpha), math.sin(link.alpha)) for link in self.links]
+        self._frames = np.empty((len(links), 4, 4))
+        self._offsets = np.empty(len(links))
         self._prismatic = np.array([link.prismatic for link in self.links])
+        self._revolute = ~self._prismatic
+        self._lever = np.empty((len(links), 3))
 
     def kinematics(
         self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray, jacobian: np.ndarray
     ) -> None:
         """Fill the tool-tip position (3,) m, rotation (3, 3) and Jacobian (6, n) at q."""
-        frame = np.eye(4)
-        joint = np.eye(4)
+        frame = _IDENTITY4
+        frames = self._frames
+        offsets = self._offsets
         for i, link in enumerate(self.links):
-            theta = link.theta_offset + (0.0 if link.prismatic else q[i])
-            d = link.d + (q[i] if link.prismatic else 0.0)
-            c, s = np.cos(theta), np.sin(theta)
-            joint[0, 0], joint[0, 1], joint[1, 0], joint[1, 1] = c, -s, s, c
-            joint[2, 3] = d
-            frame = frame @ self._fixed[i] @ joint
-            self._axes[i] = frame[:3, 2]
-            # The joint axis passes through the frame origin before the d_i translation.
-            self._origins[i] = frame[:3, 3] - d * frame[:3, 2]
-        rotation[:] = frame[:3, :3]
-        position[:] = frame[:3, 3] + frame[:3, :3] @ self.tool
-        lever = position - self._origins
-        revolute = ~self._prismatic
-        jacobian[:3] = np.where(revolute, np.cross(self._axes, lever).T, self._axes.T)
-        jacobian[3:] = np.where(revolute, self._axes.T, 0.0)
+            qi = float(q[i])
+            theta = link.theta_offset + (0.0 if link.prismatic else qi)
+            d = link.d + (qi if link.prismatic else 0.0)
+            offsets[i] = d
+            c, s = math.cos(theta), math.sin(theta)
+            ca, sa = self._trig_alpha[i]
+            # RotX(alpha) TransX(a) RotZ(theta) TransZ(d) in closed form, one product a link.
+            frame = np.matmul(frame, np.array((
+                (c, -s, 0.0, link.a),
+                (s * ca, c * ca, -sa, -sa * d),
+                (s * sa, c * sa, ca, ca * d),
+                (0.0, 0.0, 0.0, 1.0),
+            )), out=frames[i])
+        axes = frames[:, :3, 2]
+        # The joint axis passes through the frame origin before the d_i translation.
+        origins = frames[:, :3, 3] - offsets[:, None] * axes
+        rotation[...] = frame[:3, :3]
+        position[...] = frame[:3, 3] + frame[:3, :3] @ self.tool
+        np.subtract(position, origins, out=self._lever)
+        linear = _cross_rows(axes, self._lever)
+        jacobian[:3] = np.where(self._revolute, linear.T, axes.T)
+        jacobian[3:] = np.where(self._revolute, axes.T, 0.0)
+
+
+_IDENTITY4 = np.eye(4)
+# Levi-Civita symbol: (a x b)_i = eps_ijk a_j b_k. np.cross costs ~20 us on small stacks.
+_EPSILON = np.zeros((3, 3, 3))
+_EPSILON[0, 1, 2] = _EPSILON[1, 2, 0] = _EPSILON[2, 0, 1] = 1.0
+_EPSILON[0, 2, 1] = _EPSILON[2, 1, 0] = _EPSILON[1, 0, 2] = -1.0
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Return the row-wise cross products of a and b, both (n, 3)."""
+    return np.einsum("ijk,nj,nk->ni", _EPSILON, a, b)
