@@ -8,7 +8,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from clikqp.methods import run_method
-from clikqp.plots import plot_metric_bars
+from clikqp.plots import plot_metric_bars, plot_solver_times
 from clikqp.scenario import MethodSpec, Scenario
 
 Job = tuple[Scenario, MethodSpec, str]
@@ -39,8 +39,12 @@ def write_results(records: Sequence[dict], out: Path, fmt: str, plot: bool = Tru
             writer.writerow({k: _csv_value(record[k]) for k in keys})
     written = [json_path, csv_path]
     if plot and records:
+        # Methods compared with one solver each (the first listed): solvers get their own map.
+        first = {}
+        for r in records:
+            first.setdefault((r["scenario"], r["method"]), r)
         written.append(plot_metric_bars(
-            records,
+            list(first.values()),
             [("max_error_m", "max tracking error (m)"),
              ("min_margin", "smallest margin to a limit (range fraction)"),
              ("path_length_deg", "joint path length (deg)"),
@@ -48,6 +52,8 @@ def write_results(records: Sequence[dict], out: Path, fmt: str, plot: bool = Tru
             "clikqp bench: methods and solvers compared",
             out / f"comparison.{fmt}",
         ))
+        if any(r["solver"] != "numpy" for r in records):
+            written.append(plot_solver_times(records, out / f"solver_times.{fmt}"))
     return written
 
 

@@ -130,6 +130,30 @@ def plot_metric_bars(
     return _save(fig, path)
 
 
+def plot_solver_times(records: Sequence[dict], path: Path) -> Path:
+    """Write a heat map of median step time (us): scenario/method rows, solver columns."""
+    qp_records = [r for r in records if r["solver"] != "numpy"]
+    rows = list(dict.fromkeys((r["scenario"], r["method"]) for r in qp_records))
+    solvers = list(dict.fromkeys(r["solver"] for r in qp_records))
+    times = np.full((len(rows), len(solvers)), np.nan)
+    for r in qp_records:
+        times[rows.index((r["scenario"], r["method"])), solvers.index(r["solver"])] = (
+            r["step_time_median_us"]
+        )
+    fig, ax = plt.subplots(figsize=(1.3 * len(solvers) + 4.5, 0.36 * len(rows) + 1.8))
+    image = ax.imshow(np.log10(times), cmap="viridis_r", aspect="auto")
+    middle = np.nanmedian(np.log10(times))
+    for (i, j), value in np.ndenumerate(times):
+        if np.isfinite(value):
+            shade = "black" if np.log10(value) < middle else "white"
+            ax.text(j, i, f"{value:.0f}", ha="center", va="center", fontsize=8, color=shade)
+    ax.set_xticks(range(len(solvers)), solvers)
+    ax.set_yticks(range(len(rows)), [f"{s}: {m}" for s, m in rows], fontsize=8)
+    ax.set_title("median time per step (us) by QP solver; every solver gives the same motion")
+    fig.colorbar(image, ax=ax, label="log10(us)")
+    return _save(fig, path)
+
+
 def _scalar(value: object) -> float:
     if isinstance(value, list):
         return float(max(value)) if value else 0.0
@@ -151,7 +175,7 @@ def _pad_to_limits(
 
 def _save(fig: plt.Figure, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97) if fig._suptitle is not None else None)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
