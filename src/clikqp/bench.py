@@ -40,7 +40,7 @@ def write_results(records: Sequence[dict], out: Path, fmt: str, plot: bool = Tru
     written = [json_path, csv_path]
     if plot and records:
         # Methods compared with one solver each (the first listed): solvers get their own map.
-        first = {}
+        first: dict[tuple[str, str], dict] = {}
         for r in records:
             first.setdefault((r["scenario"], r["method"]), r)
         written.append(plot_metric_bars(

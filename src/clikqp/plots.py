@@ -175,7 +175,8 @@ def _pad_to_limits(
 
 def _save(fig: plt.Figure, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout(rect=(0, 0, 1, 0.97) if fig._suptitle is not None else None)
+    # Leave room for a figure title above the axes.
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -37,12 +37,6 @@ class ObjectiveTerm:
         """Return qdot_0 = -k0 grad Phi(q), shape (n,), rad/s."""
         return -self.gain * self.objective.gradient(q)
 
-    def add_cost(self, q: np.ndarray, dt: float, hessian: np.ndarray, linear: np.ndarray) -> None:
-        """Add k0 (grad^T qdot + order-2 term dt/2 qdot^T H qdot) to a QP cost, in place."""
-        linear += self.gain * self.objective.gradient(q)
-        if self.order == 2:
-            hessian += (self.gain * dt) * self.objective.hessian(q)
-
 
 class ObjectiveCost:
     """The objective part of a QP cost, with what does not depend on q computed once:
