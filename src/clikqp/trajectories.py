@@ -23,6 +23,7 @@ class Sample:
     velocity: np.ndarray
     rotation: np.ndarray
     angular_velocity: np.ndarray
+    twist: np.ndarray | None = None  # (6,) [velocity; angular_velocity], when stored so
 
 
 class Trajectory(ABC):
@@ -51,7 +52,8 @@ class Trajectory(ABC):
         """Return an independent copy of the desired pose and twist at time t (s)."""
         s = self.evaluate(t)
         return Sample(
-            s.position.copy(), s.velocity.copy(), s.rotation.copy(), s.angular_velocity.copy()
+            s.position.copy(), s.velocity.copy(), s.rotation.copy(), s.angular_velocity.copy(),
+            np.concatenate((s.velocity, s.angular_velocity)),
         )
 
 
@@ -104,7 +106,9 @@ class ClosedCurve(Trajectory):
         self._sample = _split(self._out)
 
     def _stacked_basis(self) -> np.ndarray:
-        """Rows whose weighted sum is [p (3), pdot (3), R (9, row-major), omega (3)].
+        """Rows whose weighted sum is [p (3), R (9, row-major), pdot (3), omega (3)].
+
+        The twist [pdot; omega] is contiguous, so a pose task adds it in one operation.
 
         Rodrigues about a fixed unit axis: exp(a [u]x) = I + sin(a) [u]x + (1 - cos a) [u]x^2,
         so R(t) = R0 + sin(a) R0 [u]x + (1 - cos a) R0 [u]x^2 and omega = R0 u adot.
@@ -114,13 +118,13 @@ class ClosedCurve(Trajectory):
         basis[0, 0:3] = self.center
         basis[1 : 1 + harmonics, 0:3] = self.cos
         basis[1 + harmonics : 1 + 2 * harmonics, 0:3] = self.sin
-        basis[1 + 2 * harmonics : 1 + 3 * harmonics, 3:6] = self.cos
-        basis[1 + 3 * harmonics : 1 + 4 * harmonics, 3:6] = self.sin
+        basis[1 + 2 * harmonics : 1 + 3 * harmonics, 12:15] = self.cos
+        basis[1 + 3 * harmonics : 1 + 4 * harmonics, 12:15] = self.sin
         cross = skew(self.axis)
         row = 1 + 4 * harmonics
-        basis[row, 6:15] = self.rotation0.ravel()
-        basis[row + 1, 6:15] = (self.rotation0 @ cross).ravel()
-        basis[row + 2, 6:15] = (self.rotation0 @ cross @ cross).ravel()
+        basis[row, 3:12] = self.rotation0.ravel()
+        basis[row + 1, 3:12] = (self.rotation0 @ cross).ravel()
+        basis[row + 2, 3:12] = (self.rotation0 @ cross @ cross).ravel()
         basis[row + 3, 15:18] = self.rotation0 @ self.axis
         return basis
 
@@ -152,12 +156,12 @@ class ClosedCurve(Trajectory):
         """Return positions (N, 3) m and rotations (N, 3, 3) at the times (N,) s."""
         coefficients = np.array([self._coefficients_at(float(t)) for t in times])
         out = coefficients @ self._basis
-        return out[:, 0:3], out[:, 6:15].reshape(-1, 3, 3)
+        return out[:, 0:3], out[:, 3:12].reshape(-1, 3, 3)
 
 
 def _split(out: np.ndarray) -> Sample:
     """Return a Sample whose arrays are views into one (18,) buffer."""
-    return Sample(out[0:3], out[3:6], out[6:15].reshape(3, 3), out[15:18])
+    return Sample(out[0:3], out[12:15], out[3:12].reshape(3, 3), out[15:18], out[12:18])
 
 
 def _vector3(values: object, what: str) -> np.ndarray:

@@ -38,7 +38,9 @@ class PoseTask(Task):
         self.orientation_gain = float(orientation_gain)
         self.orientation_scale = float(np.sqrt(orientation_weight))
         self._direct = error == "log" and self.orientation_scale == 1.0
-        self._linear, self._angular = self._velocity[:3], self._velocity[3:]
+        self._error = np.empty(6)
+        self._error_linear, self._error_angular = self._error[:3], self._error[3:]
+        self._gains = np.r_[np.full(3, self.position_gain), np.full(3, self.orientation_gain)]
         self._relative = np.empty((3, 3))
 
     def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -52,14 +54,16 @@ class PoseTask(Task):
             return jacobian, velocity
         # Log error with unit weight: the task Jacobian is the frame Jacobian itself.
         sample = self.trajectory.evaluate(t)
-        linear, angular = self._linear, self._angular
-        np.subtract(sample.position, config.position, out=linear)
-        linear *= self.position_gain
-        linear += sample.velocity
+        velocity = self._velocity
+        np.subtract(sample.position, config.position, out=self._error_linear)
         np.dot(sample.rotation, config.rotation.T, out=self._relative)
-        np.multiply(log3(self._relative), self.orientation_gain, out=angular)
-        angular += sample.angular_velocity
-        return config.jacobian, self._velocity
+        self._error_angular[...] = log3(self._relative)
+        np.multiply(self._error, self._gains, out=velocity)
+        velocity += (
+            sample.twist if sample.twist is not None
+            else np.concatenate((sample.velocity, sample.angular_velocity))
+        )
+        return config.jacobian, velocity
 
     def error(self, config: Configuration, t: float) -> np.ndarray:
         """Return (position error m, orientation error rad), shape (6,)."""
