@@ -7,8 +7,8 @@ row to `docs/bad_inputs.md`, written by this module when all of its cases ran: t
 what the suite observed, not a promise. A Hypothesis fuzz mutates the shipped scenario files
 and asserts that each mutation either loads or raises ScenarioError.
 
-Cases marked xfail(strict=True) are gaps found in code this module does not own; their rows
-show what the user gets today.
+A gap found here is pinned by an xfail(strict=True) test until it is fixed; its row shows what
+the user gets meanwhile (none is open now).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from clikqp.cli import main
@@ -106,7 +106,7 @@ def write_table() -> None:
         "Scenario-file cases are run as `clikqp run bad.toml --no-plots`; the message is the",
         "line printed on stderr, and the exit code is the command's. Library cases call the",
         "Python API; the message is `str(exception)`. A row whose exception is marked",
-        "*untyped* is a known gap (an xfail test in the module).",
+        "*untyped* would be a known gap (pinned by an xfail test in the module).",
         "",
         "| input tried | exception | exit code | message |",
         "|---|---|---|---|",
@@ -371,8 +371,6 @@ def test_errors_in_a_file_found_while_running_still_name_the_file_and_field(
     assert str(path) in str(info.value) and field in str(info.value)
 
 
-@pytest.mark.xfail(strict=True, reason="gap: model-level errors name the table, not the field",
-                   raises=AssertionError)
 @pytest.mark.parametrize(
     ("old", "new", "field"),
     [
@@ -512,24 +510,10 @@ def mutated_documents(draw: st.DrawFn) -> tuple[Path, dict[str, Any]]:
     return path, data
 
 
-def _has_unhashable_level(data: dict[str, Any]) -> bool:
-    """The known levels gap (test_a_nested_list_in_levels_is_a_scenario_error)."""
-    tables = [data.get("defaults"), *(data.get("methods") or [])]
-    for table in tables:
-        levels = table.get("levels") if isinstance(table, dict) else None
-        if isinstance(levels, list) and any(
-            isinstance(level, list) and any(isinstance(x, list | dict) for x in level)
-            for level in levels
-        ):
-            return True
-    return False
-
-
 @settings(suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 @given(mutated_documents())
 def test_a_mutated_scenario_document_loads_or_raises_a_scenario_error(document):
     path, data = document
-    assume(not _has_unhashable_level(data))
     try:
         parse_scenario(data, path)
     except ScenarioError as exc:

@@ -284,27 +284,18 @@ def _make_model(robot: _Reader, path: Path) -> RobotModel:
             if end_frame is None:
                 raise robot.fail("end_frame", "missing; expected the end frame's name")
             model = PinocchioArm.from_urdf(urdf, end_frame, locked_joints=locked, name=name)
-        n = model.nq
-        lower = robot.vector("lower", n, angles=True, default=None)
-        upper = robot.vector("upper", n, angles=True, default=None)
-        velocity = robot.vector("velocity_limit", n, angles=True, default=None)
-        model._set_limits(
-            model.joint_names,
-            model.lower if lower is None else lower,
-            model.upper if upper is None else upper,
-            model.velocity_limit if velocity is None else velocity,
+        lower, upper, velocity = _read_limits(
+            robot, model.nq, (model.lower, model.upper, model.velocity_limit)
         )
+        model._set_limits(model.joint_names, lower, upper, velocity)
         robot.check_unknown()
         return model
     if kind == "planar":
         from clikqp.models.planar import PlanarArm
 
         lengths = robot.vector("link_lengths")
-        n = lengths.size
-        model = PlanarArm(
-            lengths, robot.vector("lower", n, angles=True), robot.vector("upper", n, angles=True),
-            robot.vector("velocity_limit", n, angles=True, default=None), name=name,
-        )
+        lower, upper, velocity = _read_limits(robot, lengths.size)
+        model = PlanarArm(lengths, lower, upper, velocity, name=name)
     else:
         from clikqp.models.dh import DHLink, ModifiedDHArm
 
@@ -322,15 +313,33 @@ def _make_model(robot: _Reader, path: Path) -> RobotModel:
                 prismatic=link.get("prismatic", bool, False),
             ))
             link.check_unknown()
-        n = len(links)
+        lower, upper, velocity = _read_limits(robot, len(links))
         model = ModifiedDHArm(
-            links, robot.vector("lower", n, angles=True), robot.vector("upper", n, angles=True),
-            tool=robot.vector("tool", 3, default=[0.0, 0.0, 0.0]),
-            velocity_limit=robot.vector("velocity_limit", n, angles=True, default=None),
-            name=name,
+            links, lower, upper, tool=robot.vector("tool", 3, default=[0.0, 0.0, 0.0]),
+            velocity_limit=velocity, name=name,
         )
     robot.check_unknown()
     return model
+
+
+def _read_limits(
+    robot: _Reader, n: int, defaults: tuple[Any, Any, Any] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Return lower, upper (n,) rad and velocity limits (n,) rad/s (or None), each checked."""
+    given = defaults is not None
+    lower = robot.vector("lower", n, angles=True, default=None if given else ...)
+    upper = robot.vector("upper", n, angles=True, default=None if given else ...)
+    velocity = robot.vector("velocity_limit", n, angles=True, default=None)
+    if defaults is not None:
+        lower = defaults[0] if lower is None else lower
+        upper = defaults[1] if upper is None else upper
+        velocity = defaults[2] if velocity is None else velocity
+    if np.any(lower >= upper):
+        bad = np.flatnonzero(lower >= upper).tolist()
+        raise robot.fail("lower", f"must be below 'upper' for every joint (not joints {bad})")
+    if velocity is not None and np.any(velocity <= 0.0):
+        raise robot.fail("velocity_limit", "must be > 0 for every joint", velocity.tolist())
+    return lower, upper, velocity
 
 
 def _make_trajectory(table: _Reader, start: Configuration) -> Trajectory:
@@ -343,6 +352,8 @@ def _make_trajectory(table: _Reader, start: Configuration) -> Trajectory:
         for i, row in enumerate(rows):
             if not (isinstance(row, list) and len(row) == 3 and all(_is_number(v) for v in row)):
                 raise table.fail(f"{key}[{i}]", "expected 3 numbers (m)", row)
+            if not all(np.isfinite(row)):
+                raise table.fail(f"{key}[{i}]", "must be finite numbers", row)
         harmonics[key] = rows
     curve = ClosedCurve(
         period=table.number("period", positive=True),
