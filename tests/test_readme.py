@@ -1,0 +1,16 @@
+"""The README's library example runs as printed and gives the numbers its comment states."""
+
+import re
+from pathlib import Path
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_the_readme_library_example_runs_and_reproduces_case_b():
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    assert blocks, "the README has a Python example"
+    namespace: dict = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)
+    metrics = namespace["metrics"]
+    assert metrics["max_error_m"] < 1e-4
+    assert metrics["drift_deg"][0] > 100.0 and metrics["drift_deg"][1] < 1e-6
