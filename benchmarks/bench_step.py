@@ -270,14 +270,18 @@ class Stepper(Protocol):
         ...
 
 
-def time_interleaved(steppers: Sequence[Stepper], warmup: int, steps: int) -> list[Array]:
+def time_interleaved(
+    steppers: Sequence[Stepper], warmup: int, steps: int, block: int = 1
+) -> list[Array]:
     """Return the per-step ns of each stepper over the timed steps, steps run interleaved.
 
     The warm-up runs the first `warmup` steps of the trajectory untimed; then every stepper
     rewinds to q0 and the timed run covers steps 0 .. steps - 1 from t = 0, the run that
-    simulate() does (start transient included), with solver objects already set up.  At every
-    k each stepper runs its step k (the order alternates with k), so that clikqp, the floor and
-    pink see the same machine conditions even when the load on the machine changes.
+    simulate() does (start transient included), with solver objects already set up.  The
+    steppers take turns every `block` steps (the order alternates between turns), so that
+    clikqp, the floor and pink see the same machine conditions even when the load on the
+    machine changes; a block of consecutive steps is what a control loop runs, with its data
+    warm in the caches (block = 1 interleaves every single step).
     """
     clock = time.perf_counter_ns
     times = np.empty((len(steppers), steps), dtype=np.int64)
@@ -289,13 +293,14 @@ def time_interleaved(steppers: Sequence[Stepper], warmup: int, steps: int) -> li
                 stepper.step(k)
         for stepper in steppers:
             stepper.rewind()
-        for k in range(steps):
-            for i, stepper in forward if k % 2 == 0 else backward:
-                start = clock()
-                stepper.step(k)
-                times[i, k] = clock() - start
-            for stepper in steppers:
-                stepper.after(k)
+        for turn, first in enumerate(range(0, steps, block)):
+            ks = range(first, min(first + block, steps))
+            for i, stepper in forward if turn % 2 == 0 else backward:
+                for k in ks:
+                    start = clock()
+                    stepper.step(k)
+                    times[i, k] = clock() - start
+                    stepper.after(k)  # untimed, before the stepper's next step
     return list(times)
 
 
@@ -1314,7 +1319,7 @@ def run_configuration(case: Case, resolver_name: str, solver: str, args: argpars
     if pink is not None:
         steppers.append(pink)
     try:
-        times = time_interleaved(steppers, args.warmup, args.steps)
+        times = time_interleaved(steppers, args.warmup, args.steps, args.block)
         parts = breakdown_clikqp(case, resolver_name, solver, args.warmup, args.steps)
         floor_parts = breakdown_floor(case, resolver_name, solver, args.warmup, args.steps)
     except (ClikqpError, FloorSolveError, ValueError) as exc:
@@ -1420,6 +1425,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--robots", nargs="+", choices=tuple(SCENARIOS), default=list(SCENARIOS))
     parser.add_argument("--solvers", nargs="+", choices=SOLVERS, default=list(SOLVERS))
     parser.add_argument("--resolvers", nargs="+", choices=RESOLVERS, default=list(RESOLVERS))
+    parser.add_argument("--block", type=int, default=100,
+                        help="steps each runner takes in a row before the next one's turn "
+                             "(1: interleave every step)")
     parser.add_argument("--check-steps", type=int, default=20,
                         help="lockstep steps comparing the floor's qdot with clikqp's")
     args = parser.parse_args(argv)
