@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError, NonFiniteError, StartOutsideLimitsError, StepError
 from clikqp.models.base import RobotModel
@@ -83,7 +83,6 @@ def simulate(
     resolver.reset()
     clock = time.perf_counter
     qk = config.q  # integrated in place: Configuration.update then skips the copy
-    velocity_step = np.empty(n)
     for k in range(steps + 1):
         # Only copies in the loop: the errors are evaluated for all samples after the run.
         q[k] = config.q
@@ -96,13 +95,10 @@ def simulate(
             qdot = resolver.velocity(config, t[k], dt)
         except StepError as exc:
             raise exc.at(k, float(t[k])) from exc
-        # One reduction instead of isfinite + all: NaN and inf both propagate into the sum.
-        if not math.isfinite(qdot.sum()):
+        if not kernels.euler_step(qk, qdot, dt):  # q += qdot dt unless qdot is not finite
             raise NonFiniteError(
                 f"resolver '{resolver.name}' returned a non-finite velocity {qdot.tolist()}"
             ).at(k, float(t[k]))
-        np.multiply(qdot, dt, out=velocity_step)
-        qk += velocity_step
         config.update(qk)
         step_time[k] = clock() - start
     position_error, orientation_error = primary.error_norms_many(t, position, rotation)

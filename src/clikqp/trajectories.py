@@ -152,10 +152,23 @@ class ClosedCurve(Trajectory):
             self._time = t
         return self._sample
 
+    def _coefficients_many(self, times: np.ndarray) -> np.ndarray:
+        """Return the coefficient rows (N, 4 harmonics + 5) of `_coefficients_at` at times (N,)."""
+        times = np.asarray(times, dtype=float)
+        omega, harmonics = self.omega, self.cos.shape[0]
+        rates = np.arange(1, harmonics + 1) * omega  # k omega, as in _coefficients_at
+        cosines, sines = np.cos(np.outer(times, rates)), np.sin(np.outer(times, rates))
+        swing = self.amplitude * np.sin(omega * times)
+        ones = np.ones((times.size, 1))
+        return np.hstack((
+            ones, cosines, sines, -rates * sines, rates * cosines, ones,
+            np.sin(swing)[:, None], (1.0 - np.cos(swing))[:, None],
+            (self.amplitude * omega * np.cos(omega * times))[:, None],
+        ))
+
     def evaluate_many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return positions (N, 3) m and rotations (N, 3, 3) at the times (N,) s."""
-        coefficients = np.array([self._coefficients_at(float(t)) for t in times])
-        out = coefficients @ self._basis
+        out = self._coefficients_many(times) @ self._basis
         return out[:, 0:3], out[:, 3:12].reshape(-1, 3, 3)
 
 

@@ -6,6 +6,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 
 
@@ -26,5 +27,4 @@ class Limit(ABC):
         """Tighten bounds (2, n) in place with this limit's velocity bounds."""
         own = np.empty_like(bounds)
         self.write(config, dt, own)
-        np.maximum(bounds[0], own[0], out=bounds[0])
-        np.minimum(bounds[1], own[1], out=bounds[1])
+        kernels.clamp_bounds(bounds, own)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit
@@ -33,5 +34,4 @@ class PositionLimit(Limit):
 
     def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
         """Set bounds (2, n) to gain ([q_min; q_max] - q) / dt, rad/s."""
-        np.subtract(self._limits, config.q, out=bounds)
-        bounds *= self.gain / dt
+        kernels.position_bounds(bounds, self._limits, config.q, self.gain / dt)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit
@@ -21,10 +22,6 @@ class VelocityLimit(Limit):
         if np.any(~(self.bound > 0.0)):
             raise ModelInputError(f"velocity limits must be positive (rad/s): {self.bound}")
         self._bounds = np.vstack((-self.bound, self.bound))
-        # Elementwise clamps: the lower row against -v_max, the upper row against v_max (the
-        # other row meets -inf or inf and is left as it is).
-        self._floor = np.vstack((-self.bound, np.full_like(self.bound, -np.inf)))
-        self._ceiling = np.vstack((np.full_like(self.bound, np.inf), self.bound))
 
     def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
         """Set bounds (2, n) to (-v_max, v_max), rad/s."""
@@ -32,5 +29,4 @@ class VelocityLimit(Limit):
 
     def intersect(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
         """Tighten bounds (2, n) to within +- v_max."""
-        np.maximum(bounds, self._floor, out=bounds)
-        np.minimum(bounds, self._ceiling, out=bounds)
+        kernels.clamp_bounds(bounds, self._bounds)

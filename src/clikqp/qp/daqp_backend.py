@@ -8,6 +8,7 @@ from typing import Any
 import daqp
 import numpy as np
 
+from clikqp import kernels
 from clikqp.errors import SolverFailureError
 from clikqp.qp.backend import (
     Array,
@@ -144,11 +145,10 @@ class DaqpBackend(QPBackend):
             return None
         x, _, exitflag, _ = model.solve()
         # Non-finite data shows in x (NaN and inf propagate through the solve): the general
-        # path then checks the inputs and raises. A false alarm only costs that path.
-        if exitflag != 1 or not math.isfinite(x.dot(x)):
+        # path then checks the inputs and raises.
+        if exitflag != 1 or not kernels.clip_finite(x, lb, ub):
             return None
-        np.minimum(x, ub, out=x)
-        return np.maximum(x, lb, out=x)
+        return x
 
     def _run(self, P: Array, q: Array, warm: bool) -> tuple[int, Array | None]:
         """Return (exitflag, x) after an update of the live model (warm) or a fresh setup."""

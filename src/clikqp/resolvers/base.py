@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import InfeasibleQPError, ModelInputError
 from clikqp.limits.base import Limit
@@ -106,8 +107,7 @@ class ObjectiveCost:
     def write_linear(self, q: np.ndarray, linear: np.ndarray) -> None:
         """Overwrite linear (n,) with scale sum k0 grad Phi(q)."""
         if self._affine:
-            np.multiply(self._slope, q, out=linear)
-            linear -= self._offset
+            kernels.affine(linear, self._slope, q, self._offset)
             return
         linear.fill(0.0)
         for term in self.terms:

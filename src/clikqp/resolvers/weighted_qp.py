@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import InfeasibleQPError, ModelInputError
 from clikqp.limits.base import Limit
@@ -54,7 +55,6 @@ class WeightedQP(Resolver):
         self._n = n
         self._hessian = np.empty((n, n))
         self._linear = np.empty(n)
-        self._task_linear = np.empty(n)
         self._bounds = BoxBounds(self.limits, n, self.relax_bounds, self.events)
         self._objective = ObjectiveCost(
             self.objectives, n, scale=self.regularization, diagonal=self.regularization
@@ -65,23 +65,13 @@ class WeightedQP(Resolver):
         q = config.q
         if q.shape[0] != self._n:
             self._allocate(q.shape[0])
-        hessian, linear, task_linear = self._hessian, self._linear, self._task_linear
+        hessian, linear = self._hessian, self._linear
         self._objective.write_linear(q, linear)
-        first = True
+        accumulate = False  # the first task overwrites the Hessian: no fill needed
         for task in self.tasks:
             jacobian, v = task.compute(config, t)
-            weight = task.weight
-            if first:  # the first task writes the Hessian: no fill, no temporary
-                np.matmul(jacobian.T, jacobian, out=hessian)
-                if weight != 1.0:
-                    hessian *= weight
-                first = False
-            else:
-                hessian += weight * (jacobian.T @ jacobian)
-            np.matmul(jacobian.T, v, out=task_linear)
-            if weight != 1.0:
-                task_linear *= weight
-            linear -= task_linear
+            kernels.normal_equations(hessian, linear, jacobian, v, task.weight, accumulate)
+            accumulate = True
         self._objective.add_hessian(q, dt, hessian)
         if not self._bounds:
             return self.backend.solve(hessian, linear)

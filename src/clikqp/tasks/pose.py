@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
-from clikqp.rotations import log3
 from clikqp.tasks.base import Task, geodesic_angles
 from clikqp.tasks.orientation import OrientationTask
 from clikqp.tasks.position import PositionTask
@@ -38,10 +38,6 @@ class PoseTask(Task):
         self.orientation_gain = float(orientation_gain)
         self.orientation_scale = float(np.sqrt(orientation_weight))
         self._direct = error == "log" and self.orientation_scale == 1.0
-        self._error = np.empty(6)
-        self._error_linear, self._error_angular = self._error[:3], self._error[3:]
-        self._gains = np.r_[np.full(3, self.position_gain), np.full(3, self.orientation_gain)]
-        self._relative = np.empty((3, 3))
 
     def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Return J (6, n) and v (6,); do not modify J (it may be the configuration's own)."""
@@ -54,16 +50,14 @@ class PoseTask(Task):
             return jacobian, velocity
         # Log error with unit weight: the task Jacobian is the frame Jacobian itself.
         sample = self.trajectory.evaluate(t)
-        velocity = self._velocity
-        np.subtract(sample.position, config.position, out=self._error_linear)
-        np.dot(sample.rotation, config.rotation.T, out=self._relative)
-        self._error_angular[...] = log3(self._relative)
-        np.multiply(self._error, self._gains, out=velocity)
-        velocity += (
-            sample.twist if sample.twist is not None
-            else np.concatenate((sample.velocity, sample.angular_velocity))
+        twist = sample.twist
+        if twist is None:
+            twist = np.concatenate((sample.velocity, sample.angular_velocity))
+        kernels.pose_velocity(
+            self._velocity, config.position, config.rotation, sample.position, sample.rotation,
+            twist, self.position_gain, self.orientation_gain,
         )
-        return config.jacobian, velocity
+        return config.jacobian, self._velocity
 
     def error(self, config: Configuration, t: float) -> np.ndarray:
         """Return (position error m, orientation error rad), shape (6,)."""

@@ -1,0 +1,75 @@
+"""Step kernels: small fused array operations of the control step.
+
+The compiled C module (`_compiled`, built at install) is used when present; otherwise, or
+when the environment variable CLIKQP_PURE_PYTHON is set to 1, the numpy reference
+(`reference`) runs instead, with the same results and a slower step. A missing compiled
+module is reported with a RuntimeWarning at import: it is never silent.
+
+Callers use the module attributes (`kernels.pose_velocity(...)`), so that one switch here
+changes every call site.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import warnings
+from types import ModuleType
+
+from clikqp.kernels import reference
+
+PURE_PYTHON_VARIABLE = "CLIKQP_PURE_PYTHON"
+
+_compiled: ModuleType | None
+try:
+    _compiled = importlib.import_module("clikqp.kernels._compiled")
+except ImportError as _error:  # pragma: no cover - depends on the build
+    _compiled = None
+    MISSING_REASON = f"clikqp.kernels._compiled could not be imported ({_error})"
+    warnings.warn(
+        f"{MISSING_REASON}: clikqp runs its numpy reference kernels, about twice as slow per "
+        "step. Reinstall with a C compiler available to build them.",
+        RuntimeWarning,
+        stacklevel=2,
+    )
+else:
+    MISSING_REASON = ""
+
+_PURE = os.environ.get(PURE_PYTHON_VARIABLE, "") == "1"
+_implementation: ModuleType = reference if (_compiled is None or _PURE) else _compiled
+
+#: True when the step runs the compiled kernels.
+COMPILED: bool = _implementation is not reference
+
+log3 = _implementation.log3
+pose_velocity = _implementation.pose_velocity
+normal_equations = _implementation.normal_equations
+affine = _implementation.affine
+position_bounds = _implementation.position_bounds
+clamp_bounds = _implementation.clamp_bounds
+clip_finite = _implementation.clip_finite
+euler_step = _implementation.euler_step
+
+
+def describe() -> str:
+    """Return one line saying which kernels the step runs (for benchmark and CLI output)."""
+    if COMPILED:
+        return "compiled C kernels"
+    if _compiled is None:
+        return f"numpy reference kernels ({MISSING_REASON})"
+    return f"numpy reference kernels ({PURE_PYTHON_VARIABLE}=1)"
+
+
+__all__ = [
+    "COMPILED",
+    "affine",
+    "clamp_bounds",
+    "clip_finite",
+    "describe",
+    "euler_step",
+    "log3",
+    "normal_equations",
+    "pose_velocity",
+    "position_bounds",
+    "reference",
+]

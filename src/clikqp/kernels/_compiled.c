@@ -1,0 +1,407 @@
+/*
+ * Compiled kernels of the CLIK step: each replaces several small numpy operations.
+ *
+ * A control step works on arrays of 3 to a few tens of numbers, where the cost of a numpy
+ * call (about 0.4 us) dwarfs its arithmetic. Each kernel here is one call that does what
+ * several numpy calls would, on float64 arrays of any strides, with no allocation. The
+ * numpy reference of every kernel is clikqp/kernels/reference.py: it defines what the
+ * kernel computes, and the tests compare the two.
+ *
+ * Arguments are checked (dtype float64, shape, writability) and a mismatch raises
+ * TypeError or ValueError naming the argument: a wrong call never reads or writes out of
+ * bounds.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+/* A float64 array seen through the buffer protocol: element (i, j) at p[i * rs + j * cs]. */
+typedef struct {
+    Py_buffer view;
+    double *p;
+    Py_ssize_t rows, cols, rs, cs; /* strides in elements; a vector has cols == 1 */
+} Array;
+
+static int is_float64(const char *format) {
+    if (format == NULL) return 1; /* PyBUF_FORMAT not honoured: unsigned bytes; checked by size */
+    if (format[0] == '<' || format[0] == '=' || format[0] == '@') format++;
+    return format[0] == 'd' && format[1] == '\0';
+}
+
+/* Acquire `object` as a float64 array of shape (rows, cols) (cols == 0: a vector of rows). */
+static int get_array(PyObject *object, Array *a, Py_ssize_t rows, Py_ssize_t cols,
+                     int writable, const char *name) {
+    int flags = PyBUF_STRIDES | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(object, &a->view, flags) < 0) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_TypeError, "%s must be a %sfloat64 array, got %.80s", name,
+                     writable ? "writable " : "", Py_TYPE(object)->tp_name);
+        return -1;
+    }
+    Py_buffer *v = &a->view;
+    int ndim = cols ? 2 : 1;
+    if (v->itemsize != 8 || !is_float64(v->format)) {
+        PyErr_Format(PyExc_TypeError, "%s must have dtype float64", name);
+        goto fail;
+    }
+    if (v->ndim != ndim || v->shape[0] != rows || (cols && v->shape[1] != cols)) {
+        if (cols)
+            PyErr_Format(PyExc_ValueError, "%s must have shape (%zd, %zd)", name, rows, cols);
+        else
+            PyErr_Format(PyExc_ValueError, "%s must have shape (%zd,)", name, rows);
+        goto fail;
+    }
+    if ((v->strides[0] % 8) || (cols && (v->strides[1] % 8))) {
+        PyErr_Format(PyExc_ValueError, "%s must be aligned to float64 elements", name);
+        goto fail;
+    }
+    a->p = (double *)v->buf;
+    a->rows = rows;
+    a->cols = cols ? cols : 1;
+    a->rs = v->strides[0] / 8;
+    a->cs = cols ? v->strides[1] / 8 : 0;
+    return 0;
+fail:
+    PyBuffer_Release(v);
+    return -1;
+}
+
+/* The length of a vector argument, or -1 with TypeError set. */
+static Py_ssize_t vector_length(PyObject *object, const char *name) {
+    Py_buffer view;
+    if (PyObject_GetBuffer(object, &view, PyBUF_STRIDES | PyBUF_FORMAT) < 0) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_TypeError, "%s must be a float64 array, got %.80s", name,
+                     Py_TYPE(object)->tp_name);
+        return -1;
+    }
+    Py_ssize_t n = view.ndim >= 1 ? view.shape[0] : -1;
+    int ok = view.ndim == 1;
+    PyBuffer_Release(&view);
+    if (!ok) {
+        PyErr_Format(PyExc_ValueError, "%s must be one-dimensional", name);
+        return -1;
+    }
+    return n;
+}
+
+static void release(Array *arrays, int count) {
+    for (int i = 0; i < count; i++) PyBuffer_Release(&arrays[i].view);
+}
+
+/* What one array argument must be: a vector of `rows` (cols == 0) or a (rows, cols) matrix. */
+typedef struct {
+    const char *name;
+    Py_ssize_t rows, cols;
+    int writable;
+} Spec;
+
+/* Acquire args[0 .. count - 1] as described by specs; on failure release what was taken. */
+static int get_arrays(PyObject *const *args, Array *a, const Spec *specs, int count) {
+    for (int k = 0; k < count; k++) {
+        if (get_array(args[k], &a[k], specs[k].rows, specs[k].cols, specs[k].writable,
+                      specs[k].name) < 0) {
+            release(a, k);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+#define AT(a, i, j) ((a).p[(i) * (a).rs + (j) * (a).cs])
+#define EL(a, i) ((a).p[(i) * (a).rs])
+
+static int check_nargs(Py_ssize_t nargs, Py_ssize_t expected, const char *function) {
+    if (nargs != expected) {
+        PyErr_Format(PyExc_TypeError, "%s() takes %zd arguments (%zd given)", function, expected,
+                     nargs);
+        return -1;
+    }
+    return 0;
+}
+
+static int get_double(PyObject *object, double *value, const char *name) {
+    *value = PyFloat_AsDouble(object);
+    if (*value == -1.0 && PyErr_Occurred()) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_TypeError, "%s must be a real number", name);
+        return -1;
+    }
+    return 0;
+}
+
+/* log of a rotation matrix R (3 x 3, any strides) into w (3): angle in [0, pi]. */
+static void so3_log(const double r[9], double w[3]) {
+    double c = 0.5 * (r[0] + r[4] + r[8] - 1.0);
+    double a0 = r[7] - r[5], a1 = r[2] - r[6], a2 = r[3] - r[1]; /* 2 sin(theta) u */
+    double s = 0.5 * sqrt(a0 * a0 + a1 * a1 + a2 * a2);
+    if (c > 1.0) c = 1.0;
+    if (c < -1.0) c = -1.0;
+    double theta = atan2(s, c);
+    if (c > -0.99) {
+        /* theta / (2 sin theta), by its series where sin theta / theta loses digits */
+        double t2 = theta * theta;
+        double f = theta < 1e-4 ? 0.5 * (1.0 + t2 / 6.0 + 7.0 * t2 * t2 / 360.0)
+                                : 0.5 * theta / s;
+        w[0] = f * a0;
+        w[1] = f * a1;
+        w[2] = f * a2;
+        return;
+    }
+    /* Near pi the antisymmetric part vanishes: the axis comes from the symmetric part,
+     * (R + R^T) / 2 - c I = (1 - c) u u^T, its sign from the antisymmetric part. */
+    double d = 1.0 - c, u[3];
+    int i = 0;
+    if (r[4] > r[0]) i = 1;
+    if (r[8] > r[4 * i]) i = 2;
+    double ui = (r[4 * i] - c) / d;
+    ui = sqrt(ui > 0.0 ? ui : 0.0);
+    for (int j = 0; j < 3; j++)
+        u[j] = j == i ? ui : 0.5 * (r[3 * i + j] + r[3 * j + i]) / (d * ui);
+    if (u[0] * a0 + u[1] * a1 + u[2] * a2 < 0.0) {
+        u[0] = -u[0];
+        u[1] = -u[1];
+        u[2] = -u[2];
+    }
+    w[0] = theta * u[0];
+    w[1] = theta * u[1];
+    w[2] = theta * u[2];
+}
+
+static void read3x3(const Array *a, double r[9]) {
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) r[3 * i + j] = AT(*a, i, j);
+}
+
+PyDoc_STRVAR(log3_doc,
+"log3(out, rotation) -> None\n\n"
+"Write the rotation vector (3,) rad of rotation (3, 3), angle in [0, pi], into out.");
+
+static PyObject *k_log3(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[2];
+    const Spec specs[2] = {{"out", 3, 0, 1}, {"rotation", 3, 3, 0}};
+    double r[9], w[3];
+    if (check_nargs(nargs, 2, "log3") < 0 || get_arrays(args, a, specs, 2) < 0) return NULL;
+    read3x3(&a[1], r);
+    so3_log(r, w);
+    for (int i = 0; i < 3; i++) EL(a[0], i) = w[i];
+    release(a, 2);
+    Py_RETURN_NONE;
+}
+
+PyDoc_STRVAR(pose_velocity_doc,
+"pose_velocity(out, position, rotation, target_position, target_rotation, target_twist,\n"
+"              position_gain, orientation_gain) -> None\n\n"
+"Write the CLIK task velocity (6,) into out: target_twist + [Kp (p_d - p); Ko log(R_d R^T)],\n"
+"position (3,) m, rotations (3, 3), target_twist (6,) [m/s; rad/s], gains 1/s.");
+
+static PyObject *k_pose_velocity(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[6];
+    const Spec specs[6] = {{"out", 6, 0, 1}, {"position", 3, 0, 0}, {"rotation", 3, 3, 0},
+                           {"target_position", 3, 0, 0}, {"target_rotation", 3, 3, 0},
+                           {"target_twist", 6, 0, 0}};
+    double kp, ko, rot[9], target[9], rel[9], w[3], out[6];
+    if (check_nargs(nargs, 8, "pose_velocity") < 0 ||
+        get_double(args[6], &kp, "position_gain") < 0 ||
+        get_double(args[7], &ko, "orientation_gain") < 0 || get_arrays(args, a, specs, 6) < 0)
+        return NULL;
+    read3x3(&a[2], rot);
+    read3x3(&a[4], target);
+    for (int i = 0; i < 3; i++) /* R_d R^T */
+        for (int j = 0; j < 3; j++)
+            rel[3 * i + j] = target[3 * i] * rot[3 * j] + target[3 * i + 1] * rot[3 * j + 1] +
+                             target[3 * i + 2] * rot[3 * j + 2];
+    so3_log(rel, w);
+    for (int i = 0; i < 3; i++) {
+        out[i] = EL(a[5], i) + kp * (EL(a[3], i) - EL(a[1], i));
+        out[3 + i] = EL(a[5], 3 + i) + ko * w[i];
+    }
+    for (int i = 0; i < 6; i++) EL(a[0], i) = out[i]; /* out may alias an input: write last */
+    release(a, 6);
+    Py_RETURN_NONE;
+}
+
+PyDoc_STRVAR(normal_equations_doc,
+"normal_equations(hessian, linear, jacobian, velocity, weight, accumulate) -> None\n\n"
+"Least-squares cost w/2 ||J x - v||^2 into a QP: hessian (n, n) = [hessian +] w J^T J\n"
+"(overwritten unless accumulate), linear (n,) -= w J^T v; J (m, n), v (m,).");
+
+static PyObject *k_normal_equations(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[4];
+    double weight;
+    if (check_nargs(nargs, 6, "normal_equations") < 0 ||
+        get_double(args[4], &weight, "weight") < 0)
+        return NULL;
+    int accumulate = PyObject_IsTrue(args[5]);
+    Py_ssize_t n = vector_length(args[1], "linear"), m = vector_length(args[3], "velocity");
+    if (accumulate < 0 || n < 0 || m < 0) return NULL;
+    const Spec specs[4] = {{"hessian", n, n, 1}, {"linear", n, 0, 1}, {"jacobian", m, n, 0},
+                           {"velocity", m, 0, 0}};
+    if (get_arrays(args, a, specs, 4) < 0) return NULL;
+    Array H = a[0], c = a[1], J = a[2], v = a[3];
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double g = 0.0;
+        for (Py_ssize_t k = 0; k < m; k++) g += AT(J, k, i) * EL(v, k);
+        EL(c, i) -= weight * g;
+        for (Py_ssize_t j = i; j < n; j++) {
+            double s = 0.0;
+            for (Py_ssize_t k = 0; k < m; k++) s += AT(J, k, i) * AT(J, k, j);
+            s *= weight;
+            if (accumulate) {
+                AT(H, i, j) += s;
+                if (j != i) AT(H, j, i) += s;
+            } else {
+                AT(H, i, j) = s;
+                AT(H, j, i) = s;
+            }
+        }
+    }
+    release(a, 4);
+    Py_RETURN_NONE;
+}
+
+PyDoc_STRVAR(affine_doc,
+"affine(out, slope, x, offset) -> None\n\n"
+"Write slope * x - offset into out, all (n,).");
+
+static PyObject *k_affine(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[4];
+    if (check_nargs(nargs, 4, "affine") < 0) return NULL;
+    Py_ssize_t n = vector_length(args[0], "out");
+    if (n < 0) return NULL;
+    const Spec specs[4] = {{"out", n, 0, 1}, {"slope", n, 0, 0}, {"x", n, 0, 0},
+                           {"offset", n, 0, 0}};
+    if (get_arrays(args, a, specs, 4) < 0) return NULL;
+    for (Py_ssize_t i = 0; i < n; i++) EL(a[0], i) = EL(a[1], i) * EL(a[2], i) - EL(a[3], i);
+    release(a, 4);
+    Py_RETURN_NONE;
+}
+
+PyDoc_STRVAR(position_bounds_doc,
+"position_bounds(bounds, limits, q, scale) -> None\n\n"
+"Write scale * (limits - q) into bounds, both (2, n) [rows: lower, upper]; q (n,).");
+
+static PyObject *k_position_bounds(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[3];
+    double scale;
+    if (check_nargs(nargs, 4, "position_bounds") < 0 || get_double(args[3], &scale, "scale") < 0)
+        return NULL;
+    Py_ssize_t n = vector_length(args[2], "q");
+    if (n < 0) return NULL;
+    const Spec specs[3] = {{"bounds", 2, n, 1}, {"limits", 2, n, 0}, {"q", n, 0, 0}};
+    if (get_arrays(args, a, specs, 3) < 0) return NULL;
+    for (Py_ssize_t j = 0; j < n; j++) {
+        double qj = EL(a[2], j);
+        AT(a[0], 0, j) = scale * (AT(a[1], 0, j) - qj);
+        AT(a[0], 1, j) = scale * (AT(a[1], 1, j) - qj);
+    }
+    release(a, 3);
+    Py_RETURN_NONE;
+}
+
+PyDoc_STRVAR(clamp_bounds_doc,
+"clamp_bounds(bounds, limits) -> None\n\n"
+"Tighten bounds (2, n) to limits (2, n): row 0 to at least limits[0], row 1 to at most\n"
+"limits[1]. A NaN bound stays NaN.");
+
+static PyObject *k_clamp_bounds(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[2];
+    Py_buffer probe;
+    if (check_nargs(nargs, 2, "clamp_bounds") < 0) return NULL;
+    if (PyObject_GetBuffer(args[0], &probe, PyBUF_STRIDES) < 0) {
+        PyErr_Clear();
+        PyErr_SetString(PyExc_TypeError, "bounds must be a float64 array of shape (2, n)");
+        return NULL;
+    }
+    Py_ssize_t n = probe.ndim == 2 ? probe.shape[1] : -1;
+    PyBuffer_Release(&probe);
+    if (n < 0) {
+        PyErr_SetString(PyExc_ValueError, "bounds must have shape (2, n)");
+        return NULL;
+    }
+    const Spec specs[2] = {{"bounds", 2, n, 1}, {"limits", 2, n, 0}};
+    if (get_arrays(args, a, specs, 2) < 0) return NULL;
+    for (Py_ssize_t j = 0; j < n; j++) {
+        /* fmax/fmin would drop a NaN bound; a NaN must reach the solver's input check */
+        double lo = AT(a[1], 0, j), hi = AT(a[1], 1, j);
+        if (AT(a[0], 0, j) < lo) AT(a[0], 0, j) = lo;
+        if (AT(a[0], 1, j) > hi) AT(a[0], 1, j) = hi;
+    }
+    release(a, 2);
+    Py_RETURN_NONE;
+}
+
+static int all_finite(const Array *x) {
+    int finite = 1;
+    for (Py_ssize_t i = 0; i < x->rows; i++) finite &= isfinite(EL(*x, i)) != 0;
+    return finite;
+}
+
+PyDoc_STRVAR(clip_finite_doc,
+"clip_finite(x, lower, upper) -> bool\n\n"
+"Clip x (n,) into [lower, upper] in place and return True; return False, x untouched,\n"
+"if x has a NaN or infinite entry.");
+
+static PyObject *k_clip_finite(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[3];
+    if (check_nargs(nargs, 3, "clip_finite") < 0) return NULL;
+    Py_ssize_t n = vector_length(args[0], "x");
+    if (n < 0) return NULL;
+    const Spec specs[3] = {{"x", n, 0, 1}, {"lower", n, 0, 0}, {"upper", n, 0, 0}};
+    if (get_arrays(args, a, specs, 3) < 0) return NULL;
+    int finite = all_finite(&a[0]);
+    if (finite) {
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double x = EL(a[0], i), lo = EL(a[1], i), hi = EL(a[2], i);
+            EL(a[0], i) = x < lo ? lo : (x > hi ? hi : x);
+        }
+    }
+    release(a, 3);
+    return PyBool_FromLong(finite);
+}
+
+PyDoc_STRVAR(euler_step_doc,
+"euler_step(q, qdot, dt) -> bool\n\n"
+"Advance q (n,) rad by qdot (n,) rad/s over dt s in place and return True; return False,\n"
+"q untouched, if qdot has a NaN or infinite entry.");
+
+static PyObject *k_euler_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[2];
+    double dt;
+    if (check_nargs(nargs, 3, "euler_step") < 0 || get_double(args[2], &dt, "dt") < 0)
+        return NULL;
+    Py_ssize_t n = vector_length(args[0], "q");
+    if (n < 0) return NULL;
+    const Spec specs[2] = {{"q", n, 0, 1}, {"qdot", n, 0, 0}};
+    if (get_arrays(args, a, specs, 2) < 0) return NULL;
+    int finite = all_finite(&a[1]);
+    if (finite)
+        for (Py_ssize_t i = 0; i < n; i++) EL(a[0], i) += EL(a[1], i) * dt;
+    release(a, 2);
+    return PyBool_FromLong(finite);
+}
+
+static PyMethodDef methods[] = {
+    {"log3", (PyCFunction)(void (*)(void))k_log3, METH_FASTCALL, log3_doc},
+    {"pose_velocity", (PyCFunction)(void (*)(void))k_pose_velocity, METH_FASTCALL,
+     pose_velocity_doc},
+    {"normal_equations", (PyCFunction)(void (*)(void))k_normal_equations, METH_FASTCALL,
+     normal_equations_doc},
+    {"affine", (PyCFunction)(void (*)(void))k_affine, METH_FASTCALL, affine_doc},
+    {"position_bounds", (PyCFunction)(void (*)(void))k_position_bounds, METH_FASTCALL,
+     position_bounds_doc},
+    {"clamp_bounds", (PyCFunction)(void (*)(void))k_clamp_bounds, METH_FASTCALL,
+     clamp_bounds_doc},
+    {"clip_finite", (PyCFunction)(void (*)(void))k_clip_finite, METH_FASTCALL, clip_finite_doc},
+    {"euler_step", (PyCFunction)(void (*)(void))k_euler_step, METH_FASTCALL, euler_step_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "clikqp.kernels._compiled",
+    "Compiled kernels of the CLIK step (see clikqp/kernels/reference.py for their meaning).",
+    -1, methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__compiled(void) { return PyModule_Create(&module); }

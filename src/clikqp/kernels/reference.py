@@ -1,0 +1,90 @@
+"""The numpy definition of every step kernel: what the compiled module computes.
+
+Each function has the signature and effect of its compiled twin in `_compiled.c`. They run
+when the C module is not built (or with CLIKQP_PURE_PYTHON=1), and the tests hold the
+compiled kernels to them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+
+def log3(out: np.ndarray, rotation: np.ndarray) -> None:
+    """Write the rotation vector (3,) rad of rotation (3, 3), angle in [0, pi], into out."""
+    out[...] = pin.log3(np.ascontiguousarray(rotation))
+
+
+def pose_velocity(
+    out: np.ndarray,
+    position: np.ndarray,
+    rotation: np.ndarray,
+    target_position: np.ndarray,
+    target_rotation: np.ndarray,
+    target_twist: np.ndarray,
+    position_gain: float,
+    orientation_gain: float,
+) -> None:
+    """Write target_twist + [Kp (p_d - p); Ko log(R_d R^T)] (6,) into out."""
+    angular = pin.log3(target_rotation @ rotation.T)
+    linear = position_gain * (target_position - position)
+    out[:3] = target_twist[:3] + linear
+    out[3:] = target_twist[3:] + orientation_gain * angular
+
+
+def normal_equations(
+    hessian: np.ndarray,
+    linear: np.ndarray,
+    jacobian: np.ndarray,
+    velocity: np.ndarray,
+    weight: float,
+    accumulate: bool,
+) -> None:
+    """hessian (n, n) = [hessian +] w J^T J; linear (n,) -= w J^T v, for J (m, n), v (m,)."""
+    gram = weight * (jacobian.T @ jacobian)
+    if accumulate:
+        hessian += gram
+    else:
+        hessian[...] = gram
+    linear -= weight * (jacobian.T @ velocity)
+
+
+def affine(out: np.ndarray, slope: np.ndarray, x: np.ndarray, offset: np.ndarray) -> None:
+    """Write slope * x - offset (n,) into out."""
+    out[...] = slope * x - offset
+
+
+def position_bounds(bounds: np.ndarray, limits: np.ndarray, q: np.ndarray, scale: float) -> None:
+    """Write scale * (limits - q) into bounds (2, n); limits (2, n), q (n,)."""
+    bounds[...] = scale * (limits - q)
+
+
+def clamp_bounds(bounds: np.ndarray, limits: np.ndarray) -> None:
+    """Raise bounds[0] to at least limits[0] and lower bounds[1] to at most limits[1], (2, n).
+
+    A NaN bound stays NaN (for the solver's input check to report); limits are finite or
+    infinite, never NaN.
+    """
+    low, high = bounds[0], bounds[1]
+    np.copyto(low, limits[0], where=low < limits[0])
+    np.copyto(high, limits[1], where=high > limits[1])
+
+
+def clip_finite(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Clip x (n,) into [lower, upper] in place and return True; False (x untouched) if x
+    has a NaN or infinite entry."""
+    if not np.isfinite(x).all():
+        return False
+    np.minimum(x, upper, out=x)
+    np.maximum(x, lower, out=x)
+    return True
+
+
+def euler_step(q: np.ndarray, qdot: np.ndarray, dt: float) -> bool:
+    """Advance q (n,) by qdot (n,) dt in place and return True; False (q untouched) if qdot
+    has a NaN or infinite entry."""
+    if not np.isfinite(qdot).all():
+        return False
+    q += qdot * dt
+    return True

@@ -1,0 +1,229 @@
+"""The compiled step kernels compute what their numpy reference says, on any strides."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from clikqp import kernels
+from clikqp.kernels import _compiled, reference  # an unbuilt extension fails here, loudly
+from clikqp.methods import run_method
+from clikqp.rotations import exp3, log3
+from clikqp.scenario import load_scenario
+
+TASKS = Path(__file__).resolve().parents[2] / "tasks"
+KERNEL_NAMES = [
+    "log3", "pose_velocity", "normal_equations", "affine", "position_bounds", "clamp_bounds",
+    "clip_finite", "euler_step",
+]
+
+
+def unit_vectors() -> st.SearchStrategy[np.ndarray]:
+    return st.lists(
+        st.floats(-1.0, 1.0), min_size=3, max_size=3
+    ).map(np.array).filter(lambda v: np.linalg.norm(v) > 1e-3).map(lambda v: v / np.linalg.norm(v))
+
+
+# Angles across (0, pi), with the ends where log3 changes formula well represented.
+ANGLES = st.one_of(
+    st.floats(1e-12, np.pi - 1e-12),
+    st.floats(1e-12, 1e-3),
+    st.floats(np.pi - 1e-3, np.pi - 1e-12),
+    st.sampled_from([np.arccos(-0.99) - 1e-9, np.arccos(-0.99) + 1e-9, 1e-4, 0.0]),
+)
+
+
+def test_the_step_runs_the_compiled_kernels():
+    assert kernels.COMPILED, kernels.describe()
+    for name in KERNEL_NAMES:
+        assert getattr(kernels, name) is getattr(_compiled, name)
+
+
+@given(unit_vectors(), ANGLES)
+def test_log3_is_the_inverse_of_exp3_and_agrees_with_pinocchio(axis, angle):
+    rotation = exp3(angle * axis)
+    out = np.empty(3)
+    _compiled.log3(out, rotation)
+    assert np.linalg.norm(out) == pytest.approx(angle, abs=1e-12)
+    np.testing.assert_allclose(exp3(out), rotation, rtol=0.0, atol=1e-12)
+    if angle < np.pi - 1e-6:  # at pi the sign of the axis is a free choice
+        np.testing.assert_allclose(out, log3(rotation), rtol=0.0, atol=1e-12)
+
+
+def test_log3_of_a_half_turn_is_pi_about_the_axis():
+    for axis in np.eye(3):
+        out = np.empty(3)
+        _compiled.log3(out, exp3(np.pi * axis))
+        np.testing.assert_allclose(np.abs(out), np.pi * axis, atol=1e-12)
+
+
+def test_log3_reads_transposed_and_strided_rotations():
+    rotation = exp3(np.array([0.3, -1.2, 0.5]))
+    expected = log3(rotation.T)
+    out = np.empty(3)
+    _compiled.log3(out, rotation.T)  # Fortran order
+    np.testing.assert_allclose(out, expected, atol=1e-14)
+    padded = np.zeros((6, 6))
+    padded[::2, ::2] = rotation.T
+    _compiled.log3(out, padded[::2, ::2])
+    np.testing.assert_allclose(out, expected, atol=1e-14)
+
+
+def random_pose(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    return rng.normal(size=3), exp3(rng.normal(size=3))
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_pose_velocity_matches_the_reference(seed):
+    rng = np.random.default_rng(seed)
+    (p, rotation), (pd, rotation_d) = random_pose(rng), random_pose(rng)
+    twist = rng.normal(size=6)
+    gains = tuple(rng.uniform(0.0, 300.0, size=2))
+    compiled, expected = np.empty(6), np.empty(6)
+    _compiled.pose_velocity(compiled, p, rotation, pd, rotation_d, twist, *gains)
+    reference.pose_velocity(expected, p, rotation, pd, rotation_d, twist, *gains)
+    np.testing.assert_allclose(compiled, expected, rtol=1e-13, atol=1e-12)
+
+
+def test_pose_velocity_may_write_over_its_twist_input():
+    rng = np.random.default_rng(1)
+    (p, rotation), (pd, rotation_d) = random_pose(rng), random_pose(rng)
+    twist = rng.normal(size=6)
+    expected = np.empty(6)
+    reference.pose_velocity(expected, p, rotation, pd, rotation_d, twist, 2.0, 3.0)
+    _compiled.pose_velocity(twist, p, rotation, pd, rotation_d, twist, 2.0, 3.0)
+    np.testing.assert_allclose(twist, expected, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("layout", ["C", "F", "strided"])
+@pytest.mark.parametrize("accumulate", [False, True])
+@pytest.mark.parametrize("shape", [(6, 7), (3, 7), (2, 3), (1, 1), (8, 4)])
+def test_normal_equations_match_the_reference(shape, accumulate, layout):
+    rng = np.random.default_rng(sum(shape))
+    m, n = shape
+    jacobian = rng.normal(size=shape)
+    if layout == "F":
+        jacobian = np.asfortranarray(jacobian)
+    elif layout == "strided":
+        wide = np.zeros((m, 2 * n))
+        wide[:, ::2] = jacobian
+        jacobian = wide[:, ::2]
+    velocity, weight = rng.normal(size=m), 0.7
+    start_hessian, start_linear = rng.normal(size=(n, n)), rng.normal(size=n)
+    results = []
+    for implementation in (_compiled, reference):
+        hessian, linear = start_hessian.copy(), start_linear.copy()
+        implementation.normal_equations(hessian, linear, jacobian, velocity, weight, accumulate)
+        results.append((hessian, linear))
+    np.testing.assert_allclose(results[0][0], results[1][0], rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(results[0][1], results[1][1], rtol=1e-13, atol=1e-13)
+    expected = weight * jacobian.T @ jacobian + (start_hessian if accumulate else 0.0)
+    np.testing.assert_allclose(results[0][0], expected, rtol=1e-13, atol=1e-13)
+
+
+def test_affine_and_bounds_match_the_reference():
+    rng = np.random.default_rng(3)
+    n = 7
+    slope, x, offset = rng.normal(size=(3, n))
+    limits = np.sort(rng.normal(size=(2, n)), axis=0)
+    limits[0, 2], limits[1, 4] = -np.inf, np.inf
+    for args, name in (((slope, x, offset), "affine"), ((limits, x, 250.0), "position_bounds")):
+        shape = (n,) if name == "affine" else (2, n)
+        compiled, expected = np.empty(shape), np.empty(shape)
+        getattr(_compiled, name)(compiled, *args)
+        getattr(reference, name)(expected, *args)
+        np.testing.assert_array_equal(compiled, expected)
+    bounds = rng.normal(scale=3.0, size=(2, n))
+    bounds[0, 1] = np.nan
+    compiled, expected = bounds.copy(), bounds.copy()
+    _compiled.clamp_bounds(compiled, limits)
+    reference.clamp_bounds(expected, limits)
+    np.testing.assert_array_equal(compiled, expected)
+    assert np.isnan(compiled[0, 1])  # a NaN bound stays for the solver check to report
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_clip_finite_and_euler_step_refuse_non_finite_vectors_and_leave_them(bad):
+    lower, upper = -np.ones(4), np.ones(4)
+    for implementation in (_compiled, reference):
+        x = np.array([0.5, -3.0, 2.0, bad])
+        before = x.copy()
+        assert implementation.clip_finite(x, lower, upper) is False
+        np.testing.assert_array_equal(x, before)
+        q = np.zeros(4)
+        assert implementation.euler_step(q, x, 0.1) is False
+        np.testing.assert_array_equal(q, 0.0)
+
+
+def test_clip_finite_and_euler_step_match_the_reference_on_finite_vectors():
+    x = np.array([0.5, -3.0, 2.0, 1.0])
+    lower, upper = -np.ones(4), np.array([1.0, 1.0, 1.0, np.inf])
+    compiled, expected = x.copy(), x.copy()
+    assert _compiled.clip_finite(compiled, lower, upper) is True
+    assert reference.clip_finite(expected, lower, upper) is True
+    np.testing.assert_array_equal(compiled, [0.5, -1.0, 1.0, 1.0])
+    np.testing.assert_array_equal(compiled, expected)
+    q_compiled, q_expected = np.ones(4), np.ones(4)
+    assert _compiled.euler_step(q_compiled, x, 0.01) is True
+    assert reference.euler_step(q_expected, x, 0.01) is True
+    np.testing.assert_array_equal(q_compiled, q_expected)
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "message"),
+    [
+        (lambda: _compiled.log3(np.empty(3), np.eye(3, dtype=np.float32)), TypeError,
+         "rotation must have dtype float64"),
+        (lambda: _compiled.log3(np.empty(4), np.eye(3)), ValueError, r"out must have shape \(3,\)"),
+        (lambda: _compiled.log3(np.empty(3)[::-1].copy(), np.eye(2)), ValueError,
+         r"rotation must have shape \(3, 3\)"),
+        (lambda: _compiled.log3([0.0, 0.0, 0.0], np.eye(3)), TypeError, "out must be a writable"),
+        (lambda: _compiled.affine(np.empty(3), np.empty(3), np.empty(2), np.empty(3)), ValueError,
+         r"x must have shape \(3,\)"),
+        (lambda: _compiled.normal_equations(np.empty((7, 7)), np.empty(7), np.empty((6, 6)),
+                                            np.empty(6), 1.0, False), ValueError,
+         r"jacobian must have shape \(6, 7\)"),
+        (lambda: _compiled.position_bounds(np.empty((2, 3)), np.empty((2, 3)), np.empty(3), "x"),
+         TypeError, "scale must be a real number"),
+        (lambda: _compiled.euler_step(np.empty(3), np.empty(3)), TypeError, "takes 3 arguments"),
+        (lambda: _compiled.clamp_bounds(np.empty(3), np.empty((2, 3))), ValueError,
+         r"bounds must have shape \(2, n\)"),
+    ],
+)
+def test_kernels_reject_bad_arguments_by_name(call, error, message):
+    with pytest.raises(error, match=message):
+        call()
+
+
+def test_read_only_outputs_are_refused_and_left_unchanged():
+    out = np.zeros(3)
+    out.flags.writeable = False
+    with pytest.raises(TypeError, match="out must be a writable"):
+        _compiled.log3(out, np.eye(3))
+    np.testing.assert_array_equal(out, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("file_name", "method"),
+    [
+        ("panda_pose.toml", "WQP OM A + bounds"),
+        ("panda_position.toml", "HQP OM A + bounds"),
+        ("xarm7_pose.toml", "WQP repeatable + bounds"),
+    ],
+)
+def test_a_run_with_compiled_kernels_equals_the_numpy_reference_run(
+    file_name, method, monkeypatch
+):
+    scenario = load_scenario(TASKS / file_name)
+    scenario.duration = 0.5
+    spec = next(s for s in scenario.methods if s.name == method)
+    fast, _ = run_method(scenario, spec, "daqp")
+    for name in KERNEL_NAMES:
+        monkeypatch.setattr(kernels, name, getattr(reference, name))
+    slow, _ = run_method(scenario, spec, "daqp")
+    np.testing.assert_allclose(fast.q, slow.q, rtol=0.0, atol=1e-10)
+    np.testing.assert_allclose(fast.position_error, slow.position_error, rtol=0.0, atol=1e-12)
