@@ -13,7 +13,7 @@ the curve), so the active bounds change as they do in a real run.  Per configura
 - clikqp: median and p95 (perf_counter_ns) over ``--steps`` steps from t = 0, after
   ``--warmup`` untimed steps of the same trajectory and a rewind to q0 (solvers stay set up).
 - floor: the same step written with the least possible Python: one Pinocchio
-  computeFrameJacobian + data.oMf read (closed-form numpy kinematics for the paper's arms), the
+  computeFrameJacobian + data.oMf read (the closed-form kinematics kernel for the paper's arms), the
   same QP (same P, q, bounds) built with a few numpy calls into preallocated arrays, solved by the
   solver's own API with the solver object kept alive between steps.  The targets are sampled
   beforehand, so the floor pays nothing for the trajectory.
@@ -59,6 +59,7 @@ import quadprog
 import scipy.sparse as spa
 from proxsuite import proxqp
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ClikqpError
 from clikqp.methods import build_resolver, run_method
@@ -456,7 +457,7 @@ class PinocchioKinematics:
 
 
 class ClosedFormKinematics:
-    """The model's own closed-form numpy kinematics into preallocated arrays."""
+    """The model's own closed-form kinematics (clikqp's DH kernel) into preallocated arrays."""
 
     def __init__(self, model: RobotModel) -> None:
         self.model = model
@@ -1241,6 +1242,7 @@ def machine_lines() -> list[str]:
         f"Python {platform.python_version()} ({platform.python_implementation()})",
         "Versions: " + ", ".join(versions),
         f"clikqp tree: {REPO} at commit {commit} (plus any uncommitted edits)",
+        f"clikqp step kernels: {kernels.describe()}",
     ]
 
 
@@ -1488,6 +1490,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                   + floor)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
+        for record in records:
+            record["kernels"] = "compiled" if kernels.COMPILED else "reference"
         args.json.write_text(json.dumps([json_ready(r) for r in records], indent=2) + "\n")
         print(f"\nwrote {len(records)} records to {args.json}")
     if failures:

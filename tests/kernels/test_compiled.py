@@ -18,7 +18,7 @@ from clikqp.scenario import load_scenario
 TASKS = Path(__file__).resolve().parents[2] / "tasks"
 KERNEL_NAMES = [
     "log3", "pose_velocity", "normal_equations", "affine", "position_bounds", "clamp_bounds",
-    "clip_finite", "euler_step",
+    "clip_finite", "euler_step", "dh_kinematics",
 ]
 
 
@@ -173,6 +173,24 @@ def test_clip_finite_and_euler_step_match_the_reference_on_finite_vectors():
     np.testing.assert_array_equal(q_compiled, q_expected)
 
 
+@pytest.mark.parametrize("seed", range(10))
+def test_dh_kinematics_matches_the_reference_with_revolute_and_prismatic_joints(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 9))
+    table = np.column_stack((
+        rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n),
+        rng.uniform(-np.pi, np.pi, n), (rng.random(n) < 0.3).astype(float),
+    ))
+    q, tool = rng.uniform(-np.pi, np.pi, n), rng.normal(size=3)
+    outputs = []
+    for implementation in (_compiled, reference):
+        position, rotation, jacobian = np.empty(3), np.empty((3, 3)), np.empty((6, n))
+        implementation.dh_kinematics(position, rotation, jacobian, q, table, tool)
+        outputs.append((position, rotation, jacobian))
+    for compiled, expected in zip(*outputs, strict=True):
+        np.testing.assert_allclose(compiled, expected, rtol=0.0, atol=1e-13)
+
+
 @pytest.mark.parametrize(
     ("call", "error", "message"),
     [
@@ -192,6 +210,9 @@ def test_clip_finite_and_euler_step_match_the_reference_on_finite_vectors():
         (lambda: _compiled.euler_step(np.empty(3), np.empty(3)), TypeError, "takes 3 arguments"),
         (lambda: _compiled.clamp_bounds(np.empty(3), np.empty((2, 3))), ValueError,
          r"bounds must have shape \(2, n\)"),
+        (lambda: _compiled.dh_kinematics(np.empty(3), np.empty((3, 3)), np.empty((6, 2)),
+                                         np.empty(2), np.empty((2, 4)), np.empty(3)), ValueError,
+         r"table must have shape \(2, 5\)"),
     ],
 )
 def test_kernels_reject_bad_arguments_by_name(call, error, message):
@@ -213,6 +234,8 @@ def test_read_only_outputs_are_refused_and_left_unchanged():
         ("panda_pose.toml", "WQP OM A + bounds"),
         ("panda_position.toml", "HQP OM A + bounds"),
         ("xarm7_pose.toml", "WQP repeatable + bounds"),
+        ("paper_planar3.toml", "WQP OM A + bounds"),
+        ("paper_spatial4.toml", "OM B p=6"),
     ],
 )
 def test_a_run_with_compiled_kernels_equals_the_numpy_reference_run(

@@ -64,11 +64,16 @@ def test_fast_path_equals_the_qpsolvers_path_on_random_problems(solver) -> None:
     assert compared >= 145
 
 
-@pytest.mark.parametrize("n_eq", [0, 1], ids=["no-equality", "one-equality"])
+@pytest.mark.parametrize("inequalities", [True, False], ids=["rows", "box-only"])
+@pytest.mark.parametrize("n_eq", [0, 1, 3], ids=["no-equality", "one-equality", "3-equalities"])
 @pytest.mark.parametrize("solver", FAST_SOLVERS)
-def test_warm_started_fast_path_stays_exact_over_300_drifting_steps(solver, n_eq) -> None:
+def test_warm_started_fast_path_stays_exact_over_300_drifting_steps(
+    solver, n_eq, inequalities
+) -> None:
     fast, general = both_paths(solver)
-    sequence = drifting_sequence(np.random.default_rng(5 + n_eq), n=7, steps=300, n_eq=n_eq)
+    sequence = drifting_sequence(
+        np.random.default_rng(5 + n_eq), n=7, steps=300, n_eq=n_eq, inequalities=inequalities
+    )
     active_sets = set()
     for k, qp in enumerate(sequence):
         x_fast = fast.solve(**qp.args())

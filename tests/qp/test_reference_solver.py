@@ -126,8 +126,11 @@ def ik_like_qp(
     return QP(0.5 * (P + P.T), q, lb=-bound if box else None, ub=bound if box else None)
 
 
-def drifting_sequence(rng: np.random.Generator, n: int, steps: int, n_eq: int = 0) -> list[QP]:
-    """Return ``steps`` QPs whose P, q, bounds and rows drift smoothly (active set changes)."""
+def drifting_sequence(
+    rng: np.random.Generator, n: int, steps: int, n_eq: int = 0, inequalities: bool = True
+) -> list[QP]:
+    """Return ``steps`` QPs whose P, q, bounds and rows drift smoothly (active set changes);
+    without `inequalities`, box bounds and equality rows only (the hierarchical QP's shape)."""
     P0, P1 = random_spd(rng, n), random_spd(rng, n)
     q0, q1 = 3.0 * rng.standard_normal(n), 3.0 * rng.standard_normal(n)
     G = rng.standard_normal((2, n))
@@ -142,7 +145,10 @@ def drifting_sequence(rng: np.random.Generator, n: int, steps: int, n_eq: int = 
         lb, ub = -half, half + 0.2 * np.cos(0.02 * k)
         h = np.array([0.8 + 0.5 * np.sin(0.04 * k), 0.6 + 0.5 * np.cos(0.025 * k)])
         b = 0.1 * np.sin(0.01 * k) * np.ones(n_eq) if n_eq else None
-        problems.append(QP(P, q, G, h, A, b, lb, ub))
+        if inequalities:
+            problems.append(QP(P, q, G, h, A, b, lb, ub))
+        else:
+            problems.append(QP(P, q, None, None, A, b, lb, ub))
     return problems
 
 

@@ -49,6 +49,7 @@ position_bounds = _implementation.position_bounds
 clamp_bounds = _implementation.clamp_bounds
 clip_finite = _implementation.clip_finite
 euler_step = _implementation.euler_step
+dh_kinematics = _implementation.dh_kinematics
 
 
 def describe() -> str:
@@ -66,6 +67,7 @@ __all__ = [
     "clamp_bounds",
     "clip_finite",
     "describe",
+    "dh_kinematics",
     "euler_step",
     "log3",
     "normal_equations",

@@ -382,6 +382,73 @@ static PyObject *k_euler_step(PyObject *self, PyObject *const *args, Py_ssize_t 
     return PyBool_FromLong(finite);
 }
 
+PyDoc_STRVAR(dh_kinematics_doc,
+"dh_kinematics(position, rotation, jacobian, q, table, tool) -> None\n\n"
+"Write the tool frame's position (3,) m, rotation (3, 3) and geometric Jacobian (6, n)\n"
+"(linear rows at the tool point, then angular; world frame) of a serial arm whose joint i\n"
+"follows row i of table (n, 5) = [alpha_{i-1}, a_{i-1}, d_i, theta_offset_i, prismatic_i]\n"
+"(modified DH: RotX(alpha) TransX(a) RotZ(theta) TransZ(d)), at q (n,), tool offset (3,).");
+
+static PyObject *k_dh_kinematics(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[6];
+    if (check_nargs(nargs, 6, "dh_kinematics") < 0) return NULL;
+    Py_ssize_t n = vector_length(args[3], "q");
+    if (n < 0) return NULL;
+    const Spec specs[6] = {{"position", 3, 0, 1}, {"rotation", 3, 3, 1}, {"jacobian", 6, n, 1},
+                           {"q", n, 0, 0},        {"table", n, 5, 0},    {"tool", 3, 0, 0}};
+    if (get_arrays(args, a, specs, 6) < 0) return NULL;
+    Array J = a[2], table = a[4];
+    double R[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, p[3] = {0, 0, 0}, L[9], t[3], next[9];
+    /* First pass: joint frames; the Jacobian holds the axis z_i (rows 3-5) and the frame
+     * origin o_i, a point on that axis (rows 0-2), until the tool point is known. */
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double alpha = AT(table, i, 0), length = AT(table, i, 1), d = AT(table, i, 2);
+        double theta = AT(table, i, 3), qi = EL(a[3], i);
+        if (AT(table, i, 4) != 0.0)
+            d += qi;
+        else
+            theta += qi;
+        double c = cos(theta), s = sin(theta), ca = cos(alpha), sa = sin(alpha);
+        L[0] = c, L[1] = -s, L[2] = 0.0;
+        L[3] = s * ca, L[4] = c * ca, L[5] = -sa;
+        L[6] = s * sa, L[7] = c * sa, L[8] = ca;
+        t[0] = length, t[1] = -sa * d, t[2] = ca * d;
+        for (int r = 0; r < 3; r++) {
+            p[r] += R[3 * r] * t[0] + R[3 * r + 1] * t[1] + R[3 * r + 2] * t[2];
+            for (int k = 0; k < 3; k++)
+                next[3 * r + k] =
+                    R[3 * r] * L[k] + R[3 * r + 1] * L[3 + k] + R[3 * r + 2] * L[6 + k];
+        }
+        memcpy(R, next, sizeof R);
+        for (int r = 0; r < 3; r++) {
+            AT(J, r, i) = p[r];
+            AT(J, 3 + r, i) = R[3 * r + 2];
+        }
+    }
+    double tip[3];
+    for (int r = 0; r < 3; r++)
+        tip[r] = p[r] + R[3 * r] * EL(a[5], 0) + R[3 * r + 1] * EL(a[5], 1) +
+                 R[3 * r + 2] * EL(a[5], 2);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double z0 = AT(J, 3, i), z1 = AT(J, 4, i), z2 = AT(J, 5, i);
+        if (AT(table, i, 4) != 0.0) { /* prismatic: moves the tip along z_i, no rotation */
+            AT(J, 0, i) = z0, AT(J, 1, i) = z1, AT(J, 2, i) = z2;
+            AT(J, 3, i) = AT(J, 4, i) = AT(J, 5, i) = 0.0;
+        } else { /* revolute: z_i x (tip - o_i) */
+            double l0 = tip[0] - AT(J, 0, i), l1 = tip[1] - AT(J, 1, i), l2 = tip[2] - AT(J, 2, i);
+            AT(J, 0, i) = z1 * l2 - z2 * l1;
+            AT(J, 1, i) = z2 * l0 - z0 * l2;
+            AT(J, 2, i) = z0 * l1 - z1 * l0;
+        }
+    }
+    for (int r = 0; r < 3; r++) {
+        EL(a[0], r) = tip[r];
+        for (int k = 0; k < 3; k++) AT(a[1], r, k) = R[3 * r + k];
+    }
+    release(a, 6);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"log3", (PyCFunction)(void (*)(void))k_log3, METH_FASTCALL, log3_doc},
     {"pose_velocity", (PyCFunction)(void (*)(void))k_pose_velocity, METH_FASTCALL,
@@ -395,6 +462,8 @@ static PyMethodDef methods[] = {
      clamp_bounds_doc},
     {"clip_finite", (PyCFunction)(void (*)(void))k_clip_finite, METH_FASTCALL, clip_finite_doc},
     {"euler_step", (PyCFunction)(void (*)(void))k_euler_step, METH_FASTCALL, euler_step_doc},
+    {"dh_kinematics", (PyCFunction)(void (*)(void))k_dh_kinematics, METH_FASTCALL,
+     dh_kinematics_doc},
     {NULL, NULL, 0, NULL},
 };
 

@@ -88,3 +88,40 @@ def euler_step(q: np.ndarray, qdot: np.ndarray, dt: float) -> bool:
         return False
     q += qdot * dt
     return True
+
+
+def dh_kinematics(
+    position: np.ndarray,
+    rotation: np.ndarray,
+    jacobian: np.ndarray,
+    q: np.ndarray,
+    table: np.ndarray,
+    tool: np.ndarray,
+) -> None:
+    """Write the tool position (3,) m, rotation (3, 3) and Jacobian (6, n) of a modified-DH arm.
+
+    Row i of table (n, 5) is [alpha_{i-1}, a_{i-1}, d_i, theta_offset_i, prismatic_i]; link i
+    is RotX(alpha) TransX(a) RotZ(theta) TransZ(d), then the tool offset (3,) in the last frame.
+    """
+    alpha, length, d, theta = (table[:, k].copy() for k in range(4))
+    prismatic = table[:, 4] != 0.0
+    d[prismatic] += q[prismatic]
+    theta[~prismatic] += q[~prismatic]
+    frame = np.eye(4)
+    axes, origins = np.empty((q.size, 3)), np.empty((q.size, 3))
+    for i in range(q.size):
+        c, s, ca, sa = np.cos(theta[i]), np.sin(theta[i]), np.cos(alpha[i]), np.sin(alpha[i])
+        link = np.array((
+            (c, -s, 0.0, length[i]),
+            (s * ca, c * ca, -sa, -sa * d[i]),
+            (s * sa, c * sa, ca, ca * d[i]),
+            (0.0, 0.0, 0.0, 1.0),
+        ))
+        frame = frame @ link
+        axes[i], origins[i] = frame[:3, 2], frame[:3, 3]
+    tip = frame[:3, 3] + frame[:3, :3] @ tool
+    linear = np.cross(axes, tip - origins)
+    jacobian[:3] = np.where(prismatic, axes.T, linear.T)
+    jacobian[3:] = np.where(prismatic, 0.0, axes.T)
+    position[...] = tip
+    rotation[...] = frame[:3, :3]

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.errors import ModelInputError
 from clikqp.models.base import RobotModel, Vector
 
@@ -43,52 +43,14 @@ class ModifiedDHArm(RobotModel):
         if self.tool.shape != (3,) or not np.all(np.isfinite(self.tool)):
             raise ModelInputError(f"tool offset must be 3 finite numbers (m): {tool!r}")
         self._set_limits([f"q{i + 1}" for i in range(len(links))], lower, upper, velocity_limit)
-        self._trig_alpha = [(math.cos(link.alpha), math.sin(link.alpha)) for link in self.links]
-        self._frames = np.empty((len(links), 4, 4))
-        self._offsets = np.empty(len(links))
-        self._prismatic = np.array([link.prismatic for link in self.links])
-        self._revolute = ~self._prismatic
-        self._lever = np.empty((len(links), 3))
+        # One row per joint: [alpha, a, d, theta offset, prismatic], the kinematics kernel's table.
+        self.table = np.array(
+            [[link.alpha, link.a, link.d, link.theta_offset, float(link.prismatic)]
+             for link in self.links]
+        )
 
     def kinematics(
         self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray, jacobian: np.ndarray
     ) -> None:
         """Fill the tool-tip position (3,) m, rotation (3, 3) and Jacobian (6, n) at q."""
-        frame = _IDENTITY4
-        frames = self._frames
-        offsets = self._offsets
-        for i, link in enumerate(self.links):
-            qi = float(q[i])
-            theta = link.theta_offset + (0.0 if link.prismatic else qi)
-            d = link.d + (qi if link.prismatic else 0.0)
-            offsets[i] = d
-            c, s = math.cos(theta), math.sin(theta)
-            ca, sa = self._trig_alpha[i]
-            # RotX(alpha) TransX(a) RotZ(theta) TransZ(d) in closed form, one product a link.
-            frame = np.matmul(frame, np.array((
-                (c, -s, 0.0, link.a),
-                (s * ca, c * ca, -sa, -sa * d),
-                (s * sa, c * sa, ca, ca * d),
-                (0.0, 0.0, 0.0, 1.0),
-            )), out=frames[i])
-        axes = frames[:, :3, 2]
-        # The joint axis passes through the frame origin before the d_i translation.
-        origins = frames[:, :3, 3] - offsets[:, None] * axes
-        rotation[...] = frame[:3, :3]
-        position[...] = frame[:3, 3] + frame[:3, :3] @ self.tool
-        np.subtract(position, origins, out=self._lever)
-        linear = _cross_rows(axes, self._lever)
-        jacobian[:3] = np.where(self._revolute, linear.T, axes.T)
-        jacobian[3:] = np.where(self._revolute, axes.T, 0.0)
-
-
-_IDENTITY4 = np.eye(4)
-# Levi-Civita symbol: (a x b)_i = eps_ijk a_j b_k. np.cross costs ~20 us on small stacks.
-_EPSILON = np.zeros((3, 3, 3))
-_EPSILON[0, 1, 2] = _EPSILON[1, 2, 0] = _EPSILON[2, 0, 1] = 1.0
-_EPSILON[0, 2, 1] = _EPSILON[2, 1, 0] = _EPSILON[1, 0, 2] = -1.0
-
-
-def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Return the row-wise cross products of a and b, both (n, 3)."""
-    return np.einsum("ijk,nj,nk->ni", _EPSILON, a, b)
+        kernels.dh_kinematics(position, rotation, jacobian, q, self.table, self.tool)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.errors import ModelInputError
 from clikqp.models.base import RobotModel, Vector
 
@@ -28,25 +29,14 @@ class PlanarArm(RobotModel):
         self.link_lengths = lengths
         n = lengths.size
         self._set_limits([f"q{i + 1}" for i in range(n)], lower, upper, velocity_limit)
-        self._cos = np.empty(n)
-        self._sin = np.empty(n)
+        # The same arm as a modified-DH table: joint i sits at the end of link i - 1 (a_{i-1}),
+        # all axes along z, the last link is the tool offset.
+        self.table = np.zeros((n, 5))
+        self.table[1:, 1] = lengths[:-1]
+        self.tool = np.array((lengths[-1], 0.0, 0.0))
 
     def kinematics(
         self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray, jacobian: np.ndarray
     ) -> None:
         """Fill the tip position (3,) m, rotation about z (3, 3) and Jacobian (6, n) at q."""
-        theta = np.cumsum(q)
-        np.cos(theta, out=self._cos)
-        np.sin(theta, out=self._sin)
-        lc = self.link_lengths * self._cos
-        ls = self.link_lengths * self._sin
-        # Joint j moves every link from j on: suffix sums give the Jacobian columns.
-        jacobian[:] = 0.0
-        jacobian[0] = -np.cumsum(ls[::-1])[::-1]
-        jacobian[1] = np.cumsum(lc[::-1])[::-1]
-        jacobian[5] = 1.0
-        position[0] = jacobian[1, 0]
-        position[1] = -jacobian[0, 0]
-        position[2] = 0.0
-        c, s = self._cos[-1], self._sin[-1]
-        rotation[:] = ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
+        kernels.dh_kinematics(position, rotation, jacobian, q, self.table, self.tool)

@@ -48,8 +48,6 @@ class DaqpBackend(QPBackend):
         self._settings = dict(SOLVER_SETTINGS["daqp"] if settings is None else settings)
         self._model: daqp.Model | None = None
         self._structure: tuple[int, int, int, bool] | None = None
-        self._box_structure: tuple[int, int, int, bool] | None = None
-        self._box_size = -1
         self._bupper = self._blower = np.empty(0)
         self._rows = np.empty((0, 0))
         self._sense = np.empty(0, dtype=np.intc)
@@ -67,7 +65,6 @@ class DaqpBackend(QPBackend):
         self._sense = np.zeros(n_box + m_in + m_eq, dtype=np.intc)
         self._sense[n_box + m_in:] = _SENSE_EQUALITY
         self._structure = (n, m_in, m_eq, box)
-        self._box_structure, self._box_size = (n, 0, 0, True), n
         self._model = None
 
     def solve(
@@ -82,8 +79,8 @@ class DaqpBackend(QPBackend):
         ub: Array | None = None,
     ) -> Array:
         """Return the minimiser x (n,); raise InfeasibleQPError or SolverFailureError."""
-        if G is None and A is None and lb is not None and ub is not None:
-            x = self._solve_box(P, q, lb, ub)
+        if G is None and lb is not None and ub is not None and self._model is not None:
+            x = self._solve_warm(P, q, A, b, lb, ub)
             if x is not None:
                 return x
         check_inputs(self.name, P, q, G, h, A, b, lb, ub)
@@ -131,17 +128,32 @@ class DaqpBackend(QPBackend):
             x = check_solution(self.name, x, _describe(exitflag))  # raises
         return enforce_box(self.name, x, lb, ub)
 
-    def _solve_box(self, P: Array, q: Array, lb: Array, ub: Array) -> Array | None:
-        """Return x for a warm box-only QP in a few array operations, or None to take the
-        general path (which checks, diagnoses and raises). The hot path of a control loop.
+    def _solve_warm(
+        self, P: Array, q: Array, A: Array | None, b: Array | None, lb: Array, ub: Array
+    ) -> Array | None:
+        """Return x for a warm QP with box bounds (and equality rows A x = b) in a few array
+        operations, or None to take the general path (which checks, diagnoses and raises).
+        The hot path of a control loop.
 
-        daqp copies the data on update and handles infinite simple bounds itself, so the
-        bounds go in as they are; the answer is clipped into them (daqp meets them to 1e-9).
+        daqp copies the data on update. Without rows it handles infinite simple bounds itself,
+        so they go in as they are; with rows they are clamped to +-1e30 as in the general path.
+        The answer is clipped into the box (daqp meets it to 1e-9).
         """
-        if self._structure != self._box_structure or q.shape[0] != self._box_size:
-            return None
+        n, m = q.shape[0], 0 if A is None else A.shape[0]
         model = self._model
-        if model is None or model.update(H=P, f=q, bupper=ub, blower=lb) < 0:
+        if model is None or self._structure != (n, 0, m, True):
+            return None
+        if A is None:
+            flag = model.update(H=P, f=q, bupper=ub, blower=lb)
+        else:
+            upper, lower, rows = self._bupper, self._blower, self._rows
+            np.minimum(ub, DAQP_INF, out=upper[:n])
+            np.maximum(lb, -DAQP_INF, out=lower[:n])
+            upper[n:] = b
+            lower[n:] = b
+            rows[...] = A  # daqp reads a C-ordered matrix; A may be any view
+            flag = model.update(H=P, f=q, A=rows, bupper=upper, blower=lower)
+        if flag < 0:
             return None
         x, _, exitflag, _ = model.solve()
         # Non-finite data shows in x (NaN and inf propagate through the solve): the general

@@ -5,7 +5,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.linalg.lapack import dpotrf as _cholesky
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import InfeasibleQPError, ModelInputError, SolverFailureError
 from clikqp.limits.base import Limit
@@ -91,9 +93,10 @@ class HierarchicalQP(Resolver):
                     self._bounds.explain(config)
                     raise
             else:
-                if lower is not None:
+                if lower is not None and upper is not None:
                     # Keep the previous optimum strictly feasible so the equalities are exact.
-                    qdot = np.clip(qdot, lower, upper)
+                    qdot = qdot.copy()
+                    kernels.clip_finite(qdot, lower, upper)
                 try:
                     qdot = backend.solve(
                         self._hessian, self._linear, A=basis, b=basis @ qdot, lb=lower, ub=upper
@@ -131,8 +134,7 @@ class HierarchicalQP(Resolver):
         for item in level:
             if isinstance(item, Task):
                 jacobian, v = item.compute(config, t)
-                hessian += item.weight * (jacobian.T @ jacobian)
-                linear -= item.weight * (jacobian.T @ v)
+                kernels.normal_equations(hessian, linear, jacobian, v, item.weight, True)
                 rows.append(jacobian)
         # The rows stay valid for this step: each task fills its buffer once per step.
         return rows[0] if len(rows) == 1 else np.vstack(rows)
@@ -144,12 +146,10 @@ class HierarchicalQP(Resolver):
         otherwise an SVD gives an orthonormal basis of their row space.
         """
         if rows.shape[0] <= rows.shape[1]:
-            try:
-                factor = np.linalg.cholesky(rows @ rows.T)
-            except np.linalg.LinAlgError:
-                pass
-            else:
-                diagonal = np.abs(np.diag(factor))
+            # LAPACK directly: numpy's cholesky costs 8 times more on a 6 x 6 matrix.
+            factor, info = _cholesky(rows @ rows.T, lower=1, overwrite_a=1, clean=0)
+            if info == 0:
+                diagonal = factor.diagonal()  # positive when the factorisation succeeds
                 if diagonal.min() > np.sqrt(self.rank_tolerance) * max(1.0, diagonal.max()):
                     return rows
         _, singular, vt = np.linalg.svd(rows, full_matrices=False)
