@@ -8,6 +8,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from clikqp import kernels
 from clikqp.errors import ClikqpError
 from clikqp.methods import method_solvers, run_method
 from clikqp.plots import (
@@ -70,6 +71,7 @@ def _bench(args: argparse.Namespace) -> int:
             jobs += [(scenario, spec, solver) for solver in solvers]
     with tqdm(total=len(jobs), unit="run", file=sys.stderr, disable=args.quiet) as bar:
         records = run_bench(jobs, progress=bar.update)
+    print(f"step kernels: {kernels.describe()}")
     print(format_table(records, with_scenario=True))
     out = Path(args.out) if args.out else Path("out") / "bench"
     written = write_results(records, out, args.format, plot=not args.no_plots)
