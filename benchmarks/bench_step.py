@@ -56,7 +56,6 @@ import pinocchio as pin
 import piqp
 import qpsolvers
 import quadprog
-import scipy.sparse as spa
 from proxsuite import proxqp
 
 from clikqp import kernels
@@ -66,6 +65,7 @@ from clikqp.methods import build_resolver, run_method
 from clikqp.models.base import RobotModel
 from clikqp.models.pinocchio_arm import PinocchioArm
 from clikqp.qp import available_solvers
+from clikqp.qp.csc import StackedCSC, UpperTriangleCSC
 from clikqp.qp.qpsolvers_backend import QpsolversBackend
 from clikqp.qp.settings import PROXQP_NATIVE_SETTINGS, SOLVER_SETTINGS
 from clikqp.resolvers.base import Resolver
@@ -343,8 +343,8 @@ def breakdown_clikqp(case: Case, resolver_name: str, solver: str, warmup: int, s
     kin: Configuration.update; task: task.compute (includes traj: trajectory.evaluate, or
     .sample in older trees; calls = its calls per step);
     bounds: BoxBounds.update; basis: HierarchicalQP._row_basis (SVD); solve: backend.solve;
-    call: the solver call inside it (daqp/proxqp: the backend's native update + solve,
-    _run; other solvers: qpsolvers.solve_problem); assembly: resolver.velocity - task - solve
+    call: the solver call inside it (native backends, all but quadprog: their update + solve,
+    _run; quadprog: qpsolvers.solve_problem); assembly: resolver.velocity - task - solve
     (so it includes bounds and basis); integ: q += dt qdot; total: the instrumented step.
     """
     resolver, task = make_clikqp(case, resolver_name, solver)
@@ -637,30 +637,6 @@ class QuadprogNative:
             raise FloorSolveError(f"quadprog: {exc}") from exc
 
 
-def _upper_triangle_pattern(n: int) -> tuple[Array, Array, Array]:
-    """Return (rows, cols, indptr) of a full upper-triangular CSC pattern of size n."""
-    pattern = spa.csc_matrix(np.triu(np.ones((n, n))))
-    cols = np.repeat(np.arange(n), np.diff(pattern.indptr))
-    return pattern.indices.copy(), cols, pattern.indptr.copy()
-
-
-def _stacked_pattern(n: int, m: int, blocks: Sequence[float]) -> tuple[Array, Array, Array]:
-    """Return (data (n, m + len(blocks)), indices, indptr) of CSC [A; s_1 I; s_2 I; ...].
-
-    Column j holds A[:, j] then one entry s_k at row m + k n + j per block; write A.T into
-    data[:, :m] and pass data.ravel() as the matrix values.
-    """
-    per_column = m + len(blocks)
-    data = np.empty((n, per_column))
-    indices = np.empty((n, per_column), dtype=np.int64)
-    indices[:, :m] = np.arange(m)
-    for k, scale in enumerate(blocks):
-        data[:, m + k] = scale
-        indices[:, m + k] = m + k * n + np.arange(n)
-    indptr = np.arange(0, per_column * n + 1, per_column)
-    return data, indices.ravel(), indptr
-
-
 class OsqpNative:
     """osqp.OSQP: setup once, then update(Px, q, l, u, [Ax]) + warm-started solve."""
 
@@ -681,30 +657,26 @@ class OsqpNative:
         n, m = c.shape[0], 0 if A is None else A.shape[0]
         if self._structure != (n, m):
             self._structure = (n, m)
-            self._p_rows, self._p_cols, self._p_indptr = _upper_triangle_pattern(n)
-            self._a_data, self._a_indices, self._a_indptr = _stacked_pattern(n, m, (1.0,))
+            self._p = UpperTriangleCSC(n)
+            self._a = StackedCSC(n, m, [(1.0, None)])
             self._l, self._u = np.empty(m + n), np.empty(m + n)
             self._solver = None
         lower, upper = self._l, self._u
         if m:
-            self._a_data[:, :m] = A.T
+            self._a.set_rows(0, A)
             lower[:m] = b
             upper[:m] = b
         lower[m:] = lb
         upper[m:] = ub
-        px = P[self._p_rows, self._p_cols]
+        px = self._p.values(P)
         if self._solver is None:
             solver = osqp.OSQP()
             solver.setup(
-                P=spa.csc_matrix((px, self._p_rows, self._p_indptr), shape=(n, n)),
-                q=c,
-                A=spa.csc_matrix((self._a_data.ravel(), self._a_indices, self._a_indptr),
-                                 shape=(m + n, n)),
-                l=lower, u=upper, **self._settings,
+                P=self._p.matrix(), q=c, A=self._a.matrix(), l=lower, u=upper, **self._settings
             )
             self._solver = solver
         elif m:
-            self._solver.update(Px=px, q=c, l=lower, u=upper, Ax=self._a_data.ravel())
+            self._solver.update(Px=px, q=c, l=lower, u=upper, Ax=self._a.data)
         else:
             self._solver.update(Px=px, q=c, l=lower, u=upper)
         result = self._solver.solve(raise_error=self._raise_error)
@@ -736,8 +708,8 @@ class ClarabelNative:
         n, m = c.shape[0], 0 if A is None else A.shape[0]
         if self._structure != (n, m):
             self._structure = (n, m)
-            self._p_rows, self._p_cols, self._p_indptr = _upper_triangle_pattern(n)
-            self._a_data, self._a_indices, self._a_indptr = _stacked_pattern(n, m, (1.0, -1.0))
+            self._p = UpperTriangleCSC(n)
+            self._a = StackedCSC(n, m, [(1.0, None), (-1.0, None)])
             self._rhs = np.empty(m + 2 * n)
             self._cones = ([clarabel.ZeroConeT(m)] if m else []) + [
                 clarabel.NonnegativeConeT(2 * n)
@@ -745,20 +717,17 @@ class ClarabelNative:
             self._solver = None
         rhs = self._rhs
         if m:
-            self._a_data[:, :m] = A.T
+            self._a.set_rows(0, A)
             rhs[:m] = b
         rhs[m:m + n] = ub
         np.negative(lb, out=rhs[m + n:])
-        px = P[self._p_rows, self._p_cols]
+        px = self._p.values(P)
         if self._solver is None or not self._solver.is_data_update_allowed():
             self._solver = clarabel.DefaultSolver(
-                spa.csc_matrix((px, self._p_rows, self._p_indptr), shape=(n, n)), c,
-                spa.csc_matrix((self._a_data.ravel(), self._a_indices, self._a_indptr),
-                               shape=(m + 2 * n, n)),
-                rhs, self._cones, self._settings,
+                self._p.matrix(), c, self._a.matrix(), rhs, self._cones, self._settings
             )
         elif m:
-            self._solver.update(P=px, q=c, A=self._a_data.ravel(), b=rhs)
+            self._solver.update(P=px, q=c, A=self._a.data, b=rhs)
         else:
             self._solver.update(P=px, q=c, b=rhs)
         solution = self._solver.solve()

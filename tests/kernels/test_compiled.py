@@ -17,8 +17,8 @@ from clikqp.scenario import load_scenario
 
 TASKS = Path(__file__).resolve().parents[2] / "tasks"
 KERNEL_NAMES = [
-    "log3", "pose_velocity", "normal_equations", "affine", "position_bounds", "clamp_bounds",
-    "clip_finite", "euler_step", "dh_kinematics",
+    "log3", "pose_velocity", "axis_velocity", "normal_equations", "affine", "position_bounds",
+    "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics",
 ]
 
 
@@ -97,6 +97,31 @@ def test_pose_velocity_may_write_over_its_twist_input():
     reference.pose_velocity(expected, p, rotation, pd, rotation_d, twist, 2.0, 3.0)
     _compiled.pose_velocity(twist, p, rotation, pd, rotation_d, twist, 2.0, 3.0)
     np.testing.assert_allclose(twist, expected, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize(("start", "step", "m"), [(0, 1, 3), (0, 1, 2), (1, 1, 2), (0, 2, 2),
+                                                  (2, 1, 1), (1, 1, 1)])
+def test_axis_velocity_matches_the_reference_on_every_axis_slice(start, step, m):
+    rng = np.random.default_rng(start + 3 * step + 7 * m)
+    target_velocity, target, actual = rng.normal(size=(3, 3))
+    gains = rng.uniform(0.0, 100.0, size=m)
+    compiled, expected = np.empty(m), np.empty(m)
+    _compiled.axis_velocity(compiled, target_velocity, target, actual, gains, start, step)
+    reference.axis_velocity(expected, target_velocity, target, actual, gains, start, step)
+    np.testing.assert_array_equal(compiled, expected)
+    axes = list(range(start, 3, step))[:m]
+    np.testing.assert_allclose(
+        compiled, target_velocity[axes] + gains * (target[axes] - actual[axes]), rtol=1e-15
+    )
+
+
+@pytest.mark.parametrize(("start", "step", "m"), [(1, 1, 3), (0, 2, 3), (0, 0, 2), (-1, 1, 1)])
+def test_axis_velocity_refuses_axes_outside_a_3_vector(start, step, m):
+    for implementation in (_compiled, reference):
+        with pytest.raises(ValueError, match="do not index a 3-vector"):
+            implementation.axis_velocity(
+                np.empty(m), np.zeros(3), np.zeros(3), np.zeros(3), np.ones(m), start, step
+            )
 
 
 @pytest.mark.parametrize("layout", ["C", "F", "strided"])

@@ -12,7 +12,7 @@ from clikqp.qp.qpsolvers_backend import QpsolversBackend
 from .test_reference_solver import QP, ik_like_qp, random_qp, reference_solve
 
 SOLVERS = ["osqp", "proxqp", "daqp", "quadprog", "clarabel", "piqp"]
-FAST_SOLVERS = ["daqp", "proxqp"]
+FAST_SOLVERS = ["daqp", "proxqp", "osqp", "clarabel", "piqp"]  # those with a native backend
 # (solver, fast): the default path of every solver, plus the qpsolvers path of the fast ones.
 PATHS = [(s, True) for s in SOLVERS] + [(s, False) for s in FAST_SOLVERS]
 PATH_IDS = [f"{s}-{'native' if fast and s in FAST_SOLVERS else 'qpsolvers'}" for s, fast in PATHS]

@@ -5,7 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import clikqp.qp.clarabel_backend as clarabel_backend
 import clikqp.qp.daqp_backend as daqp_backend
+import clikqp.qp.osqp_backend as osqp_backend
+import clikqp.qp.piqp_backend as piqp_backend
 import clikqp.qp.proxqp_backend as proxqp_backend
 import clikqp.qp.qpsolvers_backend as qpsolvers_backend
 from clikqp.errors import InfeasibleQPError, SolverFailureError, SolverNotAvailableError
@@ -14,8 +17,9 @@ from clikqp.qp import available_solvers, make_backend
 from .test_reference_solver import QP, random_qp, reference_solve
 
 SOLVERS = ["osqp", "proxqp", "daqp", "quadprog", "clarabel", "piqp"]
-PATHS = [(s, True) for s in SOLVERS] + [("daqp", False), ("proxqp", False)]
-PATH_IDS = [f"{s}-{'native' if f and s in ('daqp', 'proxqp') else 'qpsolvers'}" for s, f in PATHS]
+NATIVE_SOLVERS = [s for s in SOLVERS if s != "quadprog"]
+PATHS = [(s, True) for s in SOLVERS] + [(s, False) for s in NATIVE_SOLVERS]
+PATH_IDS = [f"{s}-{'native' if f and s in NATIVE_SOLVERS else 'qpsolvers'}" for s, f in PATHS]
 
 P3 = np.array([[2.0, 0.5, 0.0], [0.5, 1.0, 0.1], [0.0, 0.1, 1.5]])
 Q3 = np.array([-4.0, 1.0, 0.5])
@@ -157,6 +161,48 @@ def test_an_exception_inside_proxqp_becomes_a_solver_failure(monkeypatch) -> Non
     assert isinstance(info.value.__cause__, _Boom)
 
 
+# The solver class each persistent native backend constructs, by module.
+SOLVER_CLASSES = {
+    "osqp": (osqp_backend.osqp, "OSQP"),
+    "clarabel": (clarabel_backend.clarabel, "DefaultSolver"),
+    "piqp": (piqp_backend.piqp, "DenseSolver"),
+}
+
+
+@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
+def test_an_exception_inside_a_native_iterative_solver_becomes_a_solver_failure(
+    monkeypatch, solver
+) -> None:
+    def explode(*args, **kwargs):
+        raise _Boom("bad dims")
+
+    module, name = SOLVER_CLASSES[solver]
+    monkeypatch.setattr(module, name, explode)
+    with pytest.raises(SolverFailureError, match=f"{solver} raised _Boom") as info:
+        make_backend(solver).solve(P3, Q3, **BOX)
+    assert isinstance(info.value.__cause__, _Boom)
+
+
+@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
+def test_an_exception_in_a_warm_update_is_a_solver_failure_and_the_next_call_starts_afresh(
+    solver,
+) -> None:
+    backend = make_backend(solver)
+    qp = QP(P3, Q3, G=np.array([[1.0, 1.0, 0.0]]), h=np.array([0.5]), **BOX)
+    backend.solve(**qp.args())
+    live = backend._solver
+
+    class Broken:
+        def __getattr__(self, name):
+            raise _Boom(f"{name} on a broken solver")
+
+    backend._solver = Broken()
+    with pytest.raises(SolverFailureError, match=f"{solver} raised _Boom"):
+        backend.solve(**qp.args())
+    np.testing.assert_allclose(backend.solve(**qp.args()), reference_solve(qp), atol=1e-12)
+    assert backend._solver is not live and not isinstance(backend._solver, Broken)
+
+
 @pytest.mark.parametrize("bad_x", [None, np.array([np.nan, 0.0, 0.0])], ids=["None", "NaN"])
 def test_a_reported_success_without_a_finite_solution_is_a_failure(monkeypatch, bad_x) -> None:
     real = qpsolvers_backend.qpsolvers.solve_problem
@@ -168,7 +214,7 @@ def test_a_reported_success_without_a_finite_solution_is_a_failure(monkeypatch, 
 
     monkeypatch.setattr(qpsolvers_backend.qpsolvers, "solve_problem", lying)
     with pytest.raises(SolverFailureError, match="osqp"):
-        make_backend("osqp").solve(P3, Q3, **BOX)
+        make_backend("osqp", fast=False).solve(P3, Q3, **BOX)
 
 
 def test_a_false_claim_of_infeasibility_is_reported_as_a_solver_failure(monkeypatch) -> None:
@@ -182,7 +228,7 @@ def test_a_false_claim_of_infeasibility_is_reported_as_a_solver_failure(monkeypa
 
     monkeypatch.setattr(qpsolvers_backend.qpsolvers, "solve_problem", pessimistic)
     with pytest.raises(SolverFailureError, match="an LP finds a point"):
-        make_backend("clarabel").solve(P3, Q3, **BOX)
+        make_backend("clarabel", fast=False).solve(P3, Q3, **BOX)
 
 
 @pytest.mark.parametrize("solver", ["osqp", "clarabel", "piqp", "proxqp"])
@@ -204,3 +250,63 @@ def test_an_unconverged_status_with_a_kkt_certified_point_returns_the_optimum(
     qp = QP(P3, Q3, G=np.array([[1.0, 1.0, 0.0]]), h=np.array([0.5]), **BOX)
     x = make_backend(solver, fast=False).solve(**qp.args())
     np.testing.assert_allclose(x, reference_solve(qp), atol=1e-12)
+
+
+# --- the same checks on the persistent native backends (osqp, clarabel, piqp) ----------------
+# Their ``_run(q, warm, settings)`` returns (status, x, solved, claims_infeasible); the tests
+# replace it on one backend instance by a solver that misbehaves.
+
+QP_ROW = QP(P3, Q3, G=np.array([[1.0, 1.0, 0.0]]), h=np.array([0.5]), **BOX)
+
+
+@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
+@pytest.mark.parametrize("bad_x", [None, np.array([np.nan, 0.0, 0.0])], ids=["None", "NaN"])
+def test_a_native_success_without_a_finite_solution_is_a_failure(monkeypatch, solver, bad_x):
+    backend = make_backend(solver)
+    monkeypatch.setattr(backend, "_run", lambda q, warm, settings: ("solved", bad_x, True, False))
+    with pytest.raises(SolverFailureError, match=solver):
+        backend.solve(**QP_ROW.args())
+
+
+@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
+def test_a_native_false_claim_of_infeasibility_is_a_solver_failure(monkeypatch, solver) -> None:
+    backend = make_backend(solver)
+    monkeypatch.setattr(
+        backend, "_run", lambda q, warm, settings: ("primal infeasible", None, False, True)
+    )
+    with pytest.raises(SolverFailureError, match="an LP finds a point"):
+        backend.solve(**QP_ROW.args())
+
+
+@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
+def test_a_native_unconverged_status_with_a_kkt_certified_point_returns_the_optimum(
+    monkeypatch, solver
+) -> None:
+    backend = make_backend(solver)
+    real = backend._run
+
+    def modest(q, warm, settings):
+        _, x, _, _ = real(q, warm, settings)
+        return "AlmostSolved", x + 1e-7, False, False  # close, but not converged
+
+    monkeypatch.setattr(backend, "_run", modest)
+    np.testing.assert_allclose(backend.solve(**QP_ROW.args()), reference_solve(QP_ROW), atol=1e-12)
+
+
+@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
+def test_a_failed_warm_solve_is_retried_from_a_fresh_solver(monkeypatch, solver) -> None:
+    backend = make_backend(solver)
+    backend.solve(**QP_ROW.args())
+    real, calls = backend._run, []
+
+    def stale(q, warm, settings):
+        calls.append(warm)
+        if warm:
+            return "max iterations", None, False, False
+        return real(q, warm, settings)
+
+    monkeypatch.setattr(backend, "_run", stale)
+    shifted = QP(P3, Q3 + 0.3, G=QP_ROW.G, h=QP_ROW.h, **BOX)
+    x = backend.solve(**shifted.args())
+    np.testing.assert_allclose(x, reference_solve(shifted), atol=1e-12)
+    assert calls == [True, False]

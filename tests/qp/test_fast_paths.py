@@ -1,19 +1,32 @@
-"""The native DAQP and ProxQP backends give the qpsolvers path's answer, warm start or not."""
+"""The native backends (DAQP, ProxQP, OSQP, Clarabel, PIQP) give the qpsolvers path's answer,
+warm start or not."""
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 import pytest
 
+import clikqp.qp.osqp_backend as osqp_backend
 from clikqp.qp import available_solvers, make_backend
+from clikqp.qp.clarabel_backend import ClarabelBackend
 from clikqp.qp.daqp_backend import DaqpBackend
+from clikqp.qp.osqp_backend import OsqpBackend
+from clikqp.qp.piqp_backend import PiqpBackend
 from clikqp.qp.proxqp_backend import ProxqpBackend
 from clikqp.qp.qpsolvers_backend import QpsolversBackend
 
 from .test_reference_solver import QP, drifting_sequence, random_qp, reference_solve
 
-FAST_SOLVERS = ["daqp", "proxqp"]
-NATIVE = {"daqp": DaqpBackend, "proxqp": ProxqpBackend}
+FAST_SOLVERS = ["daqp", "proxqp", "osqp", "clarabel", "piqp"]
+NATIVE = {
+    "daqp": DaqpBackend,
+    "proxqp": ProxqpBackend,
+    "osqp": OsqpBackend,
+    "clarabel": ClarabelBackend,
+    "piqp": PiqpBackend,
+}
 TOL_SAME = 1e-8
 
 
@@ -35,7 +48,12 @@ def active_set(qp: QP, x: np.ndarray, tol: float = 1e-9) -> frozenset[str]:
     return frozenset(active)
 
 
-def test_make_backend_picks_the_native_path_only_for_daqp_and_proxqp() -> None:
+def live_solver(backend):
+    """Return the solver object a native backend keeps between calls (None before the first)."""
+    return getattr(backend, {"daqp": "_model", "proxqp": "_qp"}.get(backend.name, "_solver"))
+
+
+def test_make_backend_picks_the_native_path_for_all_but_quadprog() -> None:
     for solver in available_solvers():
         backend = make_backend(solver)
         assert backend.name == solver
@@ -85,15 +103,26 @@ def test_warm_started_fast_path_stays_exact_over_300_drifting_steps(
     assert len(active_sets) >= 5, "the sequence should move through several active sets"
 
 
+def test_osqp_without_its_extension_object_serves_through_the_public_api(monkeypatch) -> None:
+    sequence = drifting_sequence(np.random.default_rng(11), n=7, steps=60, n_eq=1)
+    backend = OsqpBackend()
+    private = [backend.solve(**qp.args()) for qp in sequence]
+    monkeypatch.setattr(osqp_backend, "_extension_solver", lambda solver: None)
+    backend = OsqpBackend()
+    public = [backend.solve(**qp.args()) for qp in sequence]
+    np.testing.assert_allclose(public, private, atol=TOL_SAME, rtol=0)
+
+
 @pytest.mark.parametrize("solver", FAST_SOLVERS)
 def test_fast_path_keeps_one_solver_alive_while_the_structure_is_unchanged(solver) -> None:
     fast, _ = both_paths(solver)
     sequence = drifting_sequence(np.random.default_rng(1), n=7, steps=20)
     fast.solve(**sequence[0].args())
-    live = fast._model if solver == "daqp" else fast._qp
+    live = live_solver(fast)
+    assert live is not None
     for qp in sequence[1:]:
         fast.solve(**qp.args())
-        assert (fast._model if solver == "daqp" else fast._qp) is live
+        assert live_solver(fast) is live
 
 
 @pytest.mark.parametrize("solver", FAST_SOLVERS)
@@ -120,6 +149,39 @@ def test_lower_or_upper_bounds_may_come_and_go_between_calls(solver) -> None:
         np.testing.assert_allclose(
             fast.solve(**variant.args()), reference_solve(variant), atol=1e-8
         )
+
+
+@pytest.mark.parametrize("solver", FAST_SOLVERS)
+def test_bound_entries_may_turn_infinite_and_back_between_calls(solver) -> None:
+    fast, _ = both_paths(solver)
+    rng = np.random.default_rng(10)
+    for k, qp in enumerate(drifting_sequence(np.random.default_rng(9), n=6, steps=60)):
+        lb, ub = qp.lb.copy(), qp.ub.copy()
+        if k % 3:  # two calls in three drop a new random selection of entries
+            lb[rng.random(6) < 0.3] = -np.inf
+            ub[rng.random(6) < 0.3] = np.inf
+        variant = QP(qp.P, qp.q, qp.G, qp.h, lb=lb, ub=ub)
+        np.testing.assert_allclose(
+            fast.solve(**variant.args()), reference_solve(variant), atol=1e-8, err_msg=f"step {k}"
+        )
+
+
+def test_clarabel_is_set_up_afresh_exactly_when_the_set_of_finite_bounds_changes() -> None:
+    # Clarabel's cones take no infinite entry, and its presolve drops rows with |b| >= 1e20 (and
+    # then refuses data updates): such bounds are left out, which changes the problem's shape.
+    fast, _ = both_paths("clarabel")
+    qp = random_qp(np.random.default_rng(11), 4, n_ineq=1, n_eq=0, inf_fraction=0.0)
+    one_infinite, one_huge = qp.ub.copy(), qp.ub.copy()
+    one_infinite[1], one_huge[1] = np.inf, 1e25
+    solvers = []
+    for ub in [qp.ub, qp.ub + 0.1, one_infinite, one_infinite, one_huge, qp.ub]:
+        variant = QP(qp.P, qp.q, qp.G, qp.h, lb=qp.lb, ub=ub)
+        np.testing.assert_allclose(
+            fast.solve(**variant.args()), reference_solve(variant), atol=1e-8
+        )
+        solvers.append(fast._solver)
+    kept = [before is after for before, after in itertools.pairwise(solvers)]
+    assert kept == [True, False, True, True, False]
 
 
 @pytest.mark.parametrize("solver", FAST_SOLVERS)

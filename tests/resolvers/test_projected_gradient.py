@@ -6,7 +6,8 @@ import pytest
 from clikqp.configuration import Configuration
 from clikqp.errors import NonFiniteError
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
-from clikqp.resolvers.base import ObjectiveTerm
+from clikqp.objectives.posture import PostureObjective
+from clikqp.resolvers.base import ObjectiveCost, ObjectiveTerm
 from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.tasks.position import PositionTask
 from clikqp.trajectories import ClosedCurve
@@ -64,3 +65,26 @@ def test_damped_step_tends_to_the_pseudoinverse_as_damping_vanishes():
     exact = ProjectedGradient([task]).velocity(config, 0.1, 1e-3)
     damped = ProjectedGradient([task], damping=1e-6).velocity(config, 0.1, 1e-3)
     np.testing.assert_allclose(damped, exact, atol=1e-8)
+
+
+@pytest.mark.parametrize("objective", ["om_a", "om_b", "om_a+posture"])
+@pytest.mark.parametrize("order", [1, 2])
+def test_descent_velocity_minimises_the_written_objective_cost(objective, order):
+    arm = paper_spatial_arm()
+    terms = [ObjectiveTerm(
+        LiegeoisObjective(arm.lower, arm.upper) if objective != "om_b"
+        else PNormObjective(arm.lower, arm.upper, 6), 250.0, order,
+    )]
+    if objective == "om_a+posture":
+        terms.append(ObjectiveTerm(PostureObjective(arm.middle + 0.1), 100.0, order))
+    resolver = ProjectedGradient([PositionTask(CURVE, axes=("x", "z"))], terms)
+    cost = ObjectiveCost(terms, arm.nq, scale=1.0, diagonal=1.0)
+    rng = np.random.default_rng(8)
+    for dt in (1e-3, 1e-3, 2e-3):  # the affine fast path caches per dt
+        q = random_configuration(arm, rng)
+        hessian, linear = np.empty((arm.nq, arm.nq)), np.empty(arm.nq)
+        cost.write(q, dt, hessian, linear)
+        np.testing.assert_allclose(
+            resolver.descent_velocity(q, dt), -np.linalg.solve(hessian, linear),
+            rtol=1e-12, atol=1e-12,
+        )

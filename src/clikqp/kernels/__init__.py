@@ -43,6 +43,7 @@ COMPILED: bool = _implementation is not reference
 
 log3 = _implementation.log3
 pose_velocity = _implementation.pose_velocity
+axis_velocity = _implementation.axis_velocity
 normal_equations = _implementation.normal_equations
 affine = _implementation.affine
 position_bounds = _implementation.position_bounds
@@ -64,6 +65,7 @@ def describe() -> str:
 __all__ = [
     "COMPILED",
     "affine",
+    "axis_velocity",
     "clamp_bounds",
     "clip_finite",
     "describe",

@@ -222,6 +222,37 @@ static PyObject *k_pose_velocity(PyObject *self, PyObject *const *args, Py_ssize
     Py_RETURN_NONE;
 }
 
+PyDoc_STRVAR(axis_velocity_doc,
+"axis_velocity(out, target_velocity, target, actual, gains, start, step) -> None\n\n"
+"Write the CLIK velocity of m axes into out (m,): for axis k = start + i step of the (3,)\n"
+"vectors, out[i] = target_velocity[k] + gains[i] (target[k] - actual[k]); gains (m,) 1/s.");
+
+static PyObject *k_axis_velocity(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[5];
+    if (check_nargs(nargs, 7, "axis_velocity") < 0) return NULL;
+    Py_ssize_t start = PyLong_AsSsize_t(args[5]), step = PyLong_AsSsize_t(args[6]);
+    if ((start == -1 || step == -1) && PyErr_Occurred()) return NULL;
+    Py_ssize_t m = vector_length(args[0], "out");
+    if (m < 0) return NULL;
+    if (m < 1 || start < 0 || step < 1 || start + (m - 1) * step > 2) {
+        PyErr_Format(PyExc_ValueError,
+                     "axes start=%zd, step=%zd for %zd rows do not index a 3-vector", start, step,
+                     m);
+        return NULL;
+    }
+    const Spec specs[5] = {{"out", m, 0, 1}, {"target_velocity", 3, 0, 0}, {"target", 3, 0, 0},
+                           {"actual", 3, 0, 0}, {"gains", m, 0, 0}};
+    if (get_arrays(args, a, specs, 5) < 0) return NULL;
+    double out[3];
+    for (Py_ssize_t i = 0; i < m; i++) {
+        Py_ssize_t k = start + i * step;
+        out[i] = EL(a[1], k) + EL(a[4], i) * (EL(a[2], k) - EL(a[3], k));
+    }
+    for (Py_ssize_t i = 0; i < m; i++) EL(a[0], i) = out[i]; /* out may alias an input */
+    release(a, 5);
+    Py_RETURN_NONE;
+}
+
 PyDoc_STRVAR(normal_equations_doc,
 "normal_equations(hessian, linear, jacobian, velocity, weight, accumulate) -> None\n\n"
 "Least-squares cost w/2 ||J x - v||^2 into a QP: hessian (n, n) = [hessian +] w J^T J\n"
@@ -453,6 +484,8 @@ static PyMethodDef methods[] = {
     {"log3", (PyCFunction)(void (*)(void))k_log3, METH_FASTCALL, log3_doc},
     {"pose_velocity", (PyCFunction)(void (*)(void))k_pose_velocity, METH_FASTCALL,
      pose_velocity_doc},
+    {"axis_velocity", (PyCFunction)(void (*)(void))k_axis_velocity, METH_FASTCALL,
+     axis_velocity_doc},
     {"normal_equations", (PyCFunction)(void (*)(void))k_normal_equations, METH_FASTCALL,
      normal_equations_doc},
     {"affine", (PyCFunction)(void (*)(void))k_affine, METH_FASTCALL, affine_doc},

@@ -33,6 +33,26 @@ def pose_velocity(
     out[3:] = target_twist[3:] + orientation_gain * angular
 
 
+def axis_velocity(
+    out: np.ndarray,
+    target_velocity: np.ndarray,
+    target: np.ndarray,
+    actual: np.ndarray,
+    gains: np.ndarray,
+    start: int,
+    step: int,
+) -> None:
+    """Write target_velocity[k] + gains (target[k] - actual[k]) (m,) into out, for the axes
+    k = start, start + step, ... of the (3,) vectors."""
+    m = out.shape[0]
+    if m < 1 or start < 0 or step < 1 or start + (m - 1) * step > 2:
+        raise ValueError(
+            f"axes start={start}, step={step} for {m} rows do not index a 3-vector"
+        )
+    axes = slice(start, start + (m - 1) * step + 1, step)
+    out[...] = target_velocity[axes] + gains * (target[axes] - actual[axes])
+
+
 def normal_equations(
     hessian: np.ndarray,
     linear: np.ndarray,

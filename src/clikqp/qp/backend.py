@@ -26,6 +26,15 @@ SOLVER_MODULES: dict[str, str] = {
     "piqp": "piqp",
 }
 
+# Solvers with a native backend that keeps the solver object between calls: module, class.
+NATIVE_BACKENDS: dict[str, tuple[str, str]] = {
+    "daqp": ("clikqp.qp.daqp_backend", "DaqpBackend"),
+    "proxqp": ("clikqp.qp.proxqp_backend", "ProxqpBackend"),
+    "osqp": ("clikqp.qp.osqp_backend", "OsqpBackend"),
+    "clarabel": ("clikqp.qp.clarabel_backend", "ClarabelBackend"),
+    "piqp": ("clikqp.qp.piqp_backend", "PiqpBackend"),
+}
+
 
 class QPBackend(ABC):
     """Solves  min 1/2 x'Px + q'x  s.t.  Gx <= h, Ax = b, lb <= x <= ub  (dense, small)."""
@@ -76,19 +85,16 @@ def available_solvers() -> list[str]:
 
 
 def make_backend(solver: str, fast: bool = True) -> QPBackend:
-    """Return a backend for ``solver``: native for daqp/proxqp when ``fast``, else qpsolvers."""
+    """Return a backend for ``solver``: its native one when ``fast`` (all but quadprog), else
+    the general qpsolvers one."""
     name = solver.strip().lower()
     available = available_solvers()
     if name not in available:
         raise SolverNotAvailableError(solver, available)
-    if fast and name == "daqp":
-        from clikqp.qp.daqp_backend import DaqpBackend
-
-        return DaqpBackend()
-    if fast and name == "proxqp":
-        from clikqp.qp.proxqp_backend import ProxqpBackend
-
-        return ProxqpBackend()
+    if fast and name in NATIVE_BACKENDS:
+        module, cls = NATIVE_BACKENDS[name]
+        backend: QPBackend = getattr(importlib.import_module(module), cls)()
+        return backend
     from clikqp.qp.qpsolvers_backend import QpsolversBackend
 
     return QpsolversBackend(name)

@@ -8,7 +8,8 @@ OSQP 0.17, ProxQP 2.2, Clarabel 1.7e-4, PIQP 5e-5 (each reporting success), DAQP
 quadprog 5e-13.  With the settings below every solver stays below 5e-8 on the same problems
 (below 3e-7 relative to max(1, |x|) with the cost or x scaled by 1e-3..1e3).  Keys are the
 keyword names that qpsolvers 4.13's ``solve_problem`` forwards to each solver (checked in
-qpsolvers/solvers/*.py).
+qpsolvers/solvers/*.py); the native OSQP, Clarabel and PIQP backends pass the same names to
+``osqp.OSQP.setup``, ``clarabel.DefaultSettings`` and ``piqp.DenseSolver.settings``.
 
 Settings alone cannot make an iterative solver (OSQP, ProxQP, Clarabel, PIQP) exact when P is
 nearly singular (P = J'J + 1e-6 I: errors up to 1e-3 with the settings below): the backends

@@ -57,6 +57,8 @@ class ObjectiveCost:
             term.order == 1 or term.objective.constant_hessian for term in self.terms
         )
         self._dt = np.nan
+        self._minimiser_dt = np.nan
+        self._minimiser_slope = self._minimiser_offset = np.zeros(n)
         # scale sum k0 grad Phi = slope * q - offset when every gradient is diagonal-affine.
         self._slope, self._offset = np.zeros(n), np.zeros(n)
         self._affine = True
@@ -75,12 +77,29 @@ class ObjectiveCost:
 
     def minimiser(self, q: np.ndarray, dt: float) -> np.ndarray:
         """Return -hessian^-1 linear (n,): the step that minimises this cost alone."""
-        n = q.size
-        hessian, linear = np.empty((n, n)), np.empty(n)
-        self.write(q, dt, hessian, linear)
+        out = np.empty(q.size)
+        self.write_minimiser(q, dt, out)
+        return out
+
+    def write_minimiser(self, q: np.ndarray, dt: float, out: np.ndarray) -> None:
+        """Overwrite out (n,) with -hessian^-1 linear, the step that minimises this cost alone.
+
+        With a constant diagonal Hessian and an affine gradient the step is affine in q too,
+        slope' q - offset' with slope' = -slope / diag and offset' = -offset / diag, computed
+        once per dt: one kernel call per step.
+        """
         if self.diagonal_hessian:
-            return -linear / np.diagonal(hessian)
-        return -np.linalg.solve(hessian, linear)
+            if dt != self._minimiser_dt:
+                self._update_hessian(q, dt)
+                diagonal = np.diagonal(self._hessian)
+                self._minimiser_slope = -self._slope / diagonal
+                self._minimiser_offset = -self._offset / diagonal
+                self._minimiser_dt = dt
+            kernels.affine(out, self._minimiser_slope, q, self._minimiser_offset)
+            return
+        hessian, linear = np.empty((self.size, self.size)), np.empty(self.size)
+        self.write(q, dt, hessian, linear)
+        out[...] = -np.linalg.solve(hessian, linear)
 
     def write(self, q: np.ndarray, dt: float, hessian: np.ndarray, linear: np.ndarray) -> None:
         """Overwrite hessian (n, n) and linear (n,) with the objective part of the cost."""

@@ -76,7 +76,12 @@ class ProjectedGradient(Resolver):
         return qdot
 
     def descent_velocity(self, q: np.ndarray, dt: float) -> np.ndarray:
-        """Return qdot_0 (n,) rad/s, the objectives' (damped, for order 2) descent velocity."""
+        """Return qdot_0 (n,) rad/s, the objectives' (damped, for order 2) descent velocity.
+
+        The array is the resolver's own buffer, overwritten by the next call.
+        """
         if self._objective is None or self._objective.size != q.size:
             self._objective = ObjectiveCost(self.objectives, q.size, scale=1.0, diagonal=1.0)
-        return self._objective.minimiser(q, dt)
+            self._qdot0 = np.empty(q.size)
+        self._objective.write_minimiser(q, dt, self._qdot0)
+        return self._qdot0

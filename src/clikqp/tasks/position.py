@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.tasks.base import Task
@@ -44,11 +45,27 @@ class PositionTask(Task):
         # The gain spread over x, y, z, so the feedback is computed on all three at once.
         self._gain3 = np.zeros(3)
         self._gain3[self.rows] = self.gain
+        self._gains = np.broadcast_to(self.gain, (self.dim,)).astype(float)
+        # Increasing, evenly spaced axes (x, y, z, xy, xz, ...) are a slice: the task's
+        # Jacobian is then a view of the configuration's, and one kernel call makes v.
+        step = int(self.rows[1] - self.rows[0]) if self.dim > 1 else 1
+        self._slice: tuple[int, int] | None = None
+        if step > 0 and np.array_equal(self.rows, self.rows[0] + step * np.arange(self.dim)):
+            self._slice = (int(self.rows[0]), step)
+            self._axes = slice(self.rows[0], self.rows[-1] + 1, step)
 
     def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return J (m, n), rows of the linear Jacobian, and v = pdot_d + K (p_d - p), (m,)."""
-        jacobian, velocity = self._buffers(config.nq)
+        """Return J (m, n), rows of the linear Jacobian (do not modify it: it may be a view of
+        the configuration's), and v = pdot_d + K (p_d - p), (m,)."""
         sample = self.trajectory.evaluate(t)
+        if self._slice is not None:
+            start, step = self._slice
+            kernels.axis_velocity(
+                self._velocity, sample.velocity, sample.position, config.position, self._gains,
+                start, step,
+            )
+            return config.jacobian[self._axes], self._velocity
+        jacobian, velocity = self._buffers(config.nq)
         error = self._error
         np.subtract(sample.position, config.position, out=error)
         error *= self._gain3
