@@ -12,13 +12,15 @@ from hypothesis import strategies as st
 from clikqp import kernels
 from clikqp.kernels import _compiled, reference  # an unbuilt extension fails here, loudly
 from clikqp.methods import run_method
+from clikqp.qp.kkt import polish_rounds
 from clikqp.rotations import exp3, log3
 from clikqp.scenario import load_scenario
+from tests.qp.test_reference_solver import random_qp, reference_solve
 
 TASKS = Path(__file__).resolve().parents[2] / "tasks"
 KERNEL_NAMES = [
     "log3", "pose_velocity", "axis_velocity", "normal_equations", "affine", "position_bounds",
-    "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics",
+    "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_box",
 ]
 
 
@@ -214,6 +216,58 @@ def test_dh_kinematics_matches_the_reference_with_revolute_and_prismatic_joints(
         outputs.append((position, rotation, jacobian))
     for compiled, expected in zip(*outputs, strict=True):
         np.testing.assert_allclose(compiled, expected, rtol=0.0, atol=1e-13)
+
+
+def polish_box_args(qp, x):
+    n = qp.q.size
+    lower = np.full(n, -np.inf) if qp.lb is None else qp.lb
+    upper = np.full(n, np.inf) if qp.ub is None else qp.ub
+    return x, qp.P, qp.q, lower, upper, 1e-4, 1e-9, 1e-9
+
+
+def test_polish_box_finds_the_exact_box_optimum_from_rough_solutions():
+    rng = np.random.default_rng(21)
+    certified = 0
+    for _ in range(300):
+        qp = random_qp(rng, n_ineq=0, n_eq=0, box=True)
+        exact = reference_solve(qp)
+        rough = exact + 1e-6 * rng.standard_normal(exact.size)
+        out = np.empty(exact.size)
+        ok = _compiled.polish_box(out, *polish_box_args(qp, rough))
+        general = polish_rounds(rough, qp.P, qp.q, (None, None, None, None, qp.lb, qp.ub))
+        assert ok == (general is not None)
+        if ok:
+            certified += 1
+            np.testing.assert_allclose(out, exact, rtol=0.0, atol=1e-10)
+            np.testing.assert_allclose(out, general, rtol=0.0, atol=1e-12)
+    assert certified >= 295
+
+
+def test_polish_box_adds_a_missed_bound_and_drops_a_wrong_one():
+    P, q = np.eye(2), np.array([-0.5, -2.0])  # optimum (0.5, 1) under x <= 1
+    lower, upper = np.array([0.0, -np.inf]), np.array([1.0, 1.0])
+    out = np.empty(2)
+    # Starts with x0 wrongly at its upper bound and x1 free, whose free optimum (2) is beyond
+    # its upper bound.
+    start = np.array([1.0, 0.0])
+    assert _compiled.polish_box(out, start, P, q, lower, upper, 1e-3, 1e-9, 1e-9)
+    np.testing.assert_allclose(out, [0.5, 1.0], atol=1e-15)
+
+
+def test_polish_box_fixes_a_variable_whose_bounds_are_equal():
+    P, q = np.eye(3), np.array([1.0, -1.0, 0.3])
+    lower, upper = np.array([-1.0, 0.2, -1.0]), np.array([1.0, 0.2, 1.0])
+    out = np.empty(3)
+    assert _compiled.polish_box(out, np.array([-1.0, 0.2, -0.3]), P, q, lower, upper,
+                                1e-4, 1e-9, 1e-9)
+    np.testing.assert_allclose(out, [-1.0, 0.2, -0.3], atol=1e-15)
+
+
+def test_polish_box_refuses_a_free_block_that_is_not_positive_definite():
+    P, q = np.diag([1.0, -1.0]), np.zeros(2)
+    out = np.full(2, 7.0)
+    inf = np.full(2, np.inf)
+    assert _compiled.polish_box(out, np.zeros(2), P, q, -inf, inf, 1e-4, 1e-9, 1e-9) is False
 
 
 @pytest.mark.parametrize(

@@ -51,6 +51,7 @@ clamp_bounds = _implementation.clamp_bounds
 clip_finite = _implementation.clip_finite
 euler_step = _implementation.euler_step
 dh_kinematics = _implementation.dh_kinematics
+polish_box = _implementation.polish_box
 
 
 def describe() -> str:
@@ -73,6 +74,7 @@ __all__ = [
     "euler_step",
     "log3",
     "normal_equations",
+    "polish_box",
     "pose_velocity",
     "position_bounds",
     "reference",

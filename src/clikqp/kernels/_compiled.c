@@ -480,6 +480,160 @@ static PyObject *k_dh_kinematics(PyObject *self, PyObject *const *args, Py_ssize
     Py_RETURN_NONE;
 }
 
+/* Cholesky factor of the k x k SPD matrix in m (row-major, overwritten by L); 0 if not SPD. */
+static int cholesky(double *m, Py_ssize_t k) {
+    for (Py_ssize_t j = 0; j < k; j++) {
+        double d = m[j * k + j];
+        for (Py_ssize_t p = 0; p < j; p++) d -= m[j * k + p] * m[j * k + p];
+        if (!(d > 0.0)) return 0;
+        d = sqrt(d);
+        m[j * k + j] = d;
+        for (Py_ssize_t i = j + 1; i < k; i++) {
+            double v = m[i * k + j];
+            for (Py_ssize_t p = 0; p < j; p++) v -= m[i * k + p] * m[j * k + p];
+            m[i * k + j] = v / d;
+        }
+    }
+    return 1;
+}
+
+/* The box-QP active-set rounds of polish_box, on scratch memory of n * n + 3 n doubles and
+ * 2 n indices. Returns 1 with the certified point in xw, 0 if it cannot certify one. */
+static int box_rounds(const Array *x, const Array *P, const Array *q, const Array *lo,
+                      const Array *hi, double guess_tol, double feas_tol, double dual_tol,
+                      double *xw, double *m, double *r, double *y, int *side,
+                      Py_ssize_t *free_idx) {
+    Py_ssize_t n = x->rows, finite = 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double xi = EL(*x, i), l = EL(*lo, i), h = EL(*hi, i);
+        finite += isfinite(l) + isfinite(h);
+        side[i] = 0;
+        if (isfinite(l) && xi - l <= guess_tol * (1.0 + fabs(l)))
+            side[i] = -1;
+        else if (isfinite(h) && h - xi <= guess_tol * (1.0 + fabs(h)))
+            side[i] = 1;
+    }
+    for (Py_ssize_t round = 0; round < 2 * (finite + 1); round++) {
+        Py_ssize_t k = 0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            if (side[i])
+                xw[i] = side[i] < 0 ? EL(*lo, i) : EL(*hi, i);
+            else
+                free_idx[k++] = i;
+        }
+        if (k) {
+            double scale = 0.0;
+            for (Py_ssize_t a = 0; a < k; a++) {
+                Py_ssize_t i = free_idx[a];
+                double v = -EL(*q, i);
+                for (Py_ssize_t j = 0; j < n; j++)
+                    if (side[j]) v -= AT(*P, i, j) * xw[j];
+                r[a] = v;
+                if (fabs(v) > scale) scale = fabs(v);
+                for (Py_ssize_t b = 0; b < k; b++) m[a * k + b] = AT(*P, i, free_idx[b]);
+            }
+            if (!cholesky(m, k)) return 0;
+            for (Py_ssize_t a = 0; a < k; a++) { /* L z = r, then L^T y = z */
+                double v = r[a];
+                for (Py_ssize_t b = 0; b < a; b++) v -= m[a * k + b] * y[b];
+                y[a] = v / m[a * k + a];
+            }
+            for (Py_ssize_t a = k - 1; a >= 0; a--) {
+                double v = y[a];
+                for (Py_ssize_t b = a + 1; b < k; b++) v -= m[b * k + a] * y[b];
+                y[a] = v / m[a * k + a];
+            }
+            double residual = 0.0; /* of the free block's equations, as in the general rounds */
+            for (Py_ssize_t a = 0; a < k; a++) {
+                double v = -r[a];
+                for (Py_ssize_t b = 0; b < k; b++) v += AT(*P, free_idx[a], free_idx[b]) * y[b];
+                if (fabs(v) > residual) residual = fabs(v);
+            }
+            if (!(residual <= 1e-9 * (1.0 + scale))) return 0;
+            Py_ssize_t worst = -1;
+            int worst_side = 0;
+            double worst_violation = 0.0;
+            for (Py_ssize_t a = 0; a < k; a++) {
+                Py_ssize_t i = free_idx[a];
+                double xi = xw[i] = y[a], l = EL(*lo, i), h = EL(*hi, i);
+                double above = xi - h - feas_tol * (1.0 + fabs(h));
+                double below = l - xi - feas_tol * (1.0 + fabs(l));
+                if (isfinite(h) && above > worst_violation)
+                    worst = i, worst_side = 1, worst_violation = above;
+                if (isfinite(l) && below > worst_violation)
+                    worst = i, worst_side = -1, worst_violation = below;
+            }
+            if (worst >= 0) {
+                side[worst] = worst_side;
+                continue;
+            }
+        }
+        if (k < n) {
+            Py_ssize_t weakest = -1;
+            double lowest = INFINITY, largest = 0.0;
+            for (Py_ssize_t i = 0; i < n; i++) {
+                if (!side[i]) continue;
+                double v = EL(*q, i);
+                for (Py_ssize_t j = 0; j < n; j++) v += AT(*P, i, j) * xw[j];
+                double multiplier = side[i] < 0 ? v : -v;
+                if (fabs(multiplier) > largest) largest = fabs(multiplier);
+                if (multiplier < lowest) lowest = multiplier, weakest = i;
+            }
+            if (lowest < -dual_tol * (1.0 + largest)) {
+                side[weakest] = 0;
+                continue;
+            }
+        }
+        return 1;
+    }
+    return 0;
+}
+
+PyDoc_STRVAR(polish_box_doc,
+"polish_box(out, x, P, q, lower, upper, guess_tol, feas_tol, dual_tol) -> bool\n\n"
+"Polish an approximate minimiser x (n,) of 1/2 x'Px + q'x s.t. lower <= x <= upper (+-inf\n"
+"for no bound; P (n, n) SPD) to the exact optimum of its active set, certified by the KKT\n"
+"conditions: bounds within guess_tol (relative to 1 + |bound|) of x start the working set;\n"
+"each round solves the free variables exactly (Cholesky), then adds the most violated bound\n"
+"or drops the most negative multiplier. Return True with the optimum in out (n,), or False\n"
+"(out unspecified) when P's free block is not positive definite or no round certifies.");
+
+static PyObject *k_polish_box(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[6];
+    double guess_tol, feas_tol, dual_tol;
+    if (check_nargs(nargs, 9, "polish_box") < 0 ||
+        get_double(args[6], &guess_tol, "guess_tol") < 0 ||
+        get_double(args[7], &feas_tol, "feas_tol") < 0 ||
+        get_double(args[8], &dual_tol, "dual_tol") < 0)
+        return NULL;
+    Py_ssize_t n = vector_length(args[1], "x");
+    if (n < 0) return NULL;
+    const Spec specs[6] = {{"out", n, 0, 1}, {"x", n, 0, 0},     {"P", n, n, 0},
+                           {"q", n, 0, 0},   {"lower", n, 0, 0}, {"upper", n, 0, 0}};
+    if (get_arrays(args, a, specs, 6) < 0) return NULL;
+    size_t doubles = (size_t)(n * n + 3 * n + 1), ints = (size_t)n + 1;
+    double *work = PyMem_Malloc(doubles * sizeof(double));
+    int *side = PyMem_Malloc(ints * sizeof(int));
+    Py_ssize_t *free_idx = PyMem_Malloc(ints * sizeof(Py_ssize_t));
+    if (work == NULL || side == NULL || free_idx == NULL) {
+        PyMem_Free(work);
+        PyMem_Free(side);
+        PyMem_Free(free_idx);
+        release(a, 6);
+        return PyErr_NoMemory();
+    }
+    double *xw = work, *m = xw + n, *r = m + n * n, *y = r + n;
+    int certified = box_rounds(&a[1], &a[2], &a[3], &a[4], &a[5], guess_tol, feas_tol,
+                               dual_tol, xw, m, r, y, side, free_idx);
+    if (certified)
+        for (Py_ssize_t i = 0; i < n; i++) EL(a[0], i) = xw[i];
+    PyMem_Free(work);
+    PyMem_Free(side);
+    PyMem_Free(free_idx);
+    release(a, 6);
+    return PyBool_FromLong(certified);
+}
+
 static PyMethodDef methods[] = {
     {"log3", (PyCFunction)(void (*)(void))k_log3, METH_FASTCALL, log3_doc},
     {"pose_velocity", (PyCFunction)(void (*)(void))k_pose_velocity, METH_FASTCALL,
@@ -495,6 +649,7 @@ static PyMethodDef methods[] = {
      clamp_bounds_doc},
     {"clip_finite", (PyCFunction)(void (*)(void))k_clip_finite, METH_FASTCALL, clip_finite_doc},
     {"euler_step", (PyCFunction)(void (*)(void))k_euler_step, METH_FASTCALL, euler_step_doc},
+    {"polish_box", (PyCFunction)(void (*)(void))k_polish_box, METH_FASTCALL, polish_box_doc},
     {"dh_kinematics", (PyCFunction)(void (*)(void))k_dh_kinematics, METH_FASTCALL,
      dh_kinematics_doc},
     {NULL, NULL, 0, NULL},

@@ -145,3 +145,26 @@ def dh_kinematics(
     jacobian[3:] = np.where(prismatic, 0.0, axes.T)
     position[...] = tip
     rotation[...] = frame[:3, :3]
+
+
+def polish_box(
+    out: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    q: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    guess_tol: float,
+    feas_tol: float,
+    dual_tol: float,
+) -> bool:
+    """Write the KKT-certified optimum of the box QP near x into out (n,) and return True, or
+    return False: clikqp.qp.kkt's general polishing rounds on lower <= x <= upper."""
+    from clikqp.qp.kkt import polish_rounds  # kkt calls this module: import at call time
+
+    box = (None, None, None, None, lower, upper)
+    polished = polish_rounds(x, P, q, box, guess_tol, feas_tol, dual_tol)
+    if polished is None:
+        return False
+    out[...] = polished
+    return True

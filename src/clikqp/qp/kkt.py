@@ -14,6 +14,7 @@ import numpy as np
 from scipy.linalg.lapack import dgesv
 from scipy.optimize import nnls
 
+from clikqp import kernels
 from clikqp.qp.backend import Array
 
 
@@ -196,6 +197,30 @@ def polish(
     Iterative solvers stop on small residuals, which leaves an error in x of about
     residual / lambda_min(P): with P = J'J + 1e-6 I that reached 1e-2.  This removes it.
     """
+    n = x.shape[0]
+    if (G is None or G.shape[0] == 0) and (A is None or A.shape[0] == 0):
+        # Box bounds only: the same rounds on the free variables, one compiled call.
+        out = np.empty(n)
+        lower = np.full(n, -np.inf) if lb is None else lb
+        upper = np.full(n, np.inf) if ub is None else ub
+        if kernels.polish_box(out, x, P, q, lower, upper, guess_tol, feas_tol, dual_tol):
+            return out
+        # Not certified (P's free block not positive definite, or no round converged): the
+        # general rounds, with their LU solve, get their chance.
+    return polish_rounds(x, P, q, (G, h, A, b, lb, ub), guess_tol, feas_tol, dual_tol)
+
+
+Constraints = tuple[Array | None, Array | None, Array | None, Array | None, Array | None,
+                    Array | None]
+
+
+def polish_rounds(
+    x: Array, P: Array, q: Array, constraints: Constraints, guess_tol: float = 1e-4,
+    feas_tol: float = 1e-9, dual_tol: float = 1e-9,
+) -> Array | None:
+    """Return `polish`'s answer by its general rounds, constraints = (G, h, A, b, lb, ub):
+    every inequality a row of C x <= d, the working set's KKT system solved by LU each round."""
+    G, h, A, b, lb, ub = constraints
     n = x.shape[0]
     # Every inequality as C x <= d: rows of G, then the finite upper and lower bounds.
     C_parts: list[Array] = []
