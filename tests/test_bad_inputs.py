@@ -816,7 +816,7 @@ def test_backends_turn_a_nan_or_raising_solver_into_a_solver_failure(monkeypatch
         raise ValueError("matrix G is not positive definite")
 
     monkeypatch.setattr(qpsolvers_backend.qpsolvers, "solve_problem", broken)
-    quadprog = make_backend("quadprog")
+    quadprog = make_backend("quadprog", fast=False)
     expect_error(QPSOLVERS_RAISES, SolverFailureError, lambda: quadprog.solve(P, q))
     assert "ValueError" in ROWS[QPSOLVERS_RAISES][2]
 

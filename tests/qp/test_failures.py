@@ -17,7 +17,7 @@ from clikqp.qp import available_solvers, make_backend
 from .test_reference_solver import QP, random_qp, reference_solve
 
 SOLVERS = ["osqp", "proxqp", "daqp", "quadprog", "clarabel", "piqp"]
-NATIVE_SOLVERS = [s for s in SOLVERS if s != "quadprog"]
+NATIVE_SOLVERS = SOLVERS  # every solver has a native backend; fast=False is qpsolvers
 PATHS = [(s, True) for s in SOLVERS] + [(s, False) for s in NATIVE_SOLVERS]
 PATH_IDS = [f"{s}-{'native' if f and s in NATIVE_SOLVERS else 'qpsolvers'}" for s, f in PATHS]
 
@@ -133,8 +133,15 @@ def test_an_exception_inside_qpsolvers_becomes_a_solver_failure(monkeypatch) -> 
 
     monkeypatch.setattr(qpsolvers_backend.qpsolvers, "solve_problem", explode)
     with pytest.raises(SolverFailureError, match="quadprog raised _Boom") as info:
-        make_backend("quadprog").solve(P3, Q3, **BOX)
+        make_backend("quadprog", fast=False).solve(P3, Q3, **BOX)
     assert isinstance(info.value.__cause__, _Boom)
+
+
+def test_quadprogs_own_errors_become_typed_errors() -> None:
+    with pytest.raises(SolverFailureError, match="quadprog raised ValueError: matrix G is not"):
+        make_backend("quadprog").solve(-np.eye(2), np.ones(2), lb=-np.ones(2), ub=np.ones(2))
+    with pytest.raises(InfeasibleQPError):
+        make_backend("quadprog").solve(np.eye(2), np.ones(2), lb=np.ones(2), ub=-np.ones(2))
 
 
 def test_an_exception_inside_daqp_becomes_a_solver_failure(monkeypatch) -> None:

@@ -16,16 +16,18 @@ from clikqp.qp.osqp_backend import OsqpBackend
 from clikqp.qp.piqp_backend import PiqpBackend
 from clikqp.qp.proxqp_backend import ProxqpBackend
 from clikqp.qp.qpsolvers_backend import QpsolversBackend
+from clikqp.qp.quadprog_backend import QuadprogBackend
 
 from .test_reference_solver import QP, drifting_sequence, random_qp, reference_solve
 
-FAST_SOLVERS = ["daqp", "proxqp", "osqp", "clarabel", "piqp"]
+FAST_SOLVERS = ["daqp", "proxqp", "osqp", "clarabel", "piqp", "quadprog"]
 NATIVE = {
     "daqp": DaqpBackend,
     "proxqp": ProxqpBackend,
     "osqp": OsqpBackend,
     "clarabel": ClarabelBackend,
     "piqp": PiqpBackend,
+    "quadprog": QuadprogBackend,
 }
 TOL_SAME = 1e-8
 
@@ -49,11 +51,13 @@ def active_set(qp: QP, x: np.ndarray, tol: float = 1e-9) -> frozenset[str]:
 
 
 def live_solver(backend):
-    """Return the solver object a native backend keeps between calls (None before the first)."""
-    return getattr(backend, {"daqp": "_model", "proxqp": "_qp"}.get(backend.name, "_solver"))
+    """Return the solver object a native backend keeps between calls (None before the first);
+    quadprog has none: its kept constraint matrix."""
+    kept = {"daqp": "_model", "proxqp": "_qp", "quadprog": "_C"}
+    return getattr(backend, kept.get(backend.name, "_solver"))
 
 
-def test_make_backend_picks_the_native_path_for_all_but_quadprog() -> None:
+def test_make_backend_picks_the_native_path_unless_asked_for_qpsolvers() -> None:
     for solver in available_solvers():
         backend = make_backend(solver)
         assert backend.name == solver

@@ -33,6 +33,7 @@ NATIVE_BACKENDS: dict[str, tuple[str, str]] = {
     "osqp": ("clikqp.qp.osqp_backend", "OsqpBackend"),
     "clarabel": ("clikqp.qp.clarabel_backend", "ClarabelBackend"),
     "piqp": ("clikqp.qp.piqp_backend", "PiqpBackend"),
+    "quadprog": ("clikqp.qp.quadprog_backend", "QuadprogBackend"),
 }
 
 
@@ -85,8 +86,8 @@ def available_solvers() -> list[str]:
 
 
 def make_backend(solver: str, fast: bool = True) -> QPBackend:
-    """Return a backend for ``solver``: its native one when ``fast`` (all but quadprog), else
-    the general qpsolvers one."""
+    """Return a backend for ``solver``: its native one when ``fast``, else the general
+    qpsolvers one."""
     name = solver.strip().lower()
     available = available_solvers()
     if name not in available:
