@@ -1469,20 +1469,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+FULL_RUN_REPEATS = 5
+
+
 def full_run() -> None:
-    """Print the wall time of the Panda scenario's WQP row, 4000 steps, through run_method."""
+    """Print the wall time of the Panda scenario's WQP row, 4000 steps, through run_method:
+    one untimed run first (first-call costs), then the median and range of FULL_RUN_REPEATS."""
     scenario = load_scenario(SCENARIOS["panda"])
     spec = next(s for s in scenario.methods if s.name == WQP_METHOD)
-    gc.collect()
-    start = time.perf_counter()
-    run, metrics = run_method(scenario, spec, "daqp")
-    wall = time.perf_counter() - start
+    run_method(scenario, spec, "daqp")
+    walls = []
+    for _ in range(FULL_RUN_REPEATS):
+        gc.collect()
+        start = time.perf_counter()
+        run, metrics = run_method(scenario, spec, "daqp")
+        walls.append(time.perf_counter() - start)
     print(
         f"\nfull tracking run: panda '{WQP_METHOD}' daqp, {run.step_time.size} steps "
-        f"(run_method: build + simulate + metrics, GC on): {wall:.3f} s wall; steps alone "
-        f"{run.step_time.sum():.3f} s, median step {metrics['step_time_median_us']:.1f} us, "
-        f"p95 {metrics['step_time_p95_us']:.1f} us; max position error "
-        f"{metrics['max_error_m'] * 1e3:.3f} mm"
+        f"(run_method: build + simulate + metrics, GC on), {FULL_RUN_REPEATS} runs after one "
+        f"untimed: median {float(np.median(walls)):.3f} s wall (range {min(walls):.3f} to "
+        f"{max(walls):.3f} s); last run: steps alone {run.step_time.sum():.3f} s, median step "
+        f"{metrics['step_time_median_us']:.1f} us, p95 {metrics['step_time_p95_us']:.1f} us, "
+        f"max position error {metrics['max_error_m'] * 1e3:.3f} mm"
     )
 
 
