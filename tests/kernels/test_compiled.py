@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +43,8 @@ ANGLES = st.one_of(
 
 
 def test_the_step_runs_the_compiled_kernels():
+    if os.environ.get(kernels.PURE_PYTHON_VARIABLE) == "1":
+        pytest.skip(f"{kernels.PURE_PYTHON_VARIABLE}=1 selects the numpy kernels on purpose")
     assert kernels.COMPILED, kernels.describe()
     for name in KERNEL_NAMES:
         assert getattr(kernels, name) is getattr(_compiled, name)
@@ -329,3 +334,35 @@ def test_a_run_with_compiled_kernels_equals_the_numpy_reference_run(
     slow, _ = run_method(scenario, spec, "daqp")
     np.testing.assert_allclose(fast.q, slow.q, rtol=0.0, atol=1e-10)
     np.testing.assert_allclose(fast.position_error, slow.position_error, rtol=0.0, atol=1e-12)
+
+
+def test_without_the_compiled_module_the_numpy_kernels_run_and_say_so():
+    # A fresh interpreter in which importing the C module fails, as after a build without a
+    # compiler: clikqp must warn, report it, and still run a step with the numpy kernels.
+    script = """
+import importlib.abc, sys, warnings
+
+class NoCompiledKernels(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name == "clikqp.kernels._compiled":
+            raise ImportError("no C compiler at install")
+        return None
+
+sys.meta_path.insert(0, NoCompiledKernels())
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    from clikqp import kernels
+assert not kernels.COMPILED
+assert any(issubclass(w.category, RuntimeWarning) and "numpy reference kernels" in str(w.message)
+           for w in caught), [str(w.message) for w in caught]
+assert "no C compiler at install" in kernels.describe()
+import numpy as np
+q = np.zeros(3)
+assert kernels.euler_step(q, np.ones(3), 0.5) and q.tolist() == [0.5, 0.5, 0.5]
+print("ok")
+"""
+    result = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "ok"
