@@ -223,23 +223,29 @@ def test_dh_kinematics_matches_the_reference_with_revolute_and_prismatic_joints(
         np.testing.assert_allclose(compiled, expected, rtol=0.0, atol=1e-13)
 
 
+NO_ROWS = {n: (np.empty((0, n)), np.empty(0)) for n in (2, 3)}
+
+
 def polish_box_args(qp, x):
     n = qp.q.size
     lower = np.full(n, -np.inf) if qp.lb is None else qp.lb
     upper = np.full(n, np.inf) if qp.ub is None else qp.ub
-    return x, qp.P, qp.q, lower, upper, 1e-4, 1e-9, 1e-9
+    rows = np.empty((0, n)) if qp.A is None else qp.A
+    values = np.empty(0) if qp.b is None else qp.b
+    return x, qp.P, qp.q, rows, values, lower, upper, 1e-4, 1e-9, 1e-9
 
 
-def test_polish_box_finds_the_exact_box_optimum_from_rough_solutions():
-    rng = np.random.default_rng(21)
+@pytest.mark.parametrize("n_eq", [0, 1, 2])
+def test_polish_box_finds_the_exact_optimum_from_rough_solutions(n_eq):
+    rng = np.random.default_rng(21 + n_eq)
     certified = 0
     for _ in range(300):
-        qp = random_qp(rng, n_ineq=0, n_eq=0, box=True)
+        qp = random_qp(rng, n_ineq=0, n_eq=n_eq, box=True)
         exact = reference_solve(qp)
         rough = exact + 1e-6 * rng.standard_normal(exact.size)
         out = np.empty(exact.size)
         ok = _compiled.polish_box(out, *polish_box_args(qp, rough))
-        general = polish_rounds(rough, qp.P, qp.q, (None, None, None, None, qp.lb, qp.ub))
+        general = polish_rounds(rough, qp.P, qp.q, (None, None, qp.A, qp.b, qp.lb, qp.ub))
         assert ok == (general is not None)
         if ok:
             certified += 1
@@ -255,7 +261,7 @@ def test_polish_box_adds_a_missed_bound_and_drops_a_wrong_one():
     # Starts with x0 wrongly at its upper bound and x1 free, whose free optimum (2) is beyond
     # its upper bound.
     start = np.array([1.0, 0.0])
-    assert _compiled.polish_box(out, start, P, q, lower, upper, 1e-3, 1e-9, 1e-9)
+    assert _compiled.polish_box(out, start, P, q, *NO_ROWS[2], lower, upper, 1e-3, 1e-9, 1e-9)
     np.testing.assert_allclose(out, [0.5, 1.0], atol=1e-15)
 
 
@@ -263,7 +269,7 @@ def test_polish_box_fixes_a_variable_whose_bounds_are_equal():
     P, q = np.eye(3), np.array([1.0, -1.0, 0.3])
     lower, upper = np.array([-1.0, 0.2, -1.0]), np.array([1.0, 0.2, 1.0])
     out = np.empty(3)
-    assert _compiled.polish_box(out, np.array([-1.0, 0.2, -0.3]), P, q, lower, upper,
+    assert _compiled.polish_box(out, np.array([-1.0, 0.2, -0.3]), P, q, *NO_ROWS[3], lower, upper,
                                 1e-4, 1e-9, 1e-9)
     np.testing.assert_allclose(out, [-1.0, 0.2, -0.3], atol=1e-15)
 
@@ -272,7 +278,9 @@ def test_polish_box_refuses_a_free_block_that_is_not_positive_definite():
     P, q = np.diag([1.0, -1.0]), np.zeros(2)
     out = np.full(2, 7.0)
     inf = np.full(2, np.inf)
-    assert _compiled.polish_box(out, np.zeros(2), P, q, -inf, inf, 1e-4, 1e-9, 1e-9) is False
+    assert _compiled.polish_box(
+        out, np.zeros(2), P, q, *NO_ROWS[2], -inf, inf, 1e-4, 1e-9, 1e-9
+    ) is False
 
 
 @pytest.mark.parametrize(

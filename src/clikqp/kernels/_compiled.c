@@ -497,13 +497,111 @@ static int cholesky(double *m, Py_ssize_t k) {
     return 1;
 }
 
-/* The box-QP active-set rounds of polish_box, on scratch memory of n * n + 3 n doubles and
- * 2 n indices. Returns 1 with the certified point in xw, 0 if it cannot certify one. */
-static int box_rounds(const Array *x, const Array *P, const Array *q, const Array *lo,
-                      const Array *hi, double guess_tol, double feas_tol, double dual_tol,
-                      double *xw, double *m, double *r, double *y, int *side,
-                      Py_ssize_t *free_idx) {
-    Py_ssize_t n = x->rows, finite = 0;
+/* Solve the k x k system m z = r in place by Gaussian elimination with partial pivoting
+ * (m and r overwritten, z in r); 0 if a pivot vanishes. */
+static int lu_solve(double *m, double *r, Py_ssize_t k) {
+    for (Py_ssize_t j = 0; j < k; j++) {
+        Py_ssize_t pivot = j;
+        for (Py_ssize_t i = j + 1; i < k; i++)
+            if (fabs(m[i * k + j]) > fabs(m[pivot * k + j])) pivot = i;
+        if (!(fabs(m[pivot * k + j]) > 0.0)) return 0;
+        if (pivot != j) {
+            for (Py_ssize_t c = 0; c < k; c++) {
+                double t = m[j * k + c];
+                m[j * k + c] = m[pivot * k + c];
+                m[pivot * k + c] = t;
+            }
+            double t = r[j];
+            r[j] = r[pivot];
+            r[pivot] = t;
+        }
+        for (Py_ssize_t i = j + 1; i < k; i++) {
+            double f = m[i * k + j] / m[j * k + j];
+            if (f == 0.0) continue;
+            for (Py_ssize_t c = j; c < k; c++) m[i * k + c] -= f * m[j * k + c];
+            r[i] -= f * r[j];
+        }
+    }
+    for (Py_ssize_t i = k - 1; i >= 0; i--) {
+        double v = r[i];
+        for (Py_ssize_t c = i + 1; c < k; c++) v -= m[i * k + c] * r[c];
+        r[i] = v / m[i * k + i];
+    }
+    return 1;
+}
+
+/* A box QP with equality rows, min 1/2 x'Px + q'x s.t. A x = b, lo <= x <= hi, and the
+ * scratch memory of its polishing rounds. */
+typedef struct {
+    const Array *P, *q, *A, *b, *lo, *hi;
+    Py_ssize_t n, me;
+    double *xw, *m, *r, *sol; /* n; (n + me)^2; n + me; n + me */
+    int *side;                /* -1 at the lower bound, +1 at the upper one, 0 free */
+    Py_ssize_t *free_idx;
+} BoxQP;
+
+/* Solve the working set's equality-constrained QP for the free variables (into xw) and the
+ * equality rows' multipliers (sol[k ..]): by Cholesky of P_FF without rows, else by LU of
+ * the KKT matrix [P_FF A_F'; A_F 0]. Returns 0 if the system is singular in all but name. */
+static int solve_working_set(BoxQP *w, Py_ssize_t k) {
+    Py_ssize_t n = w->n, me = w->me, size = k + me;
+    double *m = w->m, *r = w->r, *sol = w->sol, scale = 0.0;
+    for (Py_ssize_t a = 0; a < size; a++) { /* right-hand side with the fixed part moved */
+        double v;
+        if (a < k) {
+            Py_ssize_t i = w->free_idx[a];
+            v = -EL(*w->q, i);
+            for (Py_ssize_t j = 0; j < n; j++)
+                if (w->side[j]) v -= AT(*w->P, i, j) * w->xw[j];
+        } else {
+            v = EL(*w->b, a - k);
+            for (Py_ssize_t j = 0; j < n; j++)
+                if (w->side[j]) v -= AT(*w->A, a - k, j) * w->xw[j];
+        }
+        r[a] = sol[a] = v;
+        if (fabs(v) > scale) scale = fabs(v);
+    }
+#define KKT(a, c)                                                                      \
+    ((a) < k ? ((c) < k ? AT(*w->P, w->free_idx[a], w->free_idx[c])                      \
+                        : AT(*w->A, (c) - k, w->free_idx[a]))                            \
+             : ((c) < k ? AT(*w->A, (a) - k, w->free_idx[c]) : 0.0))
+    for (Py_ssize_t a = 0; a < size; a++)
+        for (Py_ssize_t c = 0; c < size; c++) m[a * size + c] = KKT(a, c);
+    if (me == 0) {
+        if (!cholesky(m, k)) return 0;
+        for (Py_ssize_t a = 0; a < k; a++) { /* L z = r, then L' x = z */
+            double v = sol[a];
+            for (Py_ssize_t c = 0; c < a; c++) v -= m[a * k + c] * sol[c];
+            sol[a] = v / m[a * k + a];
+        }
+        for (Py_ssize_t a = k - 1; a >= 0; a--) {
+            double v = sol[a];
+            for (Py_ssize_t c = a + 1; c < k; c++) v -= m[c * k + a] * sol[c];
+            sol[a] = v / m[a * k + a];
+        }
+    } else if (!lu_solve(m, sol, size)) {
+        return 0;
+    }
+    double residual = 0.0; /* of the whole system, as in the general rounds */
+    for (Py_ssize_t a = 0; a < size; a++) {
+        double v = -r[a];
+        for (Py_ssize_t c = 0; c < size; c++) v += KKT(a, c) * sol[c];
+        if (fabs(v) > residual) residual = fabs(v);
+    }
+#undef KKT
+    if (!(residual <= 1e-9 * (1.0 + scale))) return 0;
+    for (Py_ssize_t a = 0; a < k; a++) w->xw[w->free_idx[a]] = sol[a];
+    return 1;
+}
+
+/* The active-set rounds of polish_box. Returns 1 with the certified point in xw, 0 if they
+ * cannot certify one. */
+static int box_rounds(BoxQP *w, const Array *x, double guess_tol, double feas_tol,
+                      double dual_tol) {
+    Py_ssize_t n = w->n, finite = 0;
+    const Array *lo = w->lo, *hi = w->hi;
+    int *side = w->side;
+    double *xw = w->xw;
     for (Py_ssize_t i = 0; i < n; i++) {
         double xi = EL(*x, i), l = EL(*lo, i), h = EL(*hi, i);
         finite += isfinite(l) + isfinite(h);
@@ -519,62 +617,34 @@ static int box_rounds(const Array *x, const Array *P, const Array *q, const Arra
             if (side[i])
                 xw[i] = side[i] < 0 ? EL(*lo, i) : EL(*hi, i);
             else
-                free_idx[k++] = i;
+                w->free_idx[k++] = i;
         }
-        if (k) {
-            double scale = 0.0;
-            for (Py_ssize_t a = 0; a < k; a++) {
-                Py_ssize_t i = free_idx[a];
-                double v = -EL(*q, i);
-                for (Py_ssize_t j = 0; j < n; j++)
-                    if (side[j]) v -= AT(*P, i, j) * xw[j];
-                r[a] = v;
-                if (fabs(v) > scale) scale = fabs(v);
-                for (Py_ssize_t b = 0; b < k; b++) m[a * k + b] = AT(*P, i, free_idx[b]);
-            }
-            if (!cholesky(m, k)) return 0;
-            for (Py_ssize_t a = 0; a < k; a++) { /* L z = r, then L^T y = z */
-                double v = r[a];
-                for (Py_ssize_t b = 0; b < a; b++) v -= m[a * k + b] * y[b];
-                y[a] = v / m[a * k + a];
-            }
-            for (Py_ssize_t a = k - 1; a >= 0; a--) {
-                double v = y[a];
-                for (Py_ssize_t b = a + 1; b < k; b++) v -= m[b * k + a] * y[b];
-                y[a] = v / m[a * k + a];
-            }
-            double residual = 0.0; /* of the free block's equations, as in the general rounds */
-            for (Py_ssize_t a = 0; a < k; a++) {
-                double v = -r[a];
-                for (Py_ssize_t b = 0; b < k; b++) v += AT(*P, free_idx[a], free_idx[b]) * y[b];
-                if (fabs(v) > residual) residual = fabs(v);
-            }
-            if (!(residual <= 1e-9 * (1.0 + scale))) return 0;
-            Py_ssize_t worst = -1;
-            int worst_side = 0;
-            double worst_violation = 0.0;
-            for (Py_ssize_t a = 0; a < k; a++) {
-                Py_ssize_t i = free_idx[a];
-                double xi = xw[i] = y[a], l = EL(*lo, i), h = EL(*hi, i);
-                double above = xi - h - feas_tol * (1.0 + fabs(h));
-                double below = l - xi - feas_tol * (1.0 + fabs(l));
-                if (isfinite(h) && above > worst_violation)
-                    worst = i, worst_side = 1, worst_violation = above;
-                if (isfinite(l) && below > worst_violation)
-                    worst = i, worst_side = -1, worst_violation = below;
-            }
-            if (worst >= 0) {
-                side[worst] = worst_side;
-                continue;
-            }
+        if (k + w->me && !solve_working_set(w, k)) return 0;
+        Py_ssize_t worst = -1;
+        int worst_side = 0;
+        double worst_violation = 0.0;
+        for (Py_ssize_t a = 0; a < k; a++) {
+            Py_ssize_t i = w->free_idx[a];
+            double xi = xw[i], l = EL(*lo, i), h = EL(*hi, i);
+            double above = xi - h - feas_tol * (1.0 + fabs(h));
+            double below = l - xi - feas_tol * (1.0 + fabs(l));
+            if (isfinite(h) && above > worst_violation)
+                worst = i, worst_side = 1, worst_violation = above;
+            if (isfinite(l) && below > worst_violation)
+                worst = i, worst_side = -1, worst_violation = below;
         }
-        if (k < n) {
+        if (worst >= 0) {
+            side[worst] = worst_side;
+            continue;
+        }
+        if (k < n) { /* multipliers of the fixed bounds: +-(P x + q + A' y)_i */
             Py_ssize_t weakest = -1;
             double lowest = INFINITY, largest = 0.0;
             for (Py_ssize_t i = 0; i < n; i++) {
                 if (!side[i]) continue;
-                double v = EL(*q, i);
-                for (Py_ssize_t j = 0; j < n; j++) v += AT(*P, i, j) * xw[j];
+                double v = EL(*w->q, i);
+                for (Py_ssize_t j = 0; j < n; j++) v += AT(*w->P, i, j) * xw[j];
+                for (Py_ssize_t e = 0; e < w->me; e++) v += AT(*w->A, e, i) * w->sol[k + e];
                 double multiplier = side[i] < 0 ? v : -v;
                 if (fabs(multiplier) > largest) largest = fabs(multiplier);
                 if (multiplier < lowest) lowest = multiplier, weakest = i;
@@ -590,47 +660,50 @@ static int box_rounds(const Array *x, const Array *P, const Array *q, const Arra
 }
 
 PyDoc_STRVAR(polish_box_doc,
-"polish_box(out, x, P, q, lower, upper, guess_tol, feas_tol, dual_tol) -> bool\n\n"
-"Polish an approximate minimiser x (n,) of 1/2 x'Px + q'x s.t. lower <= x <= upper (+-inf\n"
-"for no bound; P (n, n) SPD) to the exact optimum of its active set, certified by the KKT\n"
-"conditions: bounds within guess_tol (relative to 1 + |bound|) of x start the working set;\n"
-"each round solves the free variables exactly (Cholesky), then adds the most violated bound\n"
-"or drops the most negative multiplier. Return True with the optimum in out (n,), or False\n"
-"(out unspecified) when P's free block is not positive definite or no round certifies.");
+"polish_box(out, x, P, q, A, b, lower, upper, guess_tol, feas_tol, dual_tol) -> bool\n\n"
+"Polish an approximate minimiser x (n,) of 1/2 x'Px + q'x s.t. A x = b (A (me, n), me >= 0),\n"
+"lower <= x <= upper (+-inf for no bound; P (n, n) SPD) to the exact optimum of its active\n"
+"set, certified by the KKT conditions: bounds within guess_tol (relative to 1 + |bound|) of\n"
+"x start the working set; each round solves the free variables exactly (Cholesky of P's free\n"
+"block, or LU of the KKT matrix with rows), then adds the most violated bound or drops the\n"
+"most negative multiplier. Return True with the optimum in out (n,), or False (out\n"
+"unspecified) when the system is singular or not positive definite, or no round certifies.");
 
 static PyObject *k_polish_box(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    Array a[6];
+    Array a[8];
     double guess_tol, feas_tol, dual_tol;
-    if (check_nargs(nargs, 9, "polish_box") < 0 ||
-        get_double(args[6], &guess_tol, "guess_tol") < 0 ||
-        get_double(args[7], &feas_tol, "feas_tol") < 0 ||
-        get_double(args[8], &dual_tol, "dual_tol") < 0)
+    if (check_nargs(nargs, 11, "polish_box") < 0 ||
+        get_double(args[8], &guess_tol, "guess_tol") < 0 ||
+        get_double(args[9], &feas_tol, "feas_tol") < 0 ||
+        get_double(args[10], &dual_tol, "dual_tol") < 0)
         return NULL;
-    Py_ssize_t n = vector_length(args[1], "x");
-    if (n < 0) return NULL;
-    const Spec specs[6] = {{"out", n, 0, 1}, {"x", n, 0, 0},     {"P", n, n, 0},
-                           {"q", n, 0, 0},   {"lower", n, 0, 0}, {"upper", n, 0, 0}};
-    if (get_arrays(args, a, specs, 6) < 0) return NULL;
-    size_t doubles = (size_t)(n * n + 3 * n + 1), ints = (size_t)n + 1;
-    double *work = PyMem_Malloc(doubles * sizeof(double));
-    int *side = PyMem_Malloc(ints * sizeof(int));
-    Py_ssize_t *free_idx = PyMem_Malloc(ints * sizeof(Py_ssize_t));
+    Py_ssize_t n = vector_length(args[1], "x"), me = vector_length(args[5], "b");
+    if (n < 0 || me < 0) return NULL;
+    const Spec specs[8] = {{"out", n, 0, 1}, {"x", n, 0, 0}, {"P", n, n, 0},
+                           {"q", n, 0, 0},   {"A", me, n, 0}, {"b", me, 0, 0},
+                           {"lower", n, 0, 0}, {"upper", n, 0, 0}};
+    if (get_arrays(args, a, specs, 8) < 0) return NULL;
+    Py_ssize_t size = n + me;
+    double *work = PyMem_Malloc((size_t)(n + size * size + 2 * size + 1) * sizeof(double));
+    int *side = PyMem_Malloc((size_t)(n + 1) * sizeof(int));
+    Py_ssize_t *free_idx = PyMem_Malloc((size_t)(n + 1) * sizeof(Py_ssize_t));
     if (work == NULL || side == NULL || free_idx == NULL) {
         PyMem_Free(work);
         PyMem_Free(side);
         PyMem_Free(free_idx);
-        release(a, 6);
+        release(a, 8);
         return PyErr_NoMemory();
     }
-    double *xw = work, *m = xw + n, *r = m + n * n, *y = r + n;
-    int certified = box_rounds(&a[1], &a[2], &a[3], &a[4], &a[5], guess_tol, feas_tol,
-                               dual_tol, xw, m, r, y, side, free_idx);
+    BoxQP w = {&a[2], &a[3], &a[4], &a[5], &a[6], &a[7], n, me,
+               work, work + n, work + n + size * size, work + n + size * size + size,
+               side, free_idx};
+    int certified = box_rounds(&w, &a[1], guess_tol, feas_tol, dual_tol);
     if (certified)
-        for (Py_ssize_t i = 0; i < n; i++) EL(a[0], i) = xw[i];
+        for (Py_ssize_t i = 0; i < n; i++) EL(a[0], i) = w.xw[i];
     PyMem_Free(work);
     PyMem_Free(side);
     PyMem_Free(free_idx);
-    release(a, 6);
+    release(a, 8);
     return PyBool_FromLong(certified);
 }
 

@@ -152,17 +152,20 @@ def polish_box(
     x: np.ndarray,
     P: np.ndarray,
     q: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
     lower: np.ndarray,
     upper: np.ndarray,
     guess_tol: float,
     feas_tol: float,
     dual_tol: float,
 ) -> bool:
-    """Write the KKT-certified optimum of the box QP near x into out (n,) and return True, or
-    return False: clikqp.qp.kkt's general polishing rounds on lower <= x <= upper."""
+    """Write the KKT-certified optimum near x of the QP with equality rows A x = b (A (me, n))
+    and lower <= x <= upper into out (n,) and return True, or return False: clikqp.qp.kkt's
+    general polishing rounds."""
     from clikqp.qp.kkt import polish_rounds  # kkt calls this module: import at call time
 
-    box = (None, None, None, None, lower, upper)
+    box = (None, None, A if A.shape[0] else None, b if b.shape[0] else None, lower, upper)
     polished = polish_rounds(x, P, q, box, guess_tol, feas_tol, dual_tol)
     if polished is None:
         return False

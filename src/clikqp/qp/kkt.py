@@ -170,6 +170,18 @@ def kkt_residuals(
 UNCONVERGED_DUAL_TOL = 1e-12
 
 
+class _NoRows(dict):
+    """(0, n) arrays by n, made once: the compiled polish's A when there are no rows."""
+
+    def __missing__(self, n: int) -> Array:
+        self[n] = rows = np.empty((0, n))
+        return rows
+
+
+_NO_ROWS = _NoRows()
+_NO_VALUES = np.empty(0)
+
+
 def polish(
     x: Array,
     P: Array,
@@ -198,12 +210,16 @@ def polish(
     residual / lambda_min(P): with P = J'J + 1e-6 I that reached 1e-2.  This removes it.
     """
     n = x.shape[0]
-    if (G is None or G.shape[0] == 0) and (A is None or A.shape[0] == 0):
-        # Box bounds only: the same rounds on the free variables, one compiled call.
+    if G is None or G.shape[0] == 0:
+        # Box bounds and equality rows: the same rounds on the free variables, one compiled
+        # call.
         out = np.empty(n)
+        rows, values = (_NO_ROWS[n], _NO_VALUES) if A is None or b is None else (A, b)
         lower = np.full(n, -np.inf) if lb is None else lb
         upper = np.full(n, np.inf) if ub is None else ub
-        if kernels.polish_box(out, x, P, q, lower, upper, guess_tol, feas_tol, dual_tol):
+        if kernels.polish_box(
+            out, x, P, q, rows, values, lower, upper, guess_tol, feas_tol, dual_tol
+        ):
             return out
         # Not certified (P's free block not positive definite, or no round converged): the
         # general rounds, with their LU solve, get their chance.
