@@ -342,7 +342,8 @@ def breakdown_clikqp(case: Case, resolver_name: str, solver: str, warmup: int, s
 
     kin: Configuration.update; task: task.compute (includes traj: trajectory.evaluate, or
     .sample in older trees; calls = its calls per step);
-    bounds: BoxBounds.update; basis: HierarchicalQP._row_basis (SVD); solve: backend.solve;
+    bounds: BoxBounds.update; basis: HierarchicalQP._row_basis (rank test; SVD if deficient);
+    solve: backend.solve;
     call: the solver call inside it (native backends: their update + solve, _run; a qpsolvers
     backend: qpsolvers.solve_problem); assembly: resolver.velocity - task - solve
     (so it includes bounds and basis); integ: q += dt qdot; total: the instrumented step.
