@@ -90,24 +90,7 @@ class DaqpBackend(QPBackend):
         box = lb is not None or ub is not None
         if self._structure != (n, m_in, m_eq, box):
             self._allocate(n, m_in, m_eq, box)
-        bupper, blower, rows = self._bupper, self._blower, self._rows
-        n_box = n if box else 0
-        if box:  # clamp: daqp.Model returned NaN x with exitflag 1 for +-inf bounds (with rows)
-            if ub is None:
-                bupper[:n] = DAQP_INF
-            else:
-                np.minimum(ub, DAQP_INF, out=bupper[:n])
-            if lb is None:
-                blower[:n] = -DAQP_INF
-            else:
-                np.maximum(lb, -DAQP_INF, out=blower[:n])
-        if m_in:
-            bupper[n_box:n_box + m_in] = h
-            rows[:m_in] = G
-        if m_eq:
-            bupper[n_box + m_in:] = b
-            blower[n_box + m_in:] = b
-            rows[m_in:] = A
+        self._load(G, h, A, b, lb, ub)
 
         warm = self._model is not None
         try:
@@ -144,23 +127,46 @@ class DaqpBackend(QPBackend):
         if model is None or self._structure != (n, 0, m, True):
             return None
         if A is None:
-            flag = model.update(H=P, f=q, bupper=ub, blower=lb)
+            if model.update(H=P, f=q, bupper=ub, blower=lb) < 0:
+                return None
+            x, _, exitflag, _ = model.solve()
         else:
-            upper, lower, rows = self._bupper, self._blower, self._rows
-            np.minimum(ub, DAQP_INF, out=upper[:n])
-            np.maximum(lb, -DAQP_INF, out=lower[:n])
-            upper[n:] = b
-            lower[n:] = b
-            rows[...] = A  # daqp reads a C-ordered matrix; A may be any view
-            flag = model.update(H=P, f=q, A=rows, bupper=upper, blower=lower)
-        if flag < 0:
-            return None
-        x, _, exitflag, _ = model.solve()
+            self._load(None, None, A, b, lb, ub)
+            exitflag, x = self._run(P, q, warm=True)
         # Non-finite data shows in x (NaN and inf propagate through the solve): the general
         # path then checks the inputs and raises.
-        if exitflag != 1 or not kernels.clip_finite(x, lb, ub):
+        if exitflag != 1 or x is None or not kernels.clip_finite(x, lb, ub):
             return None
         return x
+
+    def _load(
+        self, G: Array | None, h: Array | None, A: Array | None, b: Array | None,
+        lb: Array | None, ub: Array | None,
+    ) -> None:
+        """Write the bounds and rows into the buffers: [box (n)] + [G rows] + [A rows].
+
+        Box bounds are clamped to +-1e30: daqp.Model returned NaN x with exitflag 1 for
+        +-inf bounds when there are rows.
+        """
+        bupper, blower, rows = self._bupper, self._blower, self._rows
+        n, m_in = rows.shape[1], 0 if G is None else G.shape[0]
+        n_box = bupper.shape[0] - rows.shape[0]
+        if n_box:
+            if ub is None:
+                bupper[:n] = DAQP_INF
+            else:
+                np.minimum(ub, DAQP_INF, out=bupper[:n])
+            if lb is None:
+                blower[:n] = -DAQP_INF
+            else:
+                np.maximum(lb, -DAQP_INF, out=blower[:n])
+        if G is not None:
+            bupper[n_box:n_box + m_in] = h
+            rows[:m_in] = G
+        if A is not None:
+            bupper[n_box + m_in:] = b
+            blower[n_box + m_in:] = b
+            rows[m_in:] = A  # daqp reads a C-ordered matrix; A may be any view
 
     def _run(self, P: Array, q: Array, warm: bool) -> tuple[int, Array | None]:
         """Return (exitflag, x) after an update of the live model (warm) or a fresh setup."""

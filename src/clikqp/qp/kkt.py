@@ -170,18 +170,6 @@ def kkt_residuals(
 UNCONVERGED_DUAL_TOL = 1e-12
 
 
-class _NoRows(dict):
-    """(0, n) arrays by n, made once: the compiled polish's A when there are no rows."""
-
-    def __missing__(self, n: int) -> Array:
-        self[n] = rows = np.empty((0, n))
-        return rows
-
-
-_NO_ROWS = _NoRows()
-_NO_VALUES = np.empty(0)
-
-
 def polish(
     x: Array,
     P: Array,
@@ -214,7 +202,7 @@ def polish(
         # Box bounds and equality rows: the same rounds on the free variables, one compiled
         # call.
         out = np.empty(n)
-        rows, values = (_NO_ROWS[n], _NO_VALUES) if A is None or b is None else (A, b)
+        rows, values = (np.empty((0, n)), np.empty(0)) if A is None or b is None else (A, b)
         lower = np.full(n, -np.inf) if lb is None else lb
         upper = np.full(n, np.inf) if ub is None else ub
         if kernels.polish_box(
