@@ -317,3 +317,16 @@ def test_a_failed_warm_solve_is_retried_from_a_fresh_solver(monkeypatch, solver)
     x = backend.solve(**shifted.args())
     np.testing.assert_allclose(x, reference_solve(shifted), atol=1e-12)
     assert calls == [True, False]
+
+
+def test_an_exception_in_daqps_warm_hot_path_is_a_solver_failure(monkeypatch) -> None:
+    backend = make_backend("daqp")
+    backend.solve(P3, Q3, **BOX)  # a live model: the next call takes the warm hot path
+
+    class BrokenModel:
+        def update(self, **kwargs):
+            raise _Boom("update failed")
+
+    monkeypatch.setattr(backend, "_model", BrokenModel())
+    with pytest.raises(SolverFailureError, match="daqp raised _Boom"):
+        backend.solve(P3, Q3, **BOX)

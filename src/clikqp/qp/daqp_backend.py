@@ -80,7 +80,10 @@ class DaqpBackend(QPBackend):
     ) -> Array:
         """Return the minimiser x (n,); raise InfeasibleQPError or SolverFailureError."""
         if G is None and lb is not None and ub is not None and self._model is not None:
-            x = self._solve_warm(P, q, A, b, lb, ub)
+            try:
+                x = self._solve_warm(P, q, A, b, lb, ub)
+            except Exception:  # the general path below reports it as a typed error
+                x = None
             if x is not None:
                 return x
         check_inputs(self.name, P, q, G, h, A, b, lb, ub)
