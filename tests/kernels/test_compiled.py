@@ -58,7 +58,10 @@ def test_log3_is_the_inverse_of_exp3_and_agrees_with_pinocchio(axis, angle):
     assert np.linalg.norm(out) == pytest.approx(angle, abs=1e-12)
     np.testing.assert_allclose(exp3(out), rotation, rtol=0.0, atol=1e-12)
     if angle < np.pi - 1e-6:  # at pi the sign of the axis is a free choice
-        np.testing.assert_allclose(out, log3(rotation), rtol=0.0, atol=1e-12)
+        # Near pi Pinocchio's own log loses digits (seen: 3e-12 at pi - 0.009), while ours is
+        # held to 1e-12 by the two checks above; compare to it within its conditioning.
+        tolerance = 1e-12 if angle < np.pi - 0.1 else 1e-9
+        np.testing.assert_allclose(out, log3(rotation), rtol=0.0, atol=tolerance)
 
 
 def test_log3_of_a_half_turn_is_pi_about_the_axis():
