@@ -12,6 +12,8 @@ from clikqp.errors import (
     StartOutsideLimitsError,
     StepError,
 )
+from clikqp.ik import solve_ik
+from clikqp.limits.base import Limit
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
 from clikqp.metrics import compute_metrics
@@ -19,7 +21,9 @@ from clikqp.models.dh import DHLink, ModifiedDHArm
 from clikqp.models.pinocchio_arm import PinocchioArm
 from clikqp.models.planar import PlanarArm
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
+from clikqp.objectives.base import Objective
 from clikqp.objectives.posture import PostureObjective, equilibrium_reference
+from clikqp.posture import PostureReference
 from clikqp.qp import available_solvers, make_backend
 from clikqp.resolvers.base import ObjectiveTerm
 from clikqp.resolvers.fallback import FallbackResolver
@@ -31,18 +35,21 @@ from clikqp.simulation import RunResult, simulate
 from clikqp.tasks.orientation import OrientationTask
 from clikqp.tasks.pose import PoseTask
 from clikqp.tasks.position import PositionTask
+from clikqp.tasks.base import Task
 from clikqp.tasks.posture import PostureTask
+from clikqp.tracking import Tracking
 from clikqp.trajectories import ClosedCurve, Trajectory
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ClikqpError", "ClosedCurve", "Configuration", "DHLink", "FallbackResolver",
-    "HierarchicalQP", "InfeasibleQPError", "LiegeoisObjective", "ModelInputError",
-    "ModifiedDHArm", "NonFiniteError", "ObjectiveTerm", "OrientationTask", "PNormObjective",
+    "HierarchicalQP", "InfeasibleQPError", "LiegeoisObjective", "Limit", "ModelInputError",
+    "ModifiedDHArm", "NonFiniteError", "Objective", "ObjectiveTerm", "OrientationTask", "PNormObjective",
     "PinocchioArm", "PlanarArm", "PoseTask", "PositionLimit", "PositionTask",
-    "PostureObjective", "PostureTask", "ProjectedGradient", "RunResult", "ScenarioError",
+    "PostureObjective", "PostureReference", "PostureTask", "ProjectedGradient", "RunResult", "ScenarioError",
     "SolverFailureError", "SolverNotAvailableError", "StartOutsideLimitsError", "StepError",
-    "Trajectory", "VelocityLimit", "WeightedQP", "available_solvers", "compute_metrics",
-    "equilibrium_reference", "load_scenario", "make_backend", "simulate",
+    "Task", "Tracking", "Trajectory", "VelocityLimit", "WeightedQP", "available_solvers",
+    "compute_metrics", "equilibrium_reference", "load_scenario", "make_backend", "simulate",
+    "solve_ik",
 ]

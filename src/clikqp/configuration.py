@@ -1,39 +1,138 @@
-"""A configuration q with its end-frame kinematics, computed once per step and cached."""
+"""A configuration q with the kinematics of the model's frames, computed once per step.
+
+Tasks, objectives and limits read frames from the configuration instead of calling the
+model, so a control step runs each frame's kinematics at most once whatever the stack. The
+end frame is computed eagerly at every update (every tracking task reads it); any other
+frame is computed the first time it is asked for after an update, then cached.
+"""
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 
+from clikqp import kernels
+from clikqp.errors import ModelInputError, NonFiniteError
 from clikqp.models.base import RobotModel
+
+Reference = Literal["world", "local"]
+
+
+class _Frame:
+    """One frame's kinematics: position (3,) m, rotation (3, 3), world-aligned Jacobian (6, nv)."""
+
+    __slots__ = ("jacobian", "position", "rotation", "version")
+
+    def __init__(self, nv: int) -> None:
+        self.position = np.empty(3)
+        self.rotation = np.empty((3, 3))
+        self.jacobian = np.empty((6, nv))
+        self.version = -1
 
 
 class Configuration:
-    """Joint vector q (rad) plus the end-frame pose and Jacobian, evaluated once per update.
+    """Joint vector q (rad) of a model plus the kinematics of its frames at q.
 
-    Tasks, objectives and limits read from this object instead of calling the model, so a
-    control step runs the kinematics exactly once whatever the task stack.
+    `q` is read-only (writing into it raises): change it with :meth:`update` or
+    :meth:`integrate`. It is a view of the configuration's own copy, so a caller's array is
+    never written and a `q` read earlier follows the configuration; take `q.copy()` to keep
+    a snapshot. `position`, `rotation` and `jacobian` are the end frame's.
     """
 
     def __init__(self, model: RobotModel, q: np.ndarray) -> None:
         self.model = model
-        n = model.nq
-        self.q = np.empty(n)
+        self._q = np.empty(model.nq)
+        self.q = self._q.view()
+        self.q.flags.writeable = False
         self.position = np.empty(3)
         self.rotation = np.empty((3, 3))
-        self.jacobian = np.empty((6, n))
-        self.update(model.check_configuration(q))
+        self.jacobian = np.empty((6, model.nv))
+        self._frames: dict[str, _Frame] = {}
+        self._version = 0
+        self.update(q)
 
     @property
     def nq(self) -> int:
-        """Return the number of joints n."""
+        """Return the number of joint coordinates."""
         return self.model.nq
 
+    @property
+    def nv(self) -> int:
+        """Return the number of velocity coordinates (the size of qdot)."""
+        return self.model.nv
+
     def update(self, q: np.ndarray) -> None:
-        """Set q (rad, shape (n,)) and recompute the cached kinematics in place."""
-        if q is not self.q:
-            self.q[:] = q
-        self.model.kinematics(self.q, self.position, self.rotation, self.jacobian)
+        """Set q (rad, shape (nq,)) and recompute the cached kinematics."""
+        if not (isinstance(q, np.ndarray) and q.shape == self._q.shape and q.dtype.kind == "f"
+                and np.isfinite(q).all()):
+            q = self.model.check_configuration(q)  # raises ModelInputError naming the problem
+        self._q[:] = q
+        self._refresh()
+
+    def integrate(self, qdot: np.ndarray, dt: float) -> None:
+        """Advance q by qdot (nv,) rad/s over dt s (explicit Euler) and update the kinematics."""
+        if not (isinstance(qdot, np.ndarray) and qdot.shape == (self.nv,)):
+            raise ModelInputError(
+                f"joint velocity qdot must have shape ({self.nv},), got {np.shape(qdot)}"
+            )
+        if not kernels.euler_step(self._q, qdot, dt):  # q += qdot dt unless not finite
+            raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
+        self._refresh()
+
+    def _refresh(self) -> None:
+        self._version += 1
+        self.model.kinematics(self._q, self.position, self.rotation, self.jacobian)
+
+    def _frame(self, frame: str | None) -> _Frame | None:
+        """Return the frame's cached kinematics, computed if stale; None for the end frame."""
+        name = self.model.end_frame if frame is None else frame
+        if name == self.model.end_frame:
+            return None
+        cached = self._frames.get(name)
+        if cached is None:
+            self.model.check_frame(name)
+            cached = self._frames[name] = _Frame(self.nv)
+        if cached.version != self._version:
+            self.model.frame_kinematics(
+                self._q, name, cached.position, cached.rotation, cached.jacobian
+            )
+            cached.version = self._version
+        return cached
+
+    def frame_position(self, frame: str | None = None) -> np.ndarray:
+        """Return the frame origin's world position (3,) m (end frame for None); do not modify."""
+        cached = self._frame(frame)
+        return self.position if cached is None else cached.position
+
+    def frame_rotation(self, frame: str | None = None) -> np.ndarray:
+        """Return the frame's rotation to the world (3, 3) (end frame for None); do not modify."""
+        cached = self._frame(frame)
+        return self.rotation if cached is None else cached.rotation
+
+    def frame_jacobian(self, frame: str | None = None, reference: Reference = "world") -> np.ndarray:
+        """Return the frame's Jacobian (6, nv): rows linear then angular velocity.
+
+        "world": both in world axes at the frame origin (Pinocchio's LOCAL_WORLD_ALIGNED; the
+        array is the cache, do not modify it). "local": in the frame's own axes (Pinocchio's
+        LOCAL, pink's and mink's frame Jacobian; a new array).
+        """
+        cached = self._frame(frame)
+        jacobian = self.jacobian if cached is None else cached.jacobian
+        if reference == "world":
+            return jacobian
+        if reference != "local":
+            raise ModelInputError(f"reference must be 'world' or 'local', got {reference!r}")
+        rotation = self.rotation if cached is None else cached.rotation
+        return np.vstack((rotation.T @ jacobian[:3], rotation.T @ jacobian[3:]))
+
+    def get_transform_frame_to_world(self, frame: str | None = None) -> np.ndarray:
+        """Return the frame's placement in the world as a homogeneous matrix (4, 4)."""
+        transform = np.eye(4)
+        transform[:3, :3] = self.frame_rotation(frame)
+        transform[:3, 3] = self.frame_position(frame)
+        return transform
 
     def copy(self) -> Configuration:
         """Return an independent configuration at the same q."""
-        return Configuration(self.model, self.q.copy())
+        return Configuration(self.model, self._q.copy())

@@ -71,37 +71,38 @@ def hard_limits(scenario: Scenario, spec: MethodSpec) -> list[Limit]:
 
 
 def build_resolver(
-    scenario: Scenario, spec: MethodSpec, solver: str, task: Task, fast: bool = True
+    scenario: Scenario, spec: MethodSpec, solver: str, tasks: Sequence[Task], fast: bool = True
 ) -> Resolver:
-    """Return the resolver a method row describes, tracking `task`, with the given solver.
+    """Return the resolver a method row describes, for the scenario's tasks, with a solver.
 
     With `on_failure` other than "raise" the resolver is wrapped in a FallbackResolver.
     """
-    resolver = _build_core(scenario, spec, solver, task, fast)
+    resolver = _build_core(scenario, spec, solver, tasks, fast)
     if spec.on_failure == "raise":
         return resolver
     fallback = None
     if spec.fallback_solver is not None:
-        fallback = _build_core(scenario, spec, spec.fallback_solver, task, fast)
+        fallback = _build_core(scenario, spec, spec.fallback_solver, tasks, fast)
     return FallbackResolver(resolver, fallback, mode=spec.on_failure)
 
 
 def _build_core(
-    scenario: Scenario, spec: MethodSpec, solver: str, task: Task, fast: bool
+    scenario: Scenario, spec: MethodSpec, solver: str, tasks: Sequence[Task], fast: bool
 ) -> Resolver:
     objectives = objective_terms(scenario, spec)
     posture = posture_terms(scenario, spec, objectives)
     if spec.resolver == "projected_gradient":
-        return ProjectedGradient([task], objectives + posture, damping=spec.damping)
+        return ProjectedGradient(tasks, objectives + posture, damping=spec.damping)
     limits = hard_limits(scenario, spec)
     relax = scenario.start_outside_limits == "recover"
     if spec.resolver == "weighted_qp":
         return WeightedQP(
-            [task], objectives + posture, limits, solver=solver,
+            tasks, objectives + posture, limits, solver=solver,
             regularization=spec.regularization, fast=fast, relax_bounds=relax,
         )
     named: dict[str, Sequence[Task | ObjectiveTerm]] = {
-        "task": [task], "objective": objectives, "posture": posture,
+        "task": list(tasks), "objective": objectives, "posture": posture,
+        **{name: [task] for name, task in zip(scenario.task_names, tasks, strict=True)},
     }
     levels = spec.levels or (("task",), ("objective", "posture"))
     built = []
@@ -118,10 +119,10 @@ def run_method(
     scenario: Scenario, spec: MethodSpec, solver: str, fast: bool = True
 ) -> tuple[RunResult, dict]:
     """Return the run and its metrics for one method row and solver on the scenario."""
-    task = scenario.make_task()
-    resolver = build_resolver(scenario, spec, solver, task, fast=fast)
+    tasks, trackings = scenario.make_tasks()
+    resolver = build_resolver(scenario, spec, solver, tasks, fast=fast)
     run = simulate(
-        scenario.model, resolver, scenario.q0, task, scenario.duration, scenario.dt,
+        scenario.model, resolver, scenario.q0, trackings, scenario.duration, scenario.dt,
         allow_start_outside_limits=scenario.start_outside_limits == "recover",
     )
     metrics: dict[str, Any] = {"method": spec.name, "resolver": spec.resolver, "solver": solver}

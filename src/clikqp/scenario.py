@@ -20,6 +20,7 @@ from clikqp.models.base import RobotModel
 from clikqp.qp import available_solvers
 from clikqp.simulation import MAX_STEPS, check_start
 from clikqp.tasks.base import Task
+from clikqp.tracking import Tracking
 from clikqp.trajectories import ClosedCurve, Trajectory
 
 if sys.version_info >= (3, 11):
@@ -66,8 +67,8 @@ class Scenario:
     description: str
     model: RobotModel
     q0: np.ndarray  # rad
-    trajectory: Trajectory
-    task_spec: dict[str, Any]
+    trajectory: Trajectory  # the primary (first) task's
+    task_specs: list[dict[str, Any]]
     dt: float
     duration: float
     methods: list[MethodSpec]
@@ -75,9 +76,32 @@ class Scenario:
     start_outside_limits: str = "reject"
     raw: dict[str, Any] = field(default_factory=dict)
 
-    def make_task(self) -> Task:
-        """Return a fresh primary task of this scenario."""
-        return _make_task(self)
+    @property
+    def task_spec(self) -> dict[str, Any]:
+        """Return the primary (first) task's fields."""
+        return self.task_specs[0]
+
+    @property
+    def task_names(self) -> tuple[str, ...]:
+        """Return the tasks' names, in the file's order."""
+        return tuple(spec["name"] for spec in self.task_specs)
+
+    def make_tasks(self) -> tuple[list[Task], list[Tracking]]:
+        """Return fresh tasks of this scenario and the trackings that feed them.
+
+        The first task follows `[trajectory]`, the others their own `trajectory` table if
+        they have one; a task without one holds the target it has at the start.
+        """
+        start = Configuration(self.model, self.q0)
+        tasks, trackings = [], []
+        for spec in self.task_specs:
+            task = _make_task(spec)
+            task.set_target_from_configuration(start)
+            tasks.append(task)
+            trajectory = spec.get("trajectory_object")
+            if trajectory is not None:
+                trackings.append(Tracking(task, trajectory))
+        return tasks, trackings
 
 
 class _Reader:
@@ -215,10 +239,21 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
         raise start.fail("q", str(exc)) from exc
     if outside_mode == "reject":
         check_start(model, q0, where=f"{path}: field '{start.field('q')}'")
+    task_specs = _read_tasks(root, model)
+    primary_frame = task_specs[0]["frame"]
     trajectory = _wrap_model_errors(
-        root, "trajectory", lambda: _make_trajectory(root.table_("trajectory"), start_config)
+        root, "trajectory",
+        lambda: _make_trajectory(root.table_("trajectory"), start_config, primary_frame),
     )
-    task_spec = _read_task(root.table_("task"))
+    task_specs[0]["trajectory_object"] = trajectory
+    for spec in task_specs[1:]:
+        reader = spec.pop("trajectory_reader", None)
+        if reader is not None:
+            frame = spec["frame"]
+            spec["trajectory_object"] = _wrap_model_errors(
+                root, f"{spec['field']}.trajectory",
+                lambda r=reader, f=frame: _make_trajectory(r, start_config, f),
+            )
 
     solvers = _read_solvers(root, "solvers", ("daqp",))
     methods_raw = root.get("methods", list, what="a list of [[methods]] tables")
@@ -228,8 +263,10 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
     for key in defaults.table:
         if key not in _METHOD_FIELDS or key == "name":
             raise defaults.fail(key, "unknown method field")
+    task_names = tuple(spec["name"] for spec in task_specs)
     methods = [
-        _read_method(path, entry, i, defaults.table, scale) for i, entry in enumerate(methods_raw)
+        _read_method(path, entry, i, defaults.table, scale, task_names)
+        for i, entry in enumerate(methods_raw)
     ]
     installed = available_solvers()
     for i, method in enumerate(methods):
@@ -248,10 +285,11 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
     root.check_unknown()
     scenario = Scenario(
         path=path, name=name, description=description, model=model, q0=q0,
-        trajectory=trajectory, task_spec=task_spec, dt=dt, duration=duration,
+        trajectory=trajectory, task_specs=task_specs, dt=dt, duration=duration,
         methods=methods, solvers=solvers, start_outside_limits=outside_mode, raw=data,
     )
-    _wrap_model_errors(root, "task", scenario.make_task)
+    for spec in task_specs:
+        _wrap_model_errors(root, spec["field"], lambda spec=spec: _make_task(spec))
     return scenario
 
 
@@ -342,7 +380,7 @@ def _read_limits(
     return lower, upper, velocity
 
 
-def _make_trajectory(table: _Reader, start: Configuration) -> Trajectory:
+def _make_trajectory(table: _Reader, start: Configuration, frame: str | None) -> Trajectory:
     table.choice("type", ("closed_curve",))
     relative = table.get("relative_to_start", bool, False)
     center = table.vector("center", 3)
@@ -357,10 +395,10 @@ def _make_trajectory(table: _Reader, start: Configuration) -> Trajectory:
         harmonics[key] = rows
     curve = ClosedCurve(
         period=table.number("period", positive=True),
-        center=center + start.position if relative else center,
+        center=center + start.frame_position(frame) if relative else center,
         cos=harmonics["cos"],
         sin=harmonics["sin"],
-        rotation=start.rotation.copy() if relative else None,
+        rotation=start.frame_rotation(frame).copy() if relative else None,
         rotation_axis=table.vector("rotation_axis", 3, default=[0.0, 0.0, 1.0]),
         rotation_amplitude=table.number("rotation_amplitude", 0.0) * table.angle_scale,
     )
@@ -368,39 +406,80 @@ def _make_trajectory(table: _Reader, start: Configuration) -> Trajectory:
     return curve
 
 
-def _read_task(table: _Reader) -> dict[str, Any]:
-    spec: dict[str, Any] = {"type": table.choice("type", TASK_TYPES)}
+def _read_tasks(root: _Reader, model: RobotModel) -> list[dict[str, Any]]:
+    """Return the task fields of `[[tasks]]` (or of the single `[task]` table), checked."""
+    if root.has("tasks"):
+        if root.has("task"):
+            raise root.fail("task", "give either [task] or [[tasks]], not both")
+        entries = root.get("tasks", list, what="a list of [[tasks]] tables")
+        if not entries:
+            raise root.fail("tasks", "must list at least one task")
+        specs = []
+        for i, entry in enumerate(entries):
+            if not isinstance(entry, dict):
+                raise root.fail(f"tasks[{i}]", "expected a table", entry)
+            reader = _Reader(root.path, entry, f"tasks[{i}].", root.angle_scale)
+            specs.append(_read_task(reader, model, f"tasks[{i}]", f"task{i + 1}", i > 0))
+    else:
+        specs = [_read_task(root.table_("task"), model, "task", "task1", False)]
+    names = [spec["name"] for spec in specs]
+    if len(set(names)) != len(names):
+        raise root.fail("tasks", "task names must be unique", names)
+    reserved = {"task", "objective", "posture"} & set(names)
+    if reserved:
+        raise root.fail("tasks", f"task names {sorted(reserved)} are reserved level names")
+    return specs
+
+
+def _read_task(
+    table: _Reader, model: RobotModel, field: str, default_name: str, own_trajectory: bool
+) -> dict[str, Any]:
+    spec: dict[str, Any] = {"type": table.choice("type", TASK_TYPES), "field": field}
+    spec["name"] = table.get("name", str, default_name)
+    frame = table.get("frame", str, None)
+    try:
+        spec["frame"] = None if frame is None else model.check_frame(frame)
+    except ModelInputError as exc:
+        raise table.fail("frame", str(exc), frame) from exc
     if spec["type"] == "position":
         axes = table.get("axes", list, ["x", "y", "z"])
         if not axes or any(a not in ("x", "y", "z") for a in axes) or len(set(axes)) != len(axes):
             raise table.fail("axes", "expected a non-empty subset of [\"x\", \"y\", \"z\"]", axes)
         spec["axes"] = tuple(axes)
     spec["gain"] = table.number("gain", positive=True)
+    spec["weight"] = table.number("weight", 1.0, nonneg=True)
     if spec["type"] != "position":
         spec["orientation_gain"] = table.number("orientation_gain", spec["gain"], positive=True)
         spec["orientation_error"] = table.choice("orientation_error", ("log", "euler"), "log")
     if spec["type"] == "pose":
-        spec["orientation_weight"] = table.number("orientation_weight", 1.0, positive=True)
+        spec["position_cost"] = table.number("position_cost", 1.0, nonneg=True)
+        # orientation_weight is the older name of orientation_cost.
+        old = table.number("orientation_weight", None, positive=True)
+        spec["orientation_cost"] = table.number(
+            "orientation_cost", 1.0 if old is None else old, nonneg=True
+        )
+    if own_trajectory and table.has("trajectory"):
+        spec["trajectory_reader"] = table.table_("trajectory")
     table.check_unknown()
     return spec
 
 
-def _make_task(scenario: Scenario) -> Task:
+def _make_task(spec: dict[str, Any]) -> Task:
     from clikqp.tasks.orientation import OrientationTask
     from clikqp.tasks.pose import PoseTask
     from clikqp.tasks.position import PositionTask
 
-    spec = scenario.task_spec
     if spec["type"] == "position":
-        return PositionTask(scenario.trajectory, spec["axes"], gain=spec["gain"])
+        return PositionTask(spec["frame"], spec["axes"], gain=spec["gain"], weight=spec["weight"])
     if spec["type"] == "orientation":
         return OrientationTask(
-            scenario.trajectory, gain=spec["orientation_gain"], error=spec["orientation_error"]
+            spec["frame"], gain=spec["orientation_gain"], weight=spec["weight"],
+            error=spec["orientation_error"],
         )
     return PoseTask(
-        scenario.trajectory, position_gain=spec["gain"],
-        orientation_gain=spec["orientation_gain"],
-        orientation_weight=spec["orientation_weight"], error=spec["orientation_error"],
+        spec["frame"], position_gain=spec["gain"], orientation_gain=spec["orientation_gain"],
+        weight=spec["weight"], position_cost=spec["position_cost"],
+        orientation_cost=spec["orientation_cost"], error=spec["orientation_error"],
     )
 
 
@@ -419,7 +498,12 @@ _METHOD_FIELDS = {
 
 
 def _read_method(
-    path: Path, entry: object, index: int, defaults: dict[str, Any], scale: float
+    path: Path,
+    entry: object,
+    index: int,
+    defaults: dict[str, Any],
+    scale: float,
+    task_names: tuple[str, ...] = (),
 ) -> MethodSpec:
     prefix = f"methods[{index}]."
     if not isinstance(entry, dict):
@@ -454,7 +538,7 @@ def _read_method(
     spec.regularization = m.number("regularization", 1e-6, positive=True)
     spec.posture_gain = m.number("posture_gain", 0.0, nonneg=True)
     levels = m.get("levels", list, [], "a list of levels, each a list of names")
-    allowed = {"task", "objective", "posture"}
+    allowed = {"task", "objective", "posture", *task_names}
     for i, level in enumerate(levels):
         if not isinstance(level, list) or not level or any(
             not isinstance(x, str) or x not in allowed for x in level

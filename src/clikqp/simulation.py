@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError, NonFiniteError, StartOutsideLimitsError, StepError
 from clikqp.models.base import RobotModel
 from clikqp.resolvers.base import Resolver
-from clikqp.tasks.base import Task
+from clikqp.tracking import Tracking, as_trackings
 
 # A run stores every sample: past this many steps it would not fit in memory.
 MAX_STEPS = 10**8
@@ -25,7 +25,7 @@ class RunResult:
     t: np.ndarray  # (N+1,) s
     q: np.ndarray  # (N+1, n) rad
     position: np.ndarray  # (N+1, 3) m, end-frame position
-    desired_position: np.ndarray  # (N+1, 3) m, the primary task's trajectory
+    desired_position: np.ndarray  # (N+1, 3) m, the primary tracking's trajectory
     position_error: np.ndarray  # (N+1,) m, on the primary task's axes (NaN if it has none)
     orientation_error: np.ndarray  # (N+1,) rad (NaN if the task has no orientation)
     step_time: np.ndarray  # (N,) s, wall time of each full step
@@ -52,16 +52,22 @@ def simulate(
     model: RobotModel,
     resolver: Resolver,
     q0: np.ndarray,
-    primary: Task,
+    tracking: Tracking | Sequence[Tracking],
     duration: float,
     dt: float,
     allow_start_outside_limits: bool = False,
 ) -> RunResult:
-    """Return the time series of tracking `primary` (and the resolver's other tasks) from q0.
+    """Return the time series of following each tracking's trajectory with its task from q0.
 
-    A start outside the joint limits raises StartOutsideLimitsError unless allowed (then the
-    resolver's objectives or relaxed bounds are expected to bring it back).
+    At every step each tracking sets its task's target and feed-forward velocity, then the
+    resolver (which holds those tasks and any others) gives qdot. The first tracking is the
+    primary: its frame and error are what the run records. A start outside the joint limits
+    raises StartOutsideLimitsError unless allowed (then the resolver's objectives or relaxed
+    bounds are expected to bring it back).
     """
+    trackings = as_trackings(tracking)
+    primary = trackings[0]
+    frame = primary.task.frame
     q0 = model.check_configuration(q0)
     if not allow_start_outside_limits:
         check_start(model, q0)
@@ -79,34 +85,38 @@ def simulate(
     position = np.empty((steps + 1, 3))
     rotation = np.empty((steps + 1, 3, 3))
     step_time = np.empty(steps)
-    trajectory = getattr(primary, "trajectory", None)
+    trajectory = primary.trajectory
     resolver.reset()
     clock = time.perf_counter
-    qk = config.q  # integrated in place: Configuration.update then skips the copy
+    frame_position = config.frame_position
+    frame_rotation = config.frame_rotation
     for k in range(steps + 1):
         # Only copies in the loop: the errors are evaluated for all samples after the run.
         q[k] = config.q
-        position[k] = config.position
-        rotation[k] = config.rotation
+        position[k] = frame_position(frame)
+        rotation[k] = frame_rotation(frame)
         if k == steps:
             break
         start = clock()
         try:
+            for item in trackings:
+                item.update(t[k])
             qdot = resolver.velocity(config, t[k], dt)
         except StepError as exc:
             raise exc.at(k, float(t[k])) from exc
-        if not kernels.euler_step(qk, qdot, dt):  # q += qdot dt unless qdot is not finite
+        try:
+            config.integrate(qdot, dt)  # leaves q unchanged if qdot is not finite
+        except NonFiniteError as exc:
             raise NonFiniteError(
                 f"resolver '{resolver.name}' returned a non-finite velocity {qdot.tolist()}"
-            ).at(k, float(t[k]))
-        config.update(qk)
+            ).at(k, float(t[k])) from exc
         step_time[k] = clock() - start
-    position_error, orientation_error = primary.error_norms_many(t, position, rotation)
-    desired = (
-        trajectory.evaluate_many(t)[0] if trajectory is not None
-        else np.full((steps + 1, 3), np.nan)
+    desired_positions, desired_rotations = primary.desired_many(t)
+    position_error, orientation_error = primary.task.error_norms_many(
+        (desired_positions, desired_rotations), position, rotation
     )
-    if trajectory is not None and not np.isfinite(desired).all():
+    desired = desired_positions
+    if not np.isfinite(desired).all():
         # A target that turns non-finite after the last solved step would go unnoticed.
         k = int(np.flatnonzero(~np.isfinite(desired).all(axis=1))[0])
         raise NonFiniteError(
@@ -124,6 +134,6 @@ def simulate(
         upper=model.upper.copy(),
         joint_names=model.joint_names,
         dt=dt,
-        period=getattr(trajectory, "period", None),
+        period=trajectory.period,
         events=[{"step": round(e["time"] / dt), **e} for e in resolver.events],
     )

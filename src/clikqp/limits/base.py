@@ -1,8 +1,13 @@
-"""The limit interface: hard box bounds on the joint velocity for one step."""
+"""The limit interface: hard constraints on the joint velocity for one step.
+
+A limit gives a joint box lower <= qdot <= upper (`write`, the fast path every solver takes
+as bounds), general inequality rows G qdot <= h (`inequalities`), or both. Resolvers
+intersect the boxes of all their limits and stack the rows.
+"""
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from abc import ABC
 
 import numpy as np
 
@@ -11,20 +16,32 @@ from clikqp.configuration import Configuration
 
 
 class Limit(ABC):
-    """A hard bound lower <= qdot <= upper (rad/s), intersected with the other limits.
+    """A hard bound on qdot (rad/s) for the step of length dt from a configuration.
 
-    Bounds travel as one (2, n) array, row 0 the lower and row 1 the upper bound, so that a
-    limit updates both sides in one array operation.
+    Boxes travel as one (2, nv) array, row 0 the lower and row 1 the upper bound, so that a
+    limit updates both sides in one array operation. A limit with a box sets `has_box`; one
+    with rows overrides `inequalities`.
     """
 
     name: str
+    has_box: bool = True
 
-    @abstractmethod
     def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
-        """Overwrite bounds (2, n) with this limit's (lower, upper) velocity bounds, rad/s."""
+        """Overwrite bounds (2, nv) with this limit's (lower, upper) velocity bounds, rad/s."""
+        bounds[0].fill(-np.inf)
+        bounds[1].fill(np.inf)
 
     def intersect(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
-        """Tighten bounds (2, n) in place with this limit's velocity bounds."""
+        """Tighten bounds (2, nv) in place with this limit's velocity bounds."""
         own = np.empty_like(bounds)
         self.write(config, dt, own)
         kernels.clamp_bounds(bounds, own)
+
+    def inequalities(
+        self, config: Configuration, dt: float
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Return rows (G (r, nv), h (r,)) with G qdot <= h, or None when none is active."""
+        return None
+
+    def check_model(self, nv: int) -> None:  # noqa: B027 - limits without sizes need not check
+        """Raise ModelInputError if the limit was built for a model of another size."""

@@ -1,4 +1,4 @@
-"""The robot-model interface every resolver sees: joint limits and end-frame kinematics."""
+"""The robot-model interface every resolver sees: joint limits and the kinematics of its frames."""
 
 from __future__ import annotations
 
@@ -14,11 +14,12 @@ Vector = Sequence[float] | np.ndarray
 
 
 class RobotModel(ABC):
-    """A serial arm with n joints and one end frame.
+    """A serial arm with n joints, named frames and one default end frame.
 
-    Subclasses fill preallocated arrays in :meth:`kinematics`; the Jacobian is expressed in
-    the world frame at the end-frame origin (rows: linear x, y, z, then angular x, y, z), the
-    convention Pinocchio calls LOCAL_WORLD_ALIGNED.
+    Subclasses fill preallocated arrays in :meth:`kinematics` (the end frame, the hot path)
+    and :meth:`frame_kinematics` (any frame). Jacobians are expressed in the world frame at
+    the frame's origin (rows: linear x, y, z, then angular x, y, z), the convention Pinocchio
+    calls LOCAL_WORLD_ALIGNED.
     """
 
     name: str
@@ -26,6 +27,7 @@ class RobotModel(ABC):
     lower: np.ndarray
     upper: np.ndarray
     velocity_limit: np.ndarray
+    end_frame: str
 
     def _set_limits(
         self,
@@ -52,6 +54,39 @@ class RobotModel(ABC):
     def nq(self) -> int:
         """Return the number of joints n."""
         return len(self.joint_names)
+
+    @property
+    def nv(self) -> int:
+        """Return the number of velocity coordinates (n for arms of 1-DoF joints)."""
+        return self.nq
+
+    @property
+    @abstractmethod
+    def frame_names(self) -> tuple[str, ...]:
+        """Return the names of every frame :meth:`frame_kinematics` knows."""
+
+    def check_frame(self, frame: str | None) -> str:
+        """Return the frame's name (the end frame for None) or raise ModelInputError."""
+        if frame is None:
+            return self.end_frame
+        if not isinstance(frame, str) or frame not in self.frame_names:
+            names = self.frame_names
+            shown = ", ".join(names if len(names) <= 12 else (*names[:4], "...", *names[-6:]))
+            raise ModelInputError(
+                f"unknown frame {frame!r} in model {self.name!r}; its frames: {shown}"
+            )
+        return frame
+
+    @abstractmethod
+    def frame_kinematics(
+        self,
+        q: np.ndarray,
+        frame: str,
+        position: np.ndarray,
+        rotation: np.ndarray,
+        jacobian: np.ndarray,
+    ) -> None:
+        """Fill a frame's position (3,) m, rotation (3, 3) and world-aligned Jacobian (6, nv)."""
 
     @property
     def middle(self) -> np.ndarray:

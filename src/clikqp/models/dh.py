@@ -23,7 +23,74 @@ class DHLink:
     prismatic: bool = False
 
 
-class ModifiedDHArm(RobotModel):
+class DHTableArm(RobotModel):
+    """An arm whose kinematics is a modified-DH table (n, 5) and a tool offset (3,).
+
+    Its frames: "base" (the world), "link1" ... "linkN" (frame i sits on joint i's axis and
+    moves with link i) and "tool" (the end frame: the last link's frame moved by the tool
+    offset). Link i spans from the origin of "link<i>" to that of the next frame.
+    """
+
+    table: np.ndarray
+    tool: np.ndarray
+    end_frame = "tool"
+
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """Return ("base", "link1", ..., "linkN", "tool")."""
+        return ("base", *(f"link{i + 1}" for i in range(self.nq)), "tool")
+
+    def kinematics(
+        self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray, jacobian: np.ndarray
+    ) -> None:
+        """Fill the tool-tip position (3,) m, rotation (3, 3) and Jacobian (6, n) at q."""
+        kernels.dh_kinematics(position, rotation, jacobian, q, self.table, self.tool)
+
+    def frame_kinematics(
+        self,
+        q: np.ndarray,
+        frame: str,
+        position: np.ndarray,
+        rotation: np.ndarray,
+        jacobian: np.ndarray,
+    ) -> None:
+        """Fill a frame's position (3,) m, rotation (3, 3) and world-aligned Jacobian (6, n)."""
+        if frame == "tool":
+            self.kinematics(q, position, rotation, jacobian)
+            return
+        index = self.frame_names.index(self.check_frame(frame))  # 0 = base, i = link i
+        placements = self.link_placements(q)
+        position[...] = placements[index, :3, 3]
+        rotation[...] = placements[index, :3, :3]
+        jacobian[...] = 0.0
+        moving = slice(0, index)  # joints 1..index move frame `index`
+        axes, origins = placements[1 : index + 1, :3, 2], placements[1 : index + 1, :3, 3]
+        prismatic = self.table[moving, 4] != 0.0
+        linear = np.cross(axes, position - origins)
+        jacobian[:3, moving] = np.where(prismatic, axes.T, linear.T)
+        jacobian[3:, moving] = np.where(prismatic, 0.0, axes.T)
+
+    def link_placements(self, q: np.ndarray) -> np.ndarray:
+        """Return the homogeneous transforms (n + 1, 4, 4) of "base", "link1" ... "linkN"."""
+        table = self.table
+        prismatic = table[:, 4] != 0.0
+        theta = table[:, 3] + np.where(prismatic, 0.0, q)
+        d = table[:, 2] + np.where(prismatic, q, 0.0)
+        ca, sa = np.cos(table[:, 0]), np.sin(table[:, 0])
+        ct, st = np.cos(theta), np.sin(theta)
+        links = np.zeros((q.size, 4, 4))
+        links[:, 0] = np.stack((ct, -st, np.zeros_like(ct), table[:, 1]), axis=1)
+        links[:, 1] = np.stack((st * ca, ct * ca, -sa, -sa * d), axis=1)
+        links[:, 2] = np.stack((st * sa, ct * sa, ca, ca * d), axis=1)
+        links[:, 3, 3] = 1.0
+        placements = np.empty((q.size + 1, 4, 4))
+        placements[0] = np.eye(4)
+        for i in range(q.size):
+            placements[i + 1] = placements[i] @ links[i]
+        return placements
+
+
+class ModifiedDHArm(DHTableArm):
     """T_{i-1,i} = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i) TransZ(d_i), then the tool."""
 
     def __init__(
@@ -48,9 +115,3 @@ class ModifiedDHArm(RobotModel):
             [[link.alpha, link.a, link.d, link.theta_offset, float(link.prismatic)]
              for link in self.links]
         )
-
-    def kinematics(
-        self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray, jacobian: np.ndarray
-    ) -> None:
-        """Fill the tool-tip position (3,) m, rotation (3, 3) and Jacobian (6, n) at q."""
-        kernels.dh_kinematics(position, rotation, jacobian, q, self.table, self.tool)

@@ -45,6 +45,10 @@ class PinocchioArm(RobotModel):
         velocity[velocity <= 0.0] = np.inf
         self._set_limits(names, lower.tolist(), upper.tolist(), velocity.tolist())
         self._single_joint = self.nq == 1
+        self._frame_ids = {
+            str(f.name): _frame_id(model, str(f.name)) for f in model.frames
+        }
+        self._frames_q = np.full(self.nq, np.nan)  # q of the last all-frames kinematics
         self._translation: np.ndarray | None = None
         self._rotation: np.ndarray | None = None
         self._bind_placement_views()
@@ -60,6 +64,7 @@ class PinocchioArm(RobotModel):
         """Restore from :meth:`__getstate__` with a fresh Data (copies never share one)."""
         self.__dict__.update(state)
         self._data = self._model.createData()
+        self._frames_q = np.full(self.nq, np.nan)
         self._bind_placement_views()
 
     def _bind_placement_views(self) -> None:
@@ -102,6 +107,39 @@ class PinocchioArm(RobotModel):
             placement = pin.updateFramePlacement(self._model, self._data, self.frame_id)
             position[...] = placement.translation
             rotation[...] = placement.rotation
+
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """Return the name of every frame of the model (links, joints, fixed frames)."""
+        return tuple(self._frame_ids)
+
+    def frame_kinematics(
+        self,
+        q: np.ndarray,
+        frame: str,
+        position: np.ndarray,
+        rotation: np.ndarray,
+        jacobian: np.ndarray,
+    ) -> None:
+        """Fill a frame's position (3,) m, rotation (3, 3) and world-aligned Jacobian (6, n).
+
+        The joint Jacobians and frame placements are computed once per q for all frames.
+        """
+        frame_id = self._frame_ids.get(frame)
+        if frame_id is None:
+            self.check_frame(frame)  # raises, naming the frames
+            return
+        if not np.array_equal(q, self._frames_q):
+            pin.computeJointJacobians(self._model, self._data, q)
+            pin.updateFramePlacements(self._model, self._data)
+            self._frames_q[:] = q
+        frame_jacobian = pin.getFrameJacobian(
+            self._model, self._data, frame_id, _LOCAL_WORLD_ALIGNED
+        )
+        jacobian[...] = frame_jacobian.reshape(6, self.nv)
+        placement = self._data.oMf[frame_id]
+        position[...] = placement.translation
+        rotation[...] = placement.rotation
 
     def _views_follow_kinematics(self, translation: np.ndarray, rotation: np.ndarray) -> bool:
         """Return whether the cached placement views track computeFrameJacobian (bindings)."""

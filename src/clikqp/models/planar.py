@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from clikqp import kernels
 from clikqp.errors import ModelInputError
-from clikqp.models.base import RobotModel, Vector
+from clikqp.models.base import Vector
+from clikqp.models.dh import DHTableArm
 
 
-class PlanarArm(RobotModel):
-    """n revolute joints about the world z axis, links of the given lengths (m) along x."""
+class PlanarArm(DHTableArm):
+    """n revolute joints about the world z axis, links of the given lengths (m) along x.
+
+    Frames as for every DH-table arm: "base", "link1" ... "linkN" (joint i's centre), "tool".
+    """
 
     def __init__(
         self,
@@ -34,9 +37,3 @@ class PlanarArm(RobotModel):
         self.table = np.zeros((n, 5))
         self.table[1:, 1] = lengths[:-1]
         self.tool = np.array((lengths[-1], 0.0, 0.0))
-
-    def kinematics(
-        self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray, jacobian: np.ndarray
-    ) -> None:
-        """Fill the tip position (3,) m, rotation about z (3, 3) and Jacobian (6, n) at q."""
-        kernels.dh_kinematics(position, rotation, jacobian, q, self.table, self.tool)

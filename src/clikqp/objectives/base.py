@@ -1,16 +1,22 @@
-"""The objective interface: a scalar function of the joints to optimise in the redundancy."""
+"""The objective interface: a scalar criterion to optimise in the redundancy.
+
+Resolvers read an objective through the configuration (`compute_value`, `compute_gradient`,
+`compute_hessian`), so a criterion may use any frame's kinematics (manipulability uses the
+Jacobian). A criterion of the joints alone implements `value`, `gradient` and `hessian` of
+q instead; the configuration methods then call them with the configuration's q.
+"""
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
-
 import numpy as np
 
+from clikqp.configuration import Configuration
 
-class Objective(ABC):
-    """A twice-differentiable scalar Phi(q) to minimise by self-motion."""
 
-    name: str
+class Objective:
+    """A twice-differentiable scalar Phi to minimise by self-motion (dimensionless)."""
+
+    name: str = "objective"
     # True when the Hessian does not depend on q, so resolvers may compute it once.
     constant_hessian: bool = False
 
@@ -18,14 +24,26 @@ class Objective(ABC):
         """Return (d, c) with grad Phi(q) = d * (q - c) for every q, or None if not of that form."""
         return None
 
-    @abstractmethod
+    def compute_value(self, config: Configuration) -> float:
+        """Return Phi at the configuration."""
+        return self.value(config.q)
+
+    def compute_gradient(self, config: Configuration) -> np.ndarray:
+        """Return grad Phi at the configuration, shape (nv,), per rad."""
+        return self.gradient(config.q)
+
+    def compute_hessian(self, config: Configuration) -> np.ndarray:
+        """Return the Hessian of Phi at the configuration, shape (nv, nv), per rad^2."""
+        return self.hessian(config.q)
+
     def value(self, q: np.ndarray) -> float:
-        """Return Phi(q) (dimensionless)."""
+        """Return Phi(q) for a criterion of the joints alone."""
+        raise NotImplementedError(f"{type(self).__name__} is evaluated through a Configuration")
 
-    @abstractmethod
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        """Return grad Phi(q), shape (n,), 1/rad."""
+        """Return grad Phi(q), shape (n,), per rad, for a criterion of the joints alone."""
+        raise NotImplementedError(f"{type(self).__name__} is evaluated through a Configuration")
 
-    @abstractmethod
     def hessian(self, q: np.ndarray) -> np.ndarray:
-        """Return the Hessian of Phi at q, shape (n, n), 1/rad^2."""
+        """Return the Hessian of Phi at q, shape (n, n), for a criterion of the joints alone."""
+        raise NotImplementedError(f"{type(self).__name__} is evaluated through a Configuration")

@@ -7,30 +7,44 @@ from collections.abc import Sequence
 import numpy as np
 
 from clikqp.objectives.base import Objective
+from clikqp.posture import PostureReference, as_reference
 
 
 class PostureObjective(Objective):
-    """Phi(q) = 1/2 ||q - q_ref||^2 (rad^2); with gain k_p its descent is -k_p (q - q_ref)."""
+    """Phi(q) = 1/2 ||q - q_ref||^2 (rad^2); with gain k_p its descent is -k_p (q - q_ref).
+
+    `reference` is an array (n,) rad or a `PostureReference` shared with a `PostureTask`.
+    """
 
     name = "posture"
     constant_hessian = True
 
-    def __init__(self, reference: np.ndarray) -> None:
-        self.reference = np.array(reference, dtype=float)
-        self._hessian = np.eye(self.reference.size)
+    def __init__(self, reference: np.ndarray | PostureReference) -> None:
+        self.posture = as_reference(reference)
+        self._hessian = np.eye(self.posture.size)
+
+    @property
+    def reference(self) -> np.ndarray:
+        """Return q_ref (n,) rad."""
+        return self.posture.reference
+
+    @property
+    def version(self) -> int:
+        """Return the reference's change count (resolvers cache the affine gradient by it)."""
+        return self.posture.version
 
     def diagonal_affine_gradient(self) -> tuple[np.ndarray, np.ndarray]:
         """Return (1, q_ref): grad Phi = q - q_ref."""
-        return np.ones(self.reference.size), self.reference
+        return np.ones(self.posture.size), self.posture.reference
 
     def value(self, q: np.ndarray) -> float:
         """Return Phi(q), rad^2."""
-        d = q - self.reference
+        d = q - self.posture.reference
         return 0.5 * float(d @ d)
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
         """Return q - q_ref, shape (n,), rad."""
-        return q - self.reference
+        return q - self.posture.reference
 
     def hessian(self, q: np.ndarray) -> np.ndarray:
         """Return the identity, shape (n, n)."""

@@ -34,9 +34,9 @@ class ObjectiveTerm:
         if self.order not in (1, 2):
             raise ModelInputError(f"objective model order must be 1 or 2, got {self.order}")
 
-    def descent_velocity(self, q: np.ndarray) -> np.ndarray:
-        """Return qdot_0 = -k0 grad Phi(q), shape (n,), rad/s."""
-        return -self.gain * self.objective.gradient(q)
+    def descent_velocity(self, config: Configuration) -> np.ndarray:
+        """Return qdot_0 = -k0 grad Phi at the configuration, shape (nv,), rad/s."""
+        return -self.gain * self.objective.compute_gradient(config)
 
 
 class ObjectiveCost:
@@ -60,13 +60,29 @@ class ObjectiveCost:
         self._minimiser_dt = np.nan
         self._minimiser_slope = self._minimiser_offset = np.zeros(n)
         # scale sum k0 grad Phi = slope * q - offset when every gradient is diagonal-affine.
+        self._affine = all(
+            term.objective.diagonal_affine_gradient() is not None for term in self.terms
+        )
+        self._versions: tuple[int, ...] = ()
+        self._update_affine_form()
+
+    def _objective_versions(self) -> tuple[int, ...]:
+        # Only objectives with a movable reference carry a version (the posture's).
+        return tuple(
+            term.objective.version for term in self.terms if hasattr(term.objective, "version")
+        )
+
+    def _update_affine_form(self) -> None:
+        """Recompute slope and offset (objectives whose reference moved change them)."""
+        n = self.size
         self._slope, self._offset = np.zeros(n), np.zeros(n)
-        self._affine = True
+        self._versions = self._objective_versions()
+        self._minimiser_dt = np.nan
+        if not self._affine:
+            return
         for term in self.terms:
             form = term.objective.diagonal_affine_gradient()
-            if form is None:
-                self._affine = False
-                break
+            assert form is not None
             self._slope += self.scale * term.gain * form[0]
             self._offset += self.scale * term.gain * form[0] * form[1]
 
@@ -75,22 +91,25 @@ class ObjectiveCost:
         """Return True if the objective Hessian is a constant diagonal matrix."""
         return self._affine and self._constant_hessian
 
-    def minimiser(self, q: np.ndarray, dt: float) -> np.ndarray:
-        """Return -hessian^-1 linear (n,): the step that minimises this cost alone."""
-        out = np.empty(q.size)
-        self.write_minimiser(q, dt, out)
+    def minimiser(self, config: Configuration, dt: float) -> np.ndarray:
+        """Return -hessian^-1 linear (nv,): the step that minimises this cost alone."""
+        out = np.empty(self.size)
+        self.write_minimiser(config, dt, out)
         return out
 
-    def write_minimiser(self, q: np.ndarray, dt: float, out: np.ndarray) -> None:
+    def write_minimiser(self, config: Configuration, dt: float, out: np.ndarray) -> None:
         """Overwrite out (n,) with -hessian^-1 linear, the step that minimises this cost alone.
 
         With a constant diagonal Hessian and an affine gradient the step is affine in q too,
         slope' q - offset' with slope' = -slope / diag and offset' = -offset / diag, computed
         once per dt: one kernel call per step.
         """
+        q = config.q
         if self.diagonal_hessian:
+            if self._versions and self._objective_versions() != self._versions:
+                self._update_affine_form()
             if dt != self._minimiser_dt:
-                self._update_hessian(q, dt)
+                self._update_hessian(config, dt)
                 diagonal = np.diagonal(self._hessian)
                 self._minimiser_slope = -self._slope / diagonal
                 self._minimiser_offset = -self._offset / diagonal
@@ -98,39 +117,43 @@ class ObjectiveCost:
             kernels.affine(out, self._minimiser_slope, q, self._minimiser_offset)
             return
         hessian, linear = np.empty((self.size, self.size)), np.empty(self.size)
-        self.write(q, dt, hessian, linear)
+        self.write(config, dt, hessian, linear)
         out[...] = -np.linalg.solve(hessian, linear)
 
-    def write(self, q: np.ndarray, dt: float, hessian: np.ndarray, linear: np.ndarray) -> None:
-        """Overwrite hessian (n, n) and linear (n,) with the objective part of the cost."""
-        self._update_hessian(q, dt)
+    def write(
+        self, config: Configuration, dt: float, hessian: np.ndarray, linear: np.ndarray
+    ) -> None:
+        """Overwrite hessian (nv, nv) and linear (nv,) with the objective part of the cost."""
+        self._update_hessian(config, dt)
         hessian[...] = self._hessian
-        self.write_linear(q, linear)
+        self.write_linear(config, linear)
 
-    def add_hessian(self, q: np.ndarray, dt: float, hessian: np.ndarray) -> None:
-        """Add the objective part of the Hessian to hessian (n, n) in place."""
-        self._update_hessian(q, dt)
+    def add_hessian(self, config: Configuration, dt: float, hessian: np.ndarray) -> None:
+        """Add the objective part of the Hessian to hessian (nv, nv) in place."""
+        self._update_hessian(config, dt)
         hessian += self._hessian
 
-    def _update_hessian(self, q: np.ndarray, dt: float) -> None:
+    def _update_hessian(self, config: Configuration, dt: float) -> None:
         if not self._constant_hessian or dt != self._dt:
             own = self._hessian
             own.fill(0.0)
             for term in self.terms:
                 if term.order == 2:
-                    own += (term.gain * dt) * term.objective.hessian(q)
+                    own += (term.gain * dt) * term.objective.compute_hessian(config)
             own *= self.scale
             own.flat[:: own.shape[0] + 1] += self.diagonal
             self._dt = dt
 
-    def write_linear(self, q: np.ndarray, linear: np.ndarray) -> None:
-        """Overwrite linear (n,) with scale sum k0 grad Phi(q)."""
+    def write_linear(self, config: Configuration, linear: np.ndarray) -> None:
+        """Overwrite linear (nv,) with scale sum k0 grad Phi at the configuration."""
         if self._affine:
-            kernels.affine(linear, self._slope, q, self._offset)
+            if self._versions and self._objective_versions() != self._versions:
+                self._update_affine_form()
+            kernels.affine(linear, self._slope, config.q, self._offset)
             return
         linear.fill(0.0)
         for term in self.terms:
-            linear += (self.scale * term.gain) * term.objective.gradient(q)
+            linear += (self.scale * term.gain) * term.objective.compute_gradient(config)
 
 
 class Resolver(ABC):
@@ -145,56 +168,117 @@ class Resolver(ABC):
 
     @abstractmethod
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
-        """Return the joint velocity qdot (n,) rad/s for the step from time t (s) of length dt."""
+        """Return the joint velocity qdot (nv,) rad/s for the step of length dt (s).
+
+        Tasks hold their targets (set them, or let a trajectory feed them, before the call);
+        t (s) only stamps the events the step records.
+        """
 
     def reset(self) -> None:  # noqa: B027 - resolvers without state need not override it
         """Forget any state kept between steps (warm starts)."""
 
 
+def check_dt(dt: float) -> float:
+    """Return dt as a float if it is a positive, finite step (s), else raise ModelInputError."""
+    if isinstance(dt, bool) or not isinstance(dt, int | float | np.floating):
+        raise ModelInputError(f"time step dt must be a number of seconds, got {dt!r}")
+    if not (np.isfinite(dt) and dt > 0.0):
+        raise ModelInputError(f"time step dt must be positive and finite (s), got {dt}")
+    return float(dt)
+
+
+def active_tasks(tasks: Sequence[Task]) -> tuple[Task, ...]:
+    """Return the tasks whose weight is not 0 (a zero weight disables a task)."""
+    return tuple(task for task in tasks if task.active)
+
+
 def stack_tasks(
-    tasks: Sequence[Task], config: Configuration, t: float, jacobian: np.ndarray, v: np.ndarray
+    tasks: Sequence[Task], config: Configuration, jacobian: np.ndarray, v: np.ndarray
 ) -> None:
-    """Fill the stacked Jacobian (sum m, n) and task velocity (sum m,) of the tasks in place."""
+    """Fill the stacked Jacobian (sum m, nv) and task velocity (sum m,) of the tasks in place."""
     row = 0
     for task in tasks:
-        j, vt = task.compute(config, t)
+        j, vt = task.compute(config)
         jacobian[row : row + task.dim] = j
         v[row : row + task.dim] = vt
         row += task.dim
 
 
-class BoxBounds:
-    """The intersection of every limit's velocity bounds, in preallocated arrays.
+def check_stack(
+    resolver: str,
+    config: Configuration,
+    tasks: Sequence[Task],
+    objectives: Sequence[ObjectiveTerm] = (),
+    limits: Sequence[Limit] = (),
+) -> None:
+    """Raise ModelInputError if a task, objective or limit does not fit the model's size."""
+    nv = config.nv
+    for task in tasks:
+        jacobian, v = task.compute(config)
+        if jacobian.shape != (task.dim, nv) or v.shape != (task.dim,):
+            raise ModelInputError(
+                f"{resolver}: task {type(task).__name__} gives rows of shape {jacobian.shape} "
+                f"for a model of {nv} joints (expected ({task.dim}, {nv}))"
+            )
+    for term in objectives:
+        gradient = np.asarray(term.objective.compute_gradient(config))
+        if gradient.shape != (nv,):
+            raise ModelInputError(
+                f"{resolver}: objective {term.objective.name!r} was built for "
+                f"{gradient.size} joints, the model has {nv}"
+            )
+    for limit in limits:
+        limit.check_model(nv)
 
-    Bounds conflict only when q is outside its position limits and the velocity limit is too
+
+class Constraints:
+    """The hard constraints of a step: the intersection of every limit's box, and their rows.
+
+    Boxes conflict only when q is outside its position limits and the velocity limit is too
     small to come back in one step. With `relax`, each conflicting joint then gets the bound
     nearer zero on both sides (it returns at its velocity limit) and an event is recorded.
     Without it the bounds go to the solver unchecked (q inside its limits cannot conflict, and
     the hot path stays short); a solver that reports them infeasible is answered by
-    `explain`, which names the joints.
+    `explain`, which names the joints. Rows (G qdot <= h) of all limits are stacked.
     """
 
     def __init__(
         self, limits: Sequence[Limit], n: int, relax: bool = False, events: list | None = None
     ) -> None:
         self.limits = tuple(limits)
-        self._first: Limit | None = self.limits[0] if self.limits else None
-        self._others: tuple[Limit, ...] = self.limits[1:]
+        boxes = [limit for limit in self.limits if limit.has_box]
+        self._first: Limit | None = boxes[0] if boxes else None
+        self._others: tuple[Limit, ...] = tuple(boxes[1:])
+        self.row_limits = tuple(
+            limit for limit in self.limits
+            if type(limit).inequalities is not Limit.inequalities
+        )
         self.bounds = np.vstack((np.full(n, -np.inf), np.full(n, np.inf)))
         self.lower, self.upper = self.bounds[0], self.bounds[1]
         self._conflict = np.empty(n, dtype=bool)
         self.relax = relax
         self.events = [] if events is None else events
 
+    @property
+    def has_box(self) -> bool:
+        """Return True if some limit gives a joint box."""
+        return self._first is not None
+
+    @property
+    def has_rows(self) -> bool:
+        """Return True if some limit may give inequality rows."""
+        return bool(self.row_limits)
+
     def __bool__(self) -> bool:
         return bool(self.limits)
 
-    def update(
+    def box(
         self, config: Configuration, dt: float, t: float = float("nan")
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Return (lower, upper) velocity bounds (n,) rad/s, relaxed where they conflict."""
-        if self._first is not None:
-            self._first.write(config, dt, self.bounds)
+    ) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
+        """Return (lower, upper) velocity bounds (nv,) rad/s, relaxed where they conflict."""
+        if self._first is None:
+            return None, None
+        self._first.write(config, dt, self.bounds)
         for limit in self._others:
             limit.intersect(config, dt, self.bounds)
         if self.relax and np.greater(self.lower, self.upper, out=self._conflict).any():
@@ -208,6 +292,20 @@ class BoxBounds:
                 "joints": [config.model.joint_names[i] for i in bad],
             })
         return self.lower, self.upper
+
+    def rows(
+        self, config: Configuration, dt: float
+    ) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
+        """Return the stacked rows (G (r, nv), h (r,)) of G qdot <= h, or (None, None)."""
+        found = [
+            rows for limit in self.row_limits
+            if (rows := limit.inequalities(config, dt)) is not None and rows[0].shape[0] > 0
+        ]
+        if not found:
+            return None, None
+        if len(found) == 1:
+            return found[0]
+        return np.vstack([g for g, _ in found]), np.concatenate([h for _, h in found])
 
     def explain(self, config: Configuration) -> None:
         """Raise InfeasibleQPError naming the joints whose bounds conflict, if any do."""

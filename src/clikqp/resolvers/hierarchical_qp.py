@@ -12,10 +12,17 @@ from clikqp.configuration import Configuration
 from clikqp.errors import InfeasibleQPError, ModelInputError, SolverFailureError
 from clikqp.limits.base import Limit
 from clikqp.qp import make_backend
-from clikqp.resolvers.base import BoxBounds, ObjectiveCost, ObjectiveTerm, Resolver
+from clikqp.resolvers.base import (
+    Constraints,
+    ObjectiveCost,
+    ObjectiveTerm,
+    Resolver,
+    check_dt,
+    check_stack,
+)
 from clikqp.tasks.base import Task
 
-Level = Sequence[Task | ObjectiveTerm]
+Level = Sequence[Task | ObjectiveTerm | Limit]
 
 
 class HierarchicalQP(Resolver):
@@ -29,6 +36,10 @@ class HierarchicalQP(Resolver):
     preserved rows span R^n the solution is fixed and the remaining levels are skipped.
     If a solver fails on a lower level (its feasible set can shrink to a point when the bounds
     saturate), the higher levels' step is kept and a "lower_level_skipped" event recorded.
+
+    `limits` constrain every level. A limit placed inside a level (as OpenSoT's iHQP places
+    inequalities) constrains that level and every level below it, not the ones above: a
+    higher-priority task is solved without it. Tasks of weight 0 are left out.
     """
 
     name = "hierarchical_qp"
@@ -45,12 +56,22 @@ class HierarchicalQP(Resolver):
     ) -> None:
         if not levels or any(len(level) == 0 for level in levels):
             raise ModelInputError("a hierarchical QP needs at least one level, none of them empty")
+        if solver is None or not isinstance(solver, str):
+            raise ModelInputError(f"solver must be a solver's name, got {solver!r}")
         for level in levels:
             for item in level:
-                if not isinstance(item, Task | ObjectiveTerm):
-                    raise ModelInputError(f"a level holds tasks and objective terms, got {item!r}")
+                if not isinstance(item, Task | ObjectiveTerm | Limit):
+                    raise ModelInputError(
+                        f"a level holds tasks, objective terms and limits, got {item!r}"
+                    )
         self.levels = tuple(tuple(level) for level in levels)
         self.limits = tuple(limits)
+        # The limits in force at each level: the global ones, then those of the levels above.
+        self._level_limits: list[tuple[Limit, ...]] = []
+        inherited = self.limits
+        for level in self.levels:
+            inherited = inherited + tuple(item for item in level if isinstance(item, Limit))
+            self._level_limits.append(inherited)
         self.solver = solver
         self.level_regularization = float(level_regularization)
         self.rank_tolerance = float(rank_tolerance)
@@ -59,12 +80,24 @@ class HierarchicalQP(Resolver):
         self.relax_bounds = relax_bounds
         self.events: list[dict] = []
         self._n = -1
+        self._dt = np.nan
 
-    def _allocate(self, n: int) -> None:
+    def _allocate(self, config: Configuration) -> None:
+        tasks = [item for level in self.levels for item in level if isinstance(item, Task)]
+        terms = [item for level in self.levels for item in level if isinstance(item, ObjectiveTerm)]
+        check_stack(self.name, config, tasks, terms, self._level_limits[-1])
+        n = config.nv
         self._n = n
         self._hessian = np.empty((n, n))
         self._linear = np.empty(n)
-        self._bounds = BoxBounds(self.limits, n, self.relax_bounds, self.events)
+        # One Constraints per distinct set of limits; levels with the same set share it.
+        shared: dict[tuple[int, ...], Constraints] = {}
+        self._constraints = []
+        for limits in self._level_limits:
+            key = tuple(id(limit) for limit in limits)
+            if key not in shared:
+                shared[key] = Constraints(limits, n, self.relax_bounds, self.events)
+            self._constraints.append(shared[key])
         self._identity = np.eye(n)
         self._objective_costs = []
         for level in self.levels:
@@ -75,22 +108,33 @@ class HierarchicalQP(Resolver):
             self._objective_costs.append(ObjectiveCost(terms, n, scale=1.0, diagonal=diagonal))
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
-        """Return qdot (n,) rad/s, the solution of the last level that still had freedom."""
-        n = config.nq
+        """Return qdot (nv,) rad/s, the solution of the last level that still had freedom."""
+        n = config.nv
         if n != self._n:
-            self._allocate(n)
-        lower, upper = self._bounds.update(config, dt, t) if self._bounds else (None, None)
+            self._allocate(config)
+        if dt != self._dt:
+            self._dt = check_dt(dt)
         preserved: list[np.ndarray] = []
         basis: np.ndarray | None = None
         qdot = np.zeros(n)
         last = len(self.levels) - 1
+        computed: dict[int, tuple] = {}  # constraints computed this step, by object
         for index, (level, backend) in enumerate(zip(self.levels, self.backends, strict=True)):
-            rows = self._level_cost(index, level, config, t, dt)
+            constraints = self._constraints[index]
+            key = id(constraints)
+            if key not in computed:
+                computed[key] = self._step_constraints(constraints, config, dt, t)
+            lower, upper, G, h = computed[key]
+            rows = self._level_cost(index, level, config, dt)
+            if rows is None:  # every task of the level is disabled
+                continue
             if basis is None:
                 try:
-                    qdot = backend.solve(self._hessian, self._linear, lb=lower, ub=upper)
+                    qdot = backend.solve(
+                        self._hessian, self._linear, G=G, h=h, lb=lower, ub=upper
+                    )
                 except InfeasibleQPError:
-                    self._bounds.explain(config)
+                    constraints.explain(config)
                     raise
             else:
                 if lower is not None and upper is not None:
@@ -99,12 +143,14 @@ class HierarchicalQP(Resolver):
                     kernels.clip_finite(qdot, lower, upper)
                 try:
                     qdot = backend.solve(
-                        self._hessian, self._linear, A=basis, b=basis @ qdot, lb=lower, ub=upper
+                        self._hessian, self._linear, G=G, h=h, A=basis, b=basis @ qdot,
+                        lb=lower, ub=upper,
                     )
                 except (InfeasibleQPError, SolverFailureError) as exc:
-                    # The higher levels' step satisfies every constraint of this level, so its
-                    # QP is feasible; a solver that says otherwise has met a nearly point-like
-                    # feasible set (bounds saturated). Keeping that step keeps every priority.
+                    # The higher levels' step satisfies every constraint of this level when the
+                    # level adds no limit, so its QP is feasible; a solver that says otherwise
+                    # has met a nearly point-like feasible set (bounds saturated). Keeping that
+                    # step keeps every priority.
                     self.events.append({
                         "time": t, "kind": "lower_level_skipped", "level": index,
                         "error": str(exc), "error_type": type(exc).__name__,
@@ -118,24 +164,37 @@ class HierarchicalQP(Resolver):
                 break
         return qdot
 
+    @staticmethod
+    def _step_constraints(
+        constraints: Constraints, config: Configuration, dt: float, t: float
+    ) -> tuple:
+        """Return (lower, upper, G, h) of a level's constraints at this step (None if absent)."""
+        lower, upper = constraints.box(config, dt, t)
+        G, h = constraints.rows(config, dt) if constraints.has_rows else (None, None)
+        return lower, upper, G, h
+
     def _level_cost(
         self,
         index: int,
-        level: Sequence[Task | ObjectiveTerm],
+        level: Sequence[Task | ObjectiveTerm | Limit],
         config: Configuration,
-        t: float,
         dt: float,
-    ) -> np.ndarray:
-        """Fill the level's QP cost; return the rows whose image the next levels must keep."""
+    ) -> np.ndarray | None:
+        """Fill the level's QP cost; return the rows whose image the next levels must keep.
+
+        None when the level has nothing to optimise (no objective, every task disabled).
+        """
         hessian, linear = self._hessian, self._linear
         objective = self._objective_costs[index]
-        objective.write(config.q, dt, hessian, linear)
+        objective.write(config, dt, hessian, linear)
         rows = [self._identity] if objective.terms else []
         for item in level:
-            if isinstance(item, Task):
-                jacobian, v = item.compute(config, t)
+            if isinstance(item, Task) and item.weight > 0.0:
+                jacobian, v = item.compute(config)
                 kernels.normal_equations(hessian, linear, jacobian, v, item.weight, True)
                 rows.append(jacobian)
+        if not rows:
+            return None
         # The rows stay valid for this step: each task fills its buffer once per step.
         return rows[0] if len(rows) == 1 else np.vstack(rows)
 

@@ -9,7 +9,16 @@ from scipy.linalg.lapack import dgesv
 
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError, NonFiniteError
-from clikqp.resolvers.base import ObjectiveCost, ObjectiveTerm, Resolver, stack_tasks
+from clikqp.limits.base import Limit
+from clikqp.resolvers.base import (
+    ObjectiveCost,
+    ObjectiveTerm,
+    Resolver,
+    active_tasks,
+    check_dt,
+    check_stack,
+    stack_tasks,
+)
 from clikqp.tasks.base import Task
 
 
@@ -23,6 +32,10 @@ class ProjectedGradient(Resolver):
     With damping = 0, J# is the pseudoinverse J^T (J J^T)^-1 (full row rank needed); with
     damping > 0 it is the damped least-squares inverse J^T (J J^T + damping^2 I)^-1
     (Wampler 1986), whose step stays bounded at singularities. No objective is free motion.
+
+    The method has no constraints: it cannot honour hard limits (joint boxes, collision
+    rows); passing any raises ModelInputError naming them (use a QP resolver). Tasks of
+    weight 0 are left out; with no task left the step is qdot_0 itself.
     """
 
     name = "projected_gradient"
@@ -32,35 +45,60 @@ class ProjectedGradient(Resolver):
         tasks: Sequence[Task],
         objectives: Sequence[ObjectiveTerm] = (),
         damping: float = 0.0,
+        limits: Sequence[Limit] = (),
     ) -> None:
-        if not tasks:
-            raise ModelInputError("the projected-gradient method needs at least one task")
+        if limits:
+            names = ", ".join(getattr(limit, "name", type(limit).__name__) for limit in limits)
+            raise ModelInputError(
+                f"the projected-gradient method cannot honour hard limits ({names}): it has no "
+                "constraints; use weighted_qp or hierarchical_qp, or express the limit as an "
+                "objective"
+            )
         if not (np.isfinite(damping) and damping >= 0.0):
             raise ModelInputError(f"damping must be finite and >= 0, got {damping}")
         self.tasks = tuple(tasks)
         self.objectives = tuple(objectives)
         self.events: list[dict] = []
         self.damping2 = float(damping) ** 2
-        self.dim = sum(task.dim for task in self.tasks)
+        self._active: tuple[Task, ...] = ()
         self._jacobian: np.ndarray | None = None
+        self._objective: ObjectiveCost | None = None
+        self._n = -1
+        self._dt = np.nan
+
+    def _allocate(self, config: Configuration, active: tuple[Task, ...]) -> None:
+        if config.nv != self._n:
+            check_stack(self.name, config, self.tasks, self.objectives)
+            self._n = config.nv
+            self._objective = ObjectiveCost(self.objectives, self._n, scale=1.0, diagonal=1.0)
+            self._qdot0 = np.empty(self._n)
+        self._active = active
+        self.dim = sum(task.dim for task in active)
+        self._jacobian = np.empty((self.dim, self._n))
         self._v = np.empty(self.dim)
         self._rhs = np.empty((self.dim, 2), order="F")
-        self._objective: ObjectiveCost | None = None
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
-        """Return qdot (n,) rad/s from the stacked tasks and the projected objective gradient."""
-        n = config.nq
-        if len(self.tasks) == 1:
-            jacobian, v = self.tasks[0].compute(config, t)
+        """Return qdot (nv,) rad/s from the stacked tasks and the projected objective gradient."""
+        active = self._active
+        if config.nv != self._n or any(not task.active for task in active) or (
+            len(active) != len(self.tasks) and active != active_tasks(self.tasks)
+        ):
+            self._allocate(config, active_tasks(self.tasks))
+            active = self._active
+        if dt != self._dt:
+            self._dt = check_dt(dt)
+        qdot0 = self.descent_velocity(config, dt)
+        if not active:
+            return qdot0.copy()
+        if len(active) == 1:
+            jacobian, v = active[0].compute(config)
         else:
-            if self._jacobian is None or self._jacobian.shape[1] != n:
-                self._jacobian = np.empty((self.dim, n))
             jacobian, v = self._jacobian, self._v
-            stack_tasks(self.tasks, config, t, jacobian, v)
+            stack_tasks(active, config, jacobian, v)
         gram = jacobian @ jacobian.T
         if self.damping2:
             gram.flat[:: self.dim + 1] += self.damping2
-        qdot0 = self.descent_velocity(config.q, dt)
         # One factorisation serves both the particular and the homogeneous part.
         rhs = self._rhs
         rhs[:, 0] = v
@@ -75,13 +113,13 @@ class ProjectedGradient(Resolver):
         qdot += qdot0
         return qdot
 
-    def descent_velocity(self, q: np.ndarray, dt: float) -> np.ndarray:
-        """Return qdot_0 (n,) rad/s, the objectives' (damped, for order 2) descent velocity.
+    def descent_velocity(self, config: Configuration, dt: float) -> np.ndarray:
+        """Return qdot_0 (nv,) rad/s, the objectives' (damped, for order 2) descent velocity.
 
         The array is the resolver's own buffer, overwritten by the next call.
         """
-        if self._objective is None or self._objective.size != q.size:
-            self._objective = ObjectiveCost(self.objectives, q.size, scale=1.0, diagonal=1.0)
-            self._qdot0 = np.empty(q.size)
-        self._objective.write_minimiser(q, dt, self._qdot0)
+        if self._objective is None or self._objective.size != config.nv:
+            self._objective = ObjectiveCost(self.objectives, config.nv, scale=1.0, diagonal=1.0)
+            self._qdot0 = np.empty(config.nv)
+        self._objective.write_minimiser(config, dt, self._qdot0)
         return self._qdot0

@@ -11,18 +11,28 @@ from clikqp.configuration import Configuration
 from clikqp.errors import InfeasibleQPError, ModelInputError
 from clikqp.limits.base import Limit
 from clikqp.qp import make_backend
-from clikqp.resolvers.base import BoxBounds, ObjectiveCost, ObjectiveTerm, Resolver
+from clikqp.resolvers.base import (
+    Constraints,
+    ObjectiveCost,
+    ObjectiveTerm,
+    Resolver,
+    check_dt,
+    check_stack,
+)
 from clikqp.tasks.base import Task
 
 
 class WeightedQP(Resolver):
     """min_qdot  sum_t w_t/2 ||J_t qdot - v_t||^2 + lambda/2 ||qdot||^2
                  + lambda sum_o k0_o (grad Phi_o^T qdot + [order 2] dt/2 qdot^T H_o qdot)
-       s.t.      lower <= qdot <= upper   (the intersection of the limits)
+       s.t.      lower <= qdot <= upper   (the intersection of the limits' boxes)
+                 G qdot <= h              (the limits' rows, e.g. collision avoidance)
 
     lambda (`regularization`) is the weight of the velocity damping; the objective terms
     share it, so that in the task's null space the step is qdot_N = -k0 grad Phi exactly as
     in the projected-gradient method (divided by 1 + k0 dt h for the second-order model).
+    Tasks of weight 0 are left out; with no task left the step descends the objectives
+    (zero motion without objectives), within the limits.
     """
 
     name = "weighted_qp"
@@ -37,10 +47,10 @@ class WeightedQP(Resolver):
         fast: bool = True,
         relax_bounds: bool = False,
     ) -> None:
-        if not tasks:
-            raise ModelInputError("a weighted QP needs at least one task")
         if not (np.isfinite(regularization) and regularization > 0.0):
-            raise ModelInputError(f"regularization must be positive, got {regularization}")
+            raise ModelInputError(
+                f"regularization must be a positive, finite number, got {regularization}"
+            )
         self.tasks = tuple(tasks)
         self.objectives = tuple(objectives)
         self.limits = tuple(limits)
@@ -50,34 +60,43 @@ class WeightedQP(Resolver):
         self.relax_bounds = relax_bounds
         self.events: list[dict] = []
         self._n = -1
+        self._dt = np.nan
 
-    def _allocate(self, n: int) -> None:
+    def _allocate(self, config: Configuration) -> None:
+        check_stack(self.name, config, self.tasks, self.objectives, self.limits)
+        n = config.nv
         self._n = n
         self._hessian = np.empty((n, n))
         self._linear = np.empty(n)
-        self._bounds = BoxBounds(self.limits, n, self.relax_bounds, self.events)
+        self._bounds = Constraints(self.limits, n, self.relax_bounds, self.events)
         self._objective = ObjectiveCost(
             self.objectives, n, scale=self.regularization, diagonal=self.regularization
         )
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
-        """Return the QP's minimiser qdot (n,) rad/s."""
-        q = config.q
-        if q.shape[0] != self._n:
-            self._allocate(q.shape[0])
+        """Return the QP's minimiser qdot (nv,) rad/s."""
+        if config.nv != self._n:
+            self._allocate(config)
+        if dt != self._dt:
+            self._dt = check_dt(dt)
         hessian, linear = self._hessian, self._linear
-        self._objective.write_linear(q, linear)
+        self._objective.write_linear(config, linear)
         accumulate = False  # the first task overwrites the Hessian: no fill needed
         for task in self.tasks:
-            jacobian, v = task.compute(config, t)
+            if task.weight == 0.0:
+                continue
+            jacobian, v = task.compute(config)
             kernels.normal_equations(hessian, linear, jacobian, v, task.weight, accumulate)
             accumulate = True
-        self._objective.add_hessian(q, dt, hessian)
+        if not accumulate:
+            hessian.fill(0.0)
+        self._objective.add_hessian(config, dt, hessian)
         if not self._bounds:
             return self.backend.solve(hessian, linear)
-        lower, upper = self._bounds.update(config, dt, t)
+        lower, upper = self._bounds.box(config, dt, t)
+        G, h = self._bounds.rows(config, dt) if self._bounds.has_rows else (None, None)
         try:
-            return self.backend.solve(hessian, linear, lb=lower, ub=upper)
+            return self.backend.solve(hessian, linear, G=G, h=h, lb=lower, ub=upper)
         except InfeasibleQPError:
             self._bounds.explain(config)
             raise

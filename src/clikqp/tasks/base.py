@@ -1,4 +1,11 @@
-"""The task interface every resolver consumes: a Jacobian and a desired task velocity."""
+"""The task interface every resolver consumes: a Jacobian and a desired task velocity.
+
+A task compares a frame (or the joints) of the configuration with a target it holds. The
+target is set at any step (`set_target...`, or `set_target_from_configuration`); a
+trajectory feeds it through :meth:`Task.feed` (see `clikqp.tracking`), the task itself
+never reads a clock. The rows it gives the resolvers are J qdot = v with the CLIK velocity
+v = v_ff + K e, the error e = target - current (so e decays as exp(-K t)).
+"""
 
 from __future__ import annotations
 
@@ -8,59 +15,121 @@ import numpy as np
 
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
+from clikqp.trajectories import Sample
 
 
 class Task(ABC):
-    """A task of dimension m: rows of J qdot = v, v = xdot_d + K (x_d - x).
+    """A task of dimension m: rows J qdot = v of the stack, each with its own cost.
 
-    `weight` scales the task's residual in weighted QPs; `gain` is K (1/s), a scalar or one
-    value per task row.
+    `gain` is K (1/s), a scalar or one value per row. `weight` (>= 0) scales the whole
+    task's residual in weighted QPs; 0 disables the task (every resolver skips it).
+    `cost` (>= 0, a scalar or one value per row) weights each row's residual: the task's
+    rows are multiplied by sqrt(cost), which changes a weighted QP's trade-offs but not the
+    solutions of the rows when they can all be met.
     """
 
     dim: int
+    frame: str | None = None
 
-    def __init__(self, gain: float | np.ndarray, weight: float = 1.0) -> None:
-        gain_array = np.asarray(gain, dtype=float)
-        if not np.all(np.isfinite(gain_array)) or np.any(gain_array < 0.0):
-            raise ModelInputError(f"task gain K must be finite and >= 0 (1/s), got {gain!r}")
-        if gain_array.ndim > 1 or (gain_array.ndim == 1 and gain_array.size != self.dim):
-            raise ModelInputError(f"task gain must be a scalar or {self.dim} values, got {gain!r}")
-        if not (np.isfinite(weight) and weight > 0.0):
-            raise ModelInputError(f"task weight must be positive, got {weight!r}")
-        self.gain = gain_array
-        self.weight = float(weight)
+    def __init__(
+        self,
+        gain: float | np.ndarray,
+        weight: float = 1.0,
+        cost: float | np.ndarray = 1.0,
+    ) -> None:
+        self.gain = self._per_row(gain, "gain K (1/s)")
+        self.weight = self._weight(weight)
+        self.cost = self._per_row(cost, "cost")
+        root = np.sqrt(np.broadcast_to(self.cost, (self.dim,)))
+        # None when every row has unit cost: the rows then go to the resolver unscaled.
+        self.row_scale: np.ndarray | None = None if np.all(root == 1.0) else root.copy()
         self._jacobian: np.ndarray | None = None
         self._velocity = np.empty(self.dim)
 
-    def _buffers(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        if self._jacobian is None or self._jacobian.shape[1] != n:
-            self._jacobian = np.empty((self.dim, n))
+    def _per_row(self, value: float | np.ndarray, what: str) -> np.ndarray:
+        try:
+            array = np.asarray(value, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ModelInputError(f"task {what} must be numbers, got {value!r}") from exc
+        if array.ndim > 1 or (array.ndim == 1 and array.size != self.dim):
+            raise ModelInputError(
+                f"task {what} must be a scalar or {self.dim} values (one per row), got "
+                f"shape {array.shape}"
+            )
+        if not np.all(np.isfinite(array)) or np.any(array < 0.0):
+            raise ModelInputError(f"task {what} must be finite and >= 0, got {value!r}")
+        return array
+
+    @staticmethod
+    def _weight(weight: float) -> float:
+        if isinstance(weight, bool) or not isinstance(weight, int | float | np.floating):
+            raise ModelInputError(f"task weight must be a number, got {weight!r}")
+        if not (np.isfinite(weight) and weight >= 0.0):
+            raise ModelInputError(f"task weight must be finite and >= 0 (0 disables), got {weight}")
+        return float(weight)
+
+    def set_weight(self, weight: float) -> None:
+        """Set the task's weight (>= 0; 0 disables the task)."""
+        self.weight = self._weight(weight)
+
+    @property
+    def active(self) -> bool:
+        """Return False when the weight is 0: resolvers then leave the task out."""
+        return self.weight > 0.0
+
+    def _buffers(self, nv: int) -> tuple[np.ndarray, np.ndarray]:
+        if self._jacobian is None or self._jacobian.shape[1] != nv:
+            self._jacobian = np.empty((self.dim, nv))
         return self._jacobian, self._velocity
 
-    @abstractmethod
-    def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return the task Jacobian (m, n) and desired task velocity v (m,) at time t (s).
+    def _check_model(self, config: Configuration) -> None:  # noqa: B027 - optional hook
+        """Raise ModelInputError if the task cannot work on this configuration's model."""
 
-        The arrays are owned by the task and overwritten by the next call.
+    @abstractmethod
+    def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Return the task Jacobian (m, nv) and desired task velocity v (m,), rows scaled.
+
+        The arrays are owned by the task (or are views of the configuration's) and are
+        overwritten by the next call: do not modify them.
         """
 
     @abstractmethod
-    def error(self, config: Configuration, t: float) -> np.ndarray:
-        """Return the task error x_d - x, shape (m,) (m for positions, rad for angles)."""
+    def compute_error(self, config: Configuration) -> np.ndarray:
+        """Return the task error e = target - current, shape (m,) (m for lengths, rad for angles)."""
 
-    def error_norms(self, config: Configuration, t: float) -> tuple[float, float]:
-        """Return (position error m, orientation error rad); NaN where the task has none."""
-        return float("nan"), float("nan")
+    def compute_jacobian(self, config: Configuration) -> np.ndarray:
+        """Return a copy of the task Jacobian (m, nv), de(current)/dq with e's sign reversed.
+
+        J is the derivative of the task's *current* value (position, angle), so that
+        d e / dt = v_target - J qdot.
+        """
+        jacobian, _ = self.compute(config)
+        jacobian = jacobian.copy()
+        if self.row_scale is not None:
+            jacobian /= self.row_scale[:, None]
+        return jacobian
+
+    @abstractmethod
+    def set_target_from_configuration(self, config: Configuration) -> None:
+        """Set the target to the task's current value at `config` (zero feed-forward)."""
+
+    def feed(self, sample: Sample) -> None:
+        """Set the target and feed-forward velocity from a trajectory sample."""
+        raise ModelInputError(f"{type(self).__name__} does not follow a Cartesian trajectory")
 
     def error_norms_many(
-        self, times: np.ndarray, positions: np.ndarray, rotations: np.ndarray
+        self,
+        desired: tuple[np.ndarray, np.ndarray],
+        positions: np.ndarray,
+        rotations: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Return position errors (N,) m and orientation errors (N,) rad of recorded frames.
 
-        `positions` (N, 3) and `rotations` (N, 3, 3) are the end frame at `times` (N,); a run
-        records them and evaluates the errors once at the end, off the control loop.
+        `desired` is (positions (N, 3), rotations (N, 3, 3)) of the trajectory the task
+        followed, `positions` and `rotations` its frame over the run; NaN where the task
+        has no such rows. A run evaluates them once at the end, off the control loop.
         """
-        nan = np.full(len(times), np.nan)
+        nan = np.full(len(positions), np.nan)
         return nan, nan.copy()
 
 
@@ -68,3 +137,29 @@ def geodesic_angles(desired: np.ndarray, actual: np.ndarray) -> np.ndarray:
     """Return the rotation angles (N,) rad of R_d R^T for stacks of rotations (N, 3, 3)."""
     cosine = 0.5 * (np.einsum("nij,nij->n", desired, actual) - 1.0)
     return np.arccos(np.clip(cosine, -1.0, 1.0))
+
+
+def target_vector(value: object, size: int, what: str) -> np.ndarray:
+    """Return `value` as a finite float vector (size,) or raise ModelInputError naming it."""
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ModelInputError(f"{what} must be {size} numbers, got {value!r}") from exc
+    if array.shape != (size,):
+        raise ModelInputError(f"{what} must have shape ({size},), got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ModelInputError(f"{what} must be finite, got {array.tolist()}")
+    return array
+
+
+def target_rotation(value: object, what: str = "target rotation") -> np.ndarray:
+    """Return `value` as a rotation matrix (3, 3) or raise ModelInputError naming it."""
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ModelInputError(f"{what} must be a 3 x 3 rotation matrix, got {value!r}") from exc
+    if array.shape != (3, 3) or not np.all(np.isfinite(array)):
+        raise ModelInputError(f"{what} must be a finite 3 x 3 matrix, got shape {array.shape}")
+    if not (np.allclose(array.T @ array, np.eye(3), atol=1e-6) and np.linalg.det(array) > 0.0):
+        raise ModelInputError(f"{what} is not a rotation matrix (R^T R != I or det R < 0)")
+    return array

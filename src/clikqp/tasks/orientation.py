@@ -1,4 +1,4 @@
-"""Orientation of the end frame, with the SO(3) log error (default) or Euler angles.
+"""Orientation of a frame, with the SO(3) log error (default) or Euler angles.
 
 The SO(3) logarithm is the default: it is the geodesic error, has no representation
 singularity (ZYX Euler angles lose a degree of freedom at pitch = +-90 deg), does not jump
@@ -14,8 +14,8 @@ import numpy as np
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.rotations import euler_zyx, euler_zyx_rate_matrix, log3, wrap_angle
-from clikqp.tasks.base import Task, geodesic_angles
-from clikqp.trajectories import Trajectory
+from clikqp.tasks.base import Task, geodesic_angles, target_rotation, target_vector
+from clikqp.trajectories import Sample
 
 ORIENTATION_ERRORS = ("log", "euler")
 
@@ -27,54 +27,95 @@ def orientation_error(rotation_desired: np.ndarray, rotation: np.ndarray, kind: 
     return wrap_angle(euler_zyx(rotation_desired) - euler_zyx(rotation))
 
 
+def orientation_rows(
+    kind: str,
+    rotation: np.ndarray,
+    angular_jacobian: np.ndarray,
+    target: np.ndarray,
+    target_angular_velocity: np.ndarray,
+    gain: np.ndarray,
+    jacobian: np.ndarray,
+    velocity: np.ndarray,
+) -> None:
+    """Fill the orientation rows J (3, nv) and v (3,): angular (log) or Euler-rate rows."""
+    error = orientation_error(target, rotation, kind)
+    if kind == "log":
+        jacobian[...] = angular_jacobian
+        np.multiply(gain, error, out=velocity)
+        velocity += target_angular_velocity
+        return
+    jacobian[...] = np.linalg.solve(euler_zyx_rate_matrix(euler_zyx(rotation)), angular_jacobian)
+    desired_rates = np.linalg.solve(
+        euler_zyx_rate_matrix(euler_zyx(target)), target_angular_velocity
+    )
+    velocity[...] = desired_rates + gain * error
+
+
+def check_error_kind(error: str) -> str:
+    """Return `error` if it names an orientation error, else raise ModelInputError."""
+    if error not in ORIENTATION_ERRORS:
+        raise ModelInputError(f"orientation error must be one of {ORIENTATION_ERRORS}, got {error!r}")
+    return error
+
+
 class OrientationTask(Task):
-    """Track the trajectory's orientation, 3 task rows."""
+    """Bring a frame's orientation to a target rotation, 3 task rows (rad)."""
 
     dim = 3
 
     def __init__(
         self,
-        trajectory: Trajectory,
+        frame: str | None = None,
         gain: float | np.ndarray = 1.0,
         weight: float = 1.0,
+        cost: float | np.ndarray = 1.0,
         error: str = "log",
     ) -> None:
-        if error not in ORIENTATION_ERRORS:
-            raise ModelInputError(f"orientation error must be one of {ORIENTATION_ERRORS}")
-        super().__init__(gain, weight)
-        self.trajectory = trajectory
-        self.kind = error
+        self.kind = check_error_kind(error)
+        super().__init__(gain, weight, cost)
+        self.frame = frame
+        self.target = np.full((3, 3), np.nan)
+        self.target_angular_velocity = np.zeros(3)
 
-    def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return J (3, n) and v (3,): angular rows (log) or analytical Euler rows (euler)."""
-        jacobian, velocity = self._buffers(config.nq)
-        sample = self.trajectory.evaluate(t)
-        error = orientation_error(sample.rotation, config.rotation, self.kind)
-        if self.kind == "log":
-            jacobian[...] = config.jacobian[3:]
-            np.multiply(self.gain, error, out=velocity)
-            velocity += sample.angular_velocity
-        else:
-            angles = euler_zyx(config.rotation)
-            jacobian[...] = np.linalg.solve(euler_zyx_rate_matrix(angles), config.jacobian[3:])
-            desired_rates = np.linalg.solve(
-                euler_zyx_rate_matrix(euler_zyx(sample.rotation)), sample.angular_velocity
-            )
-            velocity[...] = desired_rates + self.gain * error
+    def set_target(self, rotation: np.ndarray, angular_velocity: np.ndarray | None = None) -> None:
+        """Set the target rotation (3, 3) and its world angular velocity (3,) rad/s."""
+        self.target[...] = target_rotation(rotation)
+        self.target_angular_velocity[:] = (
+            0.0 if angular_velocity is None
+            else target_vector(angular_velocity, 3, "target angular velocity")
+        )
+
+    def set_target_from_configuration(self, config: Configuration) -> None:
+        """Set the target to the frame's current rotation, at rest."""
+        self.target[...] = config.frame_rotation(self.frame)
+        self.target_angular_velocity.fill(0.0)
+
+    def feed(self, sample: Sample) -> None:
+        """Take the sample's rotation and angular velocity as target and feed-forward."""
+        self.target[...] = sample.rotation
+        self.target_angular_velocity[:] = sample.angular_velocity
+
+    def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Return J (3, nv) and v (3,): angular rows (log) or analytical Euler rows (euler)."""
+        jacobian, velocity = self._buffers(config.nv)
+        orientation_rows(
+            self.kind, config.frame_rotation(self.frame), config.frame_jacobian(self.frame)[3:],
+            self.target, self.target_angular_velocity, self.gain, jacobian, velocity,
+        )
+        if self.row_scale is not None:
+            velocity *= self.row_scale
+            jacobian *= self.row_scale[:, None]
         return jacobian, velocity
 
-    def error(self, config: Configuration, t: float) -> np.ndarray:
+    def compute_error(self, config: Configuration) -> np.ndarray:
         """Return the orientation error (3,) rad of the chosen kind."""
-        return orientation_error(self.trajectory.evaluate(t).rotation, config.rotation, self.kind)
-
-    def error_norms(self, config: Configuration, t: float) -> tuple[float, float]:
-        """Return (NaN, geodesic orientation error rad)."""
-        rotation_desired = self.trajectory.evaluate(t).rotation
-        return float("nan"), float(np.linalg.norm(log3(rotation_desired @ config.rotation.T)))
+        return orientation_error(self.target, config.frame_rotation(self.frame), self.kind)
 
     def error_norms_many(
-        self, times: np.ndarray, positions: np.ndarray, rotations: np.ndarray
+        self,
+        desired: tuple[np.ndarray, np.ndarray],
+        positions: np.ndarray,
+        rotations: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Return NaN position errors (N,) and geodesic orientation errors (N,) rad."""
-        _, desired = self.trajectory.evaluate_many(times)
-        return np.full(len(times), np.nan), geodesic_angles(desired, rotations)
+        return np.full(len(positions), np.nan), geodesic_angles(desired[1], rotations)

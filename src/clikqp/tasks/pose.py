@@ -1,4 +1,4 @@
-"""Full pose of the end frame: position rows then orientation rows."""
+"""Full pose of a frame: position rows (m) then orientation rows (rad)."""
 
 from __future__ import annotations
 
@@ -6,73 +6,125 @@ import numpy as np
 
 from clikqp import kernels
 from clikqp.configuration import Configuration
-from clikqp.tasks.base import Task, geodesic_angles
-from clikqp.tasks.orientation import OrientationTask
-from clikqp.tasks.position import PositionTask
-from clikqp.trajectories import Trajectory
+from clikqp.errors import ModelInputError
+from clikqp.tasks.base import Task, geodesic_angles, target_rotation, target_vector
+from clikqp.tasks.orientation import check_error_kind, orientation_error, orientation_rows
+from clikqp.trajectories import Sample
+
+
+def three_values(value: float | np.ndarray, what: str) -> np.ndarray:
+    """Return a scalar or 3 values as an array (3,), or raise ModelInputError naming them."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim > 1 or (array.ndim == 1 and array.size != 3):
+        raise ModelInputError(f"{what} must be a scalar or 3 values, got shape {array.shape}")
+    return np.broadcast_to(array, (3,))
 
 
 class PoseTask(Task):
-    """Track position (3 rows, m) and orientation (3 rows, rad) of one trajectory.
+    """Bring a frame to a target placement: 3 position rows (m), 3 orientation rows (rad).
 
-    `orientation_weight` scales the orientation rows' residual (rad against m) in weighted
-    QPs: the rows are multiplied by its square root.
+    `position_cost` and `orientation_cost` (scalars or 3 values) weight the two kinds of
+    rows apart in weighted QPs (rad against m), as pink's and mink's frame tasks do.
     """
 
     dim = 6
 
     def __init__(
         self,
-        trajectory: Trajectory,
+        frame: str | None = None,
         position_gain: float = 1.0,
         orientation_gain: float = 1.0,
         weight: float = 1.0,
-        orientation_weight: float = 1.0,
+        position_cost: float | np.ndarray = 1.0,
+        orientation_cost: float | np.ndarray = 1.0,
         error: str = "log",
     ) -> None:
-        super().__init__(position_gain, weight)
-        self.position = PositionTask(trajectory, gain=position_gain)
-        self.orientation = OrientationTask(trajectory, gain=orientation_gain, error=error)
-        self.trajectory = trajectory
-        self.position_gain = float(position_gain)
-        self.orientation_gain = float(orientation_gain)
-        self.orientation_scale = float(np.sqrt(orientation_weight))
-        self._direct = error == "log" and self.orientation_scale == 1.0
+        self.kind = check_error_kind(error)
+        cost = np.concatenate((
+            three_values(position_cost, "position cost"),
+            three_values(orientation_cost, "orientation cost"),
+        ))
+        gains = np.array([position_gain] * 3 + [orientation_gain] * 3, dtype=float)
+        super().__init__(gains, weight, cost)
+        self.frame = frame
+        self.position_gain = float(self.gain[0])
+        self.orientation_gain = float(self.gain[3])
+        self.target_position = np.full(3, np.nan)
+        self.target_rotation = np.full((3, 3), np.nan)
+        self.target_twist = np.zeros(6)  # [linear; angular] velocity, world axes
+        # Log error with unit costs: the task Jacobian is the frame Jacobian itself.
+        self._direct = self.kind == "log" and self.row_scale is None
 
-    def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return J (6, n) and v (6,); do not modify J (it may be the configuration's own)."""
-        if not self._direct:
-            jacobian, velocity = self._buffers(config.nq)
-            jacobian[:3], velocity[:3] = self.position.compute(config, t)
-            jacobian[3:], velocity[3:] = self.orientation.compute(config, t)
-            jacobian[3:] *= self.orientation_scale
-            velocity[3:] *= self.orientation_scale
-            return jacobian, velocity
-        # Log error with unit weight: the task Jacobian is the frame Jacobian itself.
-        sample = self.trajectory.evaluate(t)
-        twist = sample.twist
-        if twist is None:
-            twist = np.concatenate((sample.velocity, sample.angular_velocity))
-        kernels.pose_velocity(
-            self._velocity, config.position, config.rotation, sample.position, sample.rotation,
-            twist, self.position_gain, self.orientation_gain,
+    def set_target(
+        self, position: np.ndarray, rotation: np.ndarray, twist: np.ndarray | None = None
+    ) -> None:
+        """Set the target position (3,) m, rotation (3, 3) and twist (6,) [m/s; rad/s]."""
+        self.target_position[:] = target_vector(position, 3, "target position")
+        self.target_rotation[...] = target_rotation(rotation)
+        self.target_twist[:] = 0.0 if twist is None else target_vector(twist, 6, "target twist")
+
+    def set_target_transform(self, transform: np.ndarray, twist: np.ndarray | None = None) -> None:
+        """Set the target from a homogeneous placement (4, 4) (or a pinocchio.SE3)."""
+        matrix = np.asarray(getattr(transform, "homogeneous", transform), dtype=float)
+        if matrix.shape != (4, 4):
+            raise ModelInputError(f"target transform must be 4 x 4, got shape {matrix.shape}")
+        self.set_target(matrix[:3, 3], matrix[:3, :3], twist)
+
+    def set_target_from_configuration(self, config: Configuration) -> None:
+        """Set the target to the frame's current placement, at rest."""
+        self.target_position[:] = config.frame_position(self.frame)
+        self.target_rotation[...] = config.frame_rotation(self.frame)
+        self.target_twist.fill(0.0)
+
+    def feed(self, sample: Sample) -> None:
+        """Take the sample's pose and twist as target and feed-forward."""
+        self.target_position[:] = sample.position
+        self.target_rotation[...] = sample.rotation
+        if sample.twist is not None:
+            self.target_twist[:] = sample.twist
+        else:
+            self.target_twist[:3], self.target_twist[3:] = sample.velocity, sample.angular_velocity
+
+    def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Return J (6, nv) and v (6,); do not modify J (it may be the configuration's own)."""
+        position = config.frame_position(self.frame)
+        rotation = config.frame_rotation(self.frame)
+        frame_jacobian = config.frame_jacobian(self.frame)
+        if self._direct:
+            kernels.pose_velocity(
+                self._velocity, position, rotation, self.target_position, self.target_rotation,
+                self.target_twist, self.position_gain, self.orientation_gain,
+            )
+            return frame_jacobian, self._velocity
+        jacobian, velocity = self._buffers(config.nv)
+        jacobian[:3] = frame_jacobian[:3]
+        np.subtract(self.target_position, position, out=velocity[:3])
+        velocity[:3] *= self.gain[:3]
+        velocity[:3] += self.target_twist[:3]
+        orientation_rows(
+            self.kind, rotation, frame_jacobian[3:], self.target_rotation, self.target_twist[3:],
+            self.gain[3:], jacobian[3:], velocity[3:],
         )
-        return config.jacobian, self._velocity
+        if self.row_scale is not None:
+            velocity *= self.row_scale
+            jacobian *= self.row_scale[:, None]
+        return jacobian, velocity
 
-    def error(self, config: Configuration, t: float) -> np.ndarray:
+    def compute_error(self, config: Configuration) -> np.ndarray:
         """Return (position error m, orientation error rad), shape (6,)."""
-        return np.r_[self.position.error(config, t), self.orientation.error(config, t)]
-
-    def error_norms(self, config: Configuration, t: float) -> tuple[float, float]:
-        """Return (position error norm m, geodesic orientation error rad)."""
-        return self.position.error_norms(config, t)[0], self.orientation.error_norms(config, t)[1]
+        return np.r_[
+            self.target_position - config.frame_position(self.frame),
+            orientation_error(self.target_rotation, config.frame_rotation(self.frame), self.kind),
+        ]
 
     def error_norms_many(
-        self, times: np.ndarray, positions: np.ndarray, rotations: np.ndarray
+        self,
+        desired: tuple[np.ndarray, np.ndarray],
+        positions: np.ndarray,
+        rotations: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Return position errors (N,) m and geodesic orientation errors (N,) rad."""
-        desired_positions, desired_rotations = self.trajectory.evaluate_many(times)
         return (
-            np.linalg.norm(desired_positions - positions, axis=1),
-            geodesic_angles(desired_rotations, rotations),
+            np.linalg.norm(desired[0] - positions, axis=1),
+            geodesic_angles(desired[1], rotations),
         )

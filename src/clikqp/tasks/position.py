@@ -1,4 +1,4 @@
-"""Position of the end frame on any subset of the world axes."""
+"""Position of a frame's origin on any subset of the world axes."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
-from clikqp.tasks.base import Task
-from clikqp.trajectories import Trajectory
+from clikqp.tasks.base import Task, target_vector
+from clikqp.trajectories import Sample
 
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 
@@ -27,20 +27,30 @@ def axis_indices(axes: Sequence[str]) -> np.ndarray:
 
 
 class PositionTask(Task):
-    """Track the trajectory's position on the chosen axes (the paper's x-y and x-z tasks)."""
+    """Bring a frame's origin to a target position on the chosen world axes (m).
+
+    The paper's tasks are the x-y (case A) and x-z (case B) positions of the end frame.
+    The target starts as NaN: set it (`set_target`, `set_target_from_configuration`, or a
+    trajectory through `feed`) before the first step.
+    """
 
     def __init__(
         self,
-        trajectory: Trajectory,
+        frame: str | None = None,
         axes: Sequence[str] = ("x", "y", "z"),
         gain: float | np.ndarray = 1.0,
         weight: float = 1.0,
+        cost: float | np.ndarray = 1.0,
     ) -> None:
+        if frame is not None and not isinstance(frame, str):
+            raise ModelInputError(f"frame must be a frame name or None, got {frame!r}")
+        self.frame = frame
         self.rows = axis_indices(axes)
         self.axes = tuple(axes)
         self.dim = len(self.rows)
-        super().__init__(gain, weight)
-        self.trajectory = trajectory
+        super().__init__(gain, weight, cost)
+        self.target = np.full(3, np.nan)
+        self.target_velocity = np.zeros(3)
         self._error = np.empty(3)
         # The gain spread over x, y, z, so the feedback is computed on all three at once.
         self._gain3 = np.zeros(3)
@@ -50,42 +60,63 @@ class PositionTask(Task):
         # Jacobian is then a view of the configuration's, and one kernel call makes v.
         step = int(self.rows[1] - self.rows[0]) if self.dim > 1 else 1
         self._slice: tuple[int, int] | None = None
-        if step > 0 and np.array_equal(self.rows, self.rows[0] + step * np.arange(self.dim)):
+        if self.row_scale is None and step > 0 and np.array_equal(
+            self.rows, self.rows[0] + step * np.arange(self.dim)
+        ):
             self._slice = (int(self.rows[0]), step)
             self._axes = slice(self.rows[0], self.rows[-1] + 1, step)
 
-    def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return J (m, n), rows of the linear Jacobian (do not modify it: it may be a view of
-        the configuration's), and v = pdot_d + K (p_d - p), (m,)."""
-        sample = self.trajectory.evaluate(t)
+    def set_target(self, position: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """Set the target position (3,) m (all three axes) and its velocity (3,) m/s."""
+        self.target[:] = target_vector(position, 3, "target position")
+        if velocity is None:
+            self.target_velocity.fill(0.0)
+        else:
+            self.target_velocity[:] = target_vector(velocity, 3, "target velocity")
+
+    def set_target_from_configuration(self, config: Configuration) -> None:
+        """Set the target to the frame's current position, at rest."""
+        self.target[:] = config.frame_position(self.frame)
+        self.target_velocity.fill(0.0)
+
+    def feed(self, sample: Sample) -> None:
+        """Take the sample's position and velocity as target and feed-forward."""
+        self.target[:] = sample.position
+        self.target_velocity[:] = sample.velocity
+
+    def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Return J (m, nv), rows of the frame's linear Jacobian, and v = pdot_d + K (p_d - p)."""
+        position = config.frame_position(self.frame)
+        frame_jacobian = config.frame_jacobian(self.frame)
         if self._slice is not None:
             start, step = self._slice
             kernels.axis_velocity(
-                self._velocity, sample.velocity, sample.position, config.position, self._gains,
+                self._velocity, self.target_velocity, self.target, position, self._gains,
                 start, step,
             )
-            return config.jacobian[self._axes], self._velocity
-        jacobian, velocity = self._buffers(config.nq)
+            return frame_jacobian[self._axes], self._velocity
+        jacobian, velocity = self._buffers(config.nv)
         error = self._error
-        np.subtract(sample.position, config.position, out=error)
+        np.subtract(self.target, position, out=error)
         error *= self._gain3
-        error += sample.velocity
+        error += self.target_velocity
         np.take(error, self.rows, out=velocity)
-        np.take(config.jacobian, self.rows, axis=0, out=jacobian)
+        np.take(frame_jacobian, self.rows, axis=0, out=jacobian)
+        if self.row_scale is not None:
+            velocity *= self.row_scale
+            jacobian *= self.row_scale[:, None]
         return jacobian, velocity
 
-    def error(self, config: Configuration, t: float) -> np.ndarray:
+    def compute_error(self, config: Configuration) -> np.ndarray:
         """Return p_d - p on the task axes, shape (m,), metres."""
-        return self.trajectory.sample(t).position[self.rows] - config.position[self.rows]
-
-    def error_norms(self, config: Configuration, t: float) -> tuple[float, float]:
-        """Return (position error norm m, NaN)."""
-        return float(np.linalg.norm(self.error(config, t))), float("nan")
+        return self.target[self.rows] - config.frame_position(self.frame)[self.rows]
 
     def error_norms_many(
-        self, times: np.ndarray, positions: np.ndarray, rotations: np.ndarray
+        self,
+        desired: tuple[np.ndarray, np.ndarray],
+        positions: np.ndarray,
+        rotations: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Return position errors (N,) m on the task axes and NaN orientation errors (N,)."""
-        desired, _ = self.trajectory.evaluate_many(times)
-        error = np.linalg.norm((desired - positions)[:, self.rows], axis=1)
-        return error, np.full(len(times), np.nan)
+        error = np.linalg.norm((desired[0] - positions)[:, self.rows], axis=1)
+        return error, np.full(len(positions), np.nan)

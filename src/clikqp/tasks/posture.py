@@ -5,25 +5,60 @@ from __future__ import annotations
 import numpy as np
 
 from clikqp.configuration import Configuration
-from clikqp.tasks.base import Task
+from clikqp.posture import PostureReference, as_reference
+from clikqp.tasks.base import Task, target_vector
 
 
 class PostureTask(Task):
-    """n rows J = I, v = K (q_ref - q); a regulariser or a low-priority task."""
+    """n rows J = I, v = v_ref + K (q_ref - q) (rad/s); a regulariser or a low-priority task.
 
-    def __init__(self, reference: np.ndarray, gain: float = 1.0, weight: float = 1.0) -> None:
-        self.reference = np.array(reference, dtype=float)
-        self.dim = self.reference.size
-        super().__init__(gain, weight)
-        self._jacobian = np.eye(self.dim)
+    `reference` is an array (n,) rad or a `PostureReference` shared with other users.
+    """
 
-    def compute(self, config: Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Return the identity (n, n) and v = K (q_ref - q), (n,) rad/s."""
-        jacobian, velocity = self._buffers(config.nq)
-        np.subtract(self.reference, config.q, out=velocity)
+    def __init__(
+        self,
+        reference: np.ndarray | PostureReference,
+        gain: float | np.ndarray = 1.0,
+        weight: float = 1.0,
+        cost: float | np.ndarray = 1.0,
+    ) -> None:
+        self.posture = as_reference(reference)
+        self.dim = self.posture.size
+        super().__init__(gain, weight, cost)
+        self.target_velocity = np.zeros(self.dim)
+        identity = np.eye(self.dim)
+        self._identity = identity if self.row_scale is None else identity * self.row_scale[:, None]
+
+    @property
+    def reference(self) -> np.ndarray:
+        """Return q_ref (n,) rad (the shared reference's array)."""
+        return self.posture.reference
+
+    def set_target(self, reference: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """Set q_ref (n,) rad and its velocity (n,) rad/s."""
+        self.posture.set(reference)
+        self.target_velocity[:] = (
+            0.0 if velocity is None else target_vector(velocity, self.dim, "posture velocity")
+        )
+
+    def set_target_from_configuration(self, config: Configuration) -> None:
+        """Set q_ref to the configuration's q, at rest."""
+        self.posture.check_size(config.nq, "posture task")
+        self.posture.set_from_configuration(config)
+        self.target_velocity.fill(0.0)
+
+    def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Return the identity (n, n) and v = v_ref + K (q_ref - q), (n,) rad/s."""
+        if config.nq != self.dim:
+            self.posture.check_size(config.nq, "posture task")
+        velocity = self._velocity
+        np.subtract(self.posture.reference, config.q, out=velocity)
         velocity *= self.gain
-        return jacobian, velocity
+        velocity += self.target_velocity
+        if self.row_scale is not None:
+            velocity *= self.row_scale
+        return self._identity, velocity
 
-    def error(self, config: Configuration, t: float) -> np.ndarray:
+    def compute_error(self, config: Configuration) -> np.ndarray:
         """Return q_ref - q, shape (n,), rad."""
-        return self.reference - config.q
+        return self.posture.reference - config.q

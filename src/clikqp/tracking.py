@@ -1,0 +1,42 @@
+"""Trajectories feeding tasks: the target and feed-forward velocity of each step."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from clikqp.errors import ModelInputError
+from clikqp.tasks.base import Task
+from clikqp.trajectories import Trajectory
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """A task following a trajectory: at time t the task's target is the trajectory's."""
+
+    task: Task
+    trajectory: Trajectory
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.task, Task):
+            raise ModelInputError(f"Tracking needs a Task, got {self.task!r}")
+        if not isinstance(self.trajectory, Trajectory):
+            raise ModelInputError(f"Tracking needs a Trajectory, got {self.trajectory!r}")
+
+    def update(self, t: float) -> None:
+        """Set the task's target and feed-forward velocity to the trajectory's at t (s)."""
+        self.task.feed(self.trajectory.evaluate(t))
+
+    def desired_many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return the desired positions (N, 3) m and rotations (N, 3, 3) at times (N,) s."""
+        return self.trajectory.evaluate_many(times)
+
+
+def as_trackings(tracking: Tracking | Sequence[Tracking]) -> tuple[Tracking, ...]:
+    """Return one or several trackings as a non-empty tuple, or raise ModelInputError."""
+    items = (tracking,) if isinstance(tracking, Tracking) else tuple(tracking)
+    if not items or not all(isinstance(item, Tracking) for item in items):
+        raise ModelInputError(f"expected one or more Tracking(task, trajectory), got {tracking!r}")
+    return items
