@@ -27,11 +27,12 @@ from clikqp.models.planar import PlanarArm
 from clikqp.objectives.base import Objective
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
 from clikqp.objectives.posture import PostureObjective
-from clikqp.resolvers.base import BoxBounds, ObjectiveTerm, Resolver
+from clikqp.resolvers.base import Constraints, ObjectiveTerm, Resolver
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.position import PositionTask
+from clikqp.tracking import Tracking
 from clikqp.trajectories import ClosedCurve
 from tests.helpers import finite_difference_gradient, finite_difference_jacobian
 
@@ -111,7 +112,9 @@ def position_tasks(draw: st.DrawFn, arm: RobotModel, far: bool = False) -> Posit
     curve = ClosedCurve(
         draw(_floats(0.5, 5.0)), center, cos=[[radius, 0.0, 0.0]], sin=[[0.0, radius, radius]]
     )
-    return PositionTask(curve, axes=axes, gain=draw(_floats(0.1, 100.0)))
+    task = PositionTask(axes=axes, gain=draw(_floats(0.1, 100.0)))
+    task.tracking = Tracking(task, curve)  # type: ignore[attr-defined]
+    return task
 
 
 @st.composite
@@ -131,7 +134,9 @@ def problems(draw: st.DrawFn, singular: bool = False):
     q = draw(configurations(arm, singular=singular))
     task = draw(position_tasks(arm, far=singular))
     term = ObjectiveTerm(draw(objectives(arm)), draw(_floats(0.0, 300.0)))
-    return arm, q, task, term, draw(_floats(0.0, 5.0)), draw(_floats(1e-3, 1e-2))
+    t = draw(_floats(0.0, 5.0))
+    task.tracking.update(t)  # the curve's target at t
+    return arm, q, task, term, t, draw(_floats(1e-3, 1e-2))
 
 
 def smallest_singular_value(jacobian: np.ndarray) -> float:
@@ -204,8 +209,8 @@ def test_objective_gradient_and_hessian_match_finite_differences(arm, data):
 
 @given(problems())
 def test_null_space_projector_annihilates_the_task_jacobian(problem):
-    arm, q, task, _, t, _ = problem
-    jacobian, _ = task.compute(Configuration(arm, q), t)
+    arm, q, task, _, _, _ = problem
+    jacobian, _ = task.compute(Configuration(arm, q))
     assume(smallest_singular_value(jacobian) >= SINGULAR)
     projector = np.eye(arm.nq) - np.linalg.pinv(jacobian) @ jacobian
     np.testing.assert_allclose(jacobian @ projector, 0.0, atol=1e-10)
@@ -215,17 +220,17 @@ def test_null_space_projector_annihilates_the_task_jacobian(problem):
 def test_projected_gradient_meets_the_task_velocity_whatever_the_objective(problem):
     arm, q, task, term, t, dt = problem
     config = Configuration(arm, q)
-    jacobian, v = (a.copy() for a in task.compute(config, t))
+    jacobian, v = (a.copy() for a in task.compute(config))
     sigma = smallest_singular_value(jacobian)
     assume(sigma >= SINGULAR)
     qdot = ProjectedGradient([task], [term]).velocity(config, t, dt)
     # Backward-stable solve of (J J^T) y = rhs: residual ~ eps cond(J J^T) |rhs|.
     cond = (np.linalg.norm(jacobian, 2) / sigma) ** 2
-    scale = np.linalg.norm(v) + np.linalg.norm(jacobian @ term.descent_velocity(q))
+    scale = np.linalg.norm(v) + np.linalg.norm(jacobian @ term.descent_velocity(config))
     np.testing.assert_allclose(jacobian @ qdot, v, atol=1e-9 + 1e-14 * cond * scale)
     # And it is the pseudoinverse step plus the projected descent, as the paper writes it.
     pinv = np.linalg.pinv(jacobian)
-    expected = pinv @ v + (np.eye(arm.nq) - pinv @ jacobian) @ term.descent_velocity(q)
+    expected = pinv @ v + (np.eye(arm.nq) - pinv @ jacobian) @ term.descent_velocity(config)
     np.testing.assert_allclose(qdot, expected, atol=1e-9 + 1e-13 * cond * (scale / sigma + 1.0))
 
 
@@ -233,7 +238,7 @@ def test_projected_gradient_meets_the_task_velocity_whatever_the_objective(probl
 def test_projected_gradient_is_finite_or_raises_a_typed_error_only_when_singular(problem):
     arm, q, task, term, t, dt = problem
     config = Configuration(arm, q)
-    jacobian, _ = task.compute(config, t)
+    jacobian, _ = task.compute(config)
     singular_values = np.linalg.svd(jacobian, compute_uv=False)
     try:
         qdot = ProjectedGradient([task], [term]).velocity(config, t, dt)
@@ -245,7 +250,8 @@ def test_projected_gradient_is_finite_or_raises_a_typed_error_only_when_singular
 
 def test_undamped_projected_gradient_raises_at_the_stretched_planar_pose():
     arm = PlanarArm([0.5, 0.4, 0.3], [-3.0] * 3, [3.0] * 3)
-    task = PositionTask(ClosedCurve(2.0, [5.0, 0.0, 0.0]), axes=("x", "y"), gain=10.0)
+    task = PositionTask(axes=("x", "y"), gain=10.0)
+    task.set_target([5.0, 0.0, 0.0])
     with pytest.raises(NonFiniteError, match="damping"):
         ProjectedGradient([task]).velocity(Configuration(arm, np.zeros(3)), 0.0, 1e-3)
 
@@ -285,7 +291,7 @@ def test_hard_bounds_hold_to_solver_tolerance(kind, problem):
     arm, q, task, term, t, dt = problem
     config = Configuration(arm, q)
     qdot = step(kind, arm, task, term, config, t, dt)
-    lower, upper = BoxBounds(hard_limits(arm), arm.nq).update(config, dt)
+    lower, upper = Constraints(hard_limits(arm), arm.nq).box(config, dt)
     assert np.all(qdot >= lower - BOUND_TOLERANCE), (qdot - lower).min()
     assert np.all(qdot <= upper + BOUND_TOLERANCE), (upper - qdot).min()
     # Hence the next configuration stays within the joint limits.
@@ -296,7 +302,8 @@ def test_hard_bounds_hold_to_solver_tolerance(kind, problem):
 
 def test_every_resolver_is_finite_for_a_stretched_arm_and_an_unreachable_target():
     arm = PlanarArm([0.5, 0.4, 0.3], [-3.0] * 3, [3.0] * 3, velocity_limit=[3.0] * 3)
-    task = PositionTask(ClosedCurve(2.0, [5.0, 1.0, 0.0]), axes=("x", "y"), gain=100.0)
+    task = PositionTask(axes=("x", "y"), gain=100.0)
+    task.set_target([5.0, 1.0, 0.0])
     term = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 250.0)
     config = Configuration(arm, np.zeros(3))
     for kind, factory in RESOLVERS.items():
@@ -319,8 +326,8 @@ def test_hierarchical_qp_with_quadprog_solves_a_level_pinned_at_its_bounds():
         velocity_limit=[3.553303372797553, 1.7690942472045972, 2.1246105948613856],
     )
     q = np.array([-1.1734936635350541, -2.693409690682657, -4.397648100042355])
-    target = ClosedCurve(2.0, [0.7298988246289824, 1.422883555854018, 0.7607704326845566])
-    task = PositionTask(target, axes=("x", "y"), gain=11.599794101488882)
+    task = PositionTask(axes=("x", "y"), gain=11.599794101488882)
+    task.set_target([0.7298988246289824, 1.422883555854018, 0.7607704326845566])
     term = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 282.0128259448701)
     config = Configuration(arm, q)
     daqp = HierarchicalQP([[task], [term]], hard_limits(arm), solver="daqp")
@@ -355,14 +362,14 @@ def test_weighted_qp_null_space_step_is_the_descent_of_the_objective(solver, pro
     """(J'J + l I) qdot = J'v - l k0 g and N J' = 0, so N qdot = -k0 N g for any l."""
     arm, q, task, term, t, dt = problem
     config = Configuration(arm, q)
-    jacobian, _ = (a.copy() for a in task.compute(config, t))
+    jacobian, _ = (a.copy() for a in task.compute(config))
     assume(smallest_singular_value(jacobian) >= SINGULAR)
     regularization = 1e-6  # the default: the property holds for any value
     qdot = WeightedQP([task], [term], solver=solver, regularization=regularization).velocity(
         config, t, dt
     )
     null = np.eye(arm.nq) - np.linalg.pinv(jacobian) @ jacobian
-    descent = term.descent_velocity(q)
+    descent = term.descent_velocity(config)
     tolerance = solve_tolerance(solver, jacobian, regularization, qdot)
     np.testing.assert_allclose(null @ qdot, null @ descent, rtol=0.0, atol=tolerance)
 
@@ -375,7 +382,7 @@ def test_weighted_qp_tends_to_the_projected_gradient_step_as_regularization_vani
     """The row-space part differs from J+ v by about l / sigma^2 (relative)."""
     arm, q, task, term, t, dt = problem
     config = Configuration(arm, q)
-    jacobian, v = (a.copy() for a in task.compute(config, t))
+    jacobian, v = (a.copy() for a in task.compute(config))
     sigma = smallest_singular_value(jacobian)
     assume(sigma >= SINGULAR)
     regularization = 1e-8
@@ -383,7 +390,7 @@ def test_weighted_qp_tends_to_the_projected_gradient_step_as_regularization_vani
         config, t, dt
     )
     expected = ProjectedGradient([task], [term]).velocity(config, t, dt)
-    descent = term.descent_velocity(q)
+    descent = term.descent_velocity(config)
     bias = regularization / sigma**2 * (np.linalg.norm(v) / sigma + np.linalg.norm(descent))
     tolerance = solve_tolerance(solver, jacobian, regularization, qdot) + 2.0 * bias
     np.testing.assert_allclose(qdot, expected, rtol=0.0, atol=tolerance)
@@ -395,7 +402,7 @@ def test_hierarchical_qp_task_then_objective_is_the_projected_gradient_step(solv
     """Level 2 keeps J qdot of level 1 and is free in the null space: -k0 N g there."""
     arm, q, task, term, t, dt = problem
     config = Configuration(arm, q)
-    jacobian, v = (a.copy() for a in task.compute(config, t))
+    jacobian, v = (a.copy() for a in task.compute(config))
     sigma = smallest_singular_value(jacobian)
     assume(sigma >= SINGULAR)
     resolver = HierarchicalQP([[task], [term]], solver=solver)

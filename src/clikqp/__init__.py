@@ -20,8 +20,8 @@ from clikqp.metrics import compute_metrics
 from clikqp.models.dh import DHLink, ModifiedDHArm
 from clikqp.models.pinocchio_arm import PinocchioArm
 from clikqp.models.planar import PlanarArm
-from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
 from clikqp.objectives.base import Objective
+from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
 from clikqp.objectives.posture import PostureObjective, equilibrium_reference
 from clikqp.posture import PostureReference
 from clikqp.qp import available_solvers, make_backend
@@ -32,10 +32,10 @@ from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.scenario import load_scenario
 from clikqp.simulation import RunResult, simulate
+from clikqp.tasks.base import Task
 from clikqp.tasks.orientation import OrientationTask
 from clikqp.tasks.pose import PoseTask
 from clikqp.tasks.position import PositionTask
-from clikqp.tasks.base import Task
 from clikqp.tasks.posture import PostureTask
 from clikqp.tracking import Tracking
 from clikqp.trajectories import ClosedCurve, Trajectory
@@ -45,9 +45,10 @@ __version__ = "0.1.0"
 __all__ = [
     "ClikqpError", "ClosedCurve", "Configuration", "DHLink", "FallbackResolver",
     "HierarchicalQP", "InfeasibleQPError", "LiegeoisObjective", "Limit", "ModelInputError",
-    "ModifiedDHArm", "NonFiniteError", "Objective", "ObjectiveTerm", "OrientationTask", "PNormObjective",
-    "PinocchioArm", "PlanarArm", "PoseTask", "PositionLimit", "PositionTask",
-    "PostureObjective", "PostureReference", "PostureTask", "ProjectedGradient", "RunResult", "ScenarioError",
+    "ModifiedDHArm", "NonFiniteError", "Objective", "ObjectiveTerm", "OrientationTask",
+    "PNormObjective", "PinocchioArm", "PlanarArm", "PoseTask", "PositionLimit", "PositionTask",
+    "PostureObjective", "PostureReference", "PostureTask", "ProjectedGradient", "RunResult",
+    "ScenarioError",
     "SolverFailureError", "SolverNotAvailableError", "StartOutsideLimitsError", "StepError",
     "Task", "Tracking", "Trajectory", "VelocityLimit", "WeightedQP", "available_solvers",
     "compute_metrics", "equilibrium_reference", "load_scenario", "make_backend", "simulate",

@@ -42,6 +42,8 @@ class Configuration:
 
     def __init__(self, model: RobotModel, q: np.ndarray) -> None:
         self.model = model
+        self.nq: int = model.nq  # the number of joint coordinates
+        self.nv: int = model.nv  # the number of velocity coordinates (the size of qdot)
         self._q = np.empty(model.nq)
         self.q = self._q.view()
         self.q.flags.writeable = False
@@ -50,45 +52,40 @@ class Configuration:
         self.jacobian = np.empty((6, model.nv))
         self._frames: dict[str, _Frame] = {}
         self._version = 0
+        self._end_frame = model.end_frame
+        self._qdot_shape = (model.nv,)
+        self._kinematics = model.kinematics
         self.update(q)
-
-    @property
-    def nq(self) -> int:
-        """Return the number of joint coordinates."""
-        return self.model.nq
-
-    @property
-    def nv(self) -> int:
-        """Return the number of velocity coordinates (the size of qdot)."""
-        return self.model.nv
 
     def update(self, q: np.ndarray) -> None:
         """Set q (rad, shape (nq,)) and recompute the cached kinematics."""
-        if not (isinstance(q, np.ndarray) and q.shape == self._q.shape and q.dtype.kind == "f"
-                and np.isfinite(q).all()):
-            q = self.model.check_configuration(q)  # raises ModelInputError naming the problem
+        q = self.model.check_configuration(q)  # raises ModelInputError naming the problem
         self._q[:] = q
         self._refresh()
 
     def integrate(self, qdot: np.ndarray, dt: float) -> None:
         """Advance q by qdot (nv,) rad/s over dt s (explicit Euler) and update the kinematics."""
-        if not (isinstance(qdot, np.ndarray) and qdot.shape == (self.nv,)):
+        if qdot.__class__ is not np.ndarray or qdot.shape != self._qdot_shape:
             raise ModelInputError(
-                f"joint velocity qdot must have shape ({self.nv},), got {np.shape(qdot)}"
+                f"joint velocity qdot must be an array of shape {self._qdot_shape}, got "
+                f"{type(qdot).__name__} of shape {np.shape(qdot)}"
             )
         if not kernels.euler_step(self._q, qdot, dt):  # q += qdot dt unless not finite
             raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
-        self._refresh()
+        self._version += 1
+        self._kinematics(self._q, self.position, self.rotation, self.jacobian)
 
     def _refresh(self) -> None:
         self._version += 1
-        self.model.kinematics(self._q, self.position, self.rotation, self.jacobian)
+        self._kinematics(self._q, self.position, self.rotation, self.jacobian)
 
-    def _frame(self, frame: str | None) -> _Frame | None:
-        """Return the frame's cached kinematics, computed if stale; None for the end frame."""
-        name = self.model.end_frame if frame is None else frame
-        if name == self.model.end_frame:
-            return None
+    def is_end_frame(self, frame: str | None) -> bool:
+        """Return True if `frame` names the model's end frame (None does)."""
+        return frame is None or frame == self._end_frame
+
+    def _frame(self, frame: str) -> _Frame:
+        """Return a frame's cached kinematics (not the end frame's), computed if stale."""
+        name = frame
         cached = self._frames.get(name)
         if cached is None:
             self.model.check_frame(name)
@@ -102,28 +99,34 @@ class Configuration:
 
     def frame_position(self, frame: str | None = None) -> np.ndarray:
         """Return the frame origin's world position (3,) m (end frame for None); do not modify."""
-        cached = self._frame(frame)
-        return self.position if cached is None else cached.position
+        if frame is None or frame == self._end_frame:
+            return self.position
+        return self._frame(frame).position
 
     def frame_rotation(self, frame: str | None = None) -> np.ndarray:
         """Return the frame's rotation to the world (3, 3) (end frame for None); do not modify."""
-        cached = self._frame(frame)
-        return self.rotation if cached is None else cached.rotation
+        if frame is None or frame == self._end_frame:
+            return self.rotation
+        return self._frame(frame).rotation
 
-    def frame_jacobian(self, frame: str | None = None, reference: Reference = "world") -> np.ndarray:
+    def frame_jacobian(
+        self, frame: str | None = None, reference: Reference = "world"
+    ) -> np.ndarray:
         """Return the frame's Jacobian (6, nv): rows linear then angular velocity.
 
         "world": both in world axes at the frame origin (Pinocchio's LOCAL_WORLD_ALIGNED; the
         array is the cache, do not modify it). "local": in the frame's own axes (Pinocchio's
         LOCAL, pink's and mink's frame Jacobian; a new array).
         """
-        cached = self._frame(frame)
-        jacobian = self.jacobian if cached is None else cached.jacobian
+        if frame is None or frame == self._end_frame:
+            jacobian, rotation = self.jacobian, self.rotation
+        else:
+            cached = self._frame(frame)
+            jacobian, rotation = cached.jacobian, cached.rotation
         if reference == "world":
             return jacobian
         if reference != "local":
             raise ModelInputError(f"reference must be 'world' or 'local', got {reference!r}")
-        rotation = self.rotation if cached is None else cached.rotation
         return np.vstack((rotation.T @ jacobian[:3], rotation.T @ jacobian[3:]))
 
     def get_transform_frame_to_world(self, frame: str | None = None) -> np.ndarray:

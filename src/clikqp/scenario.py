@@ -6,6 +6,7 @@ Every error names the file and the field. Angles are radians unless the file say
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -252,7 +253,7 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
             frame = spec["frame"]
             spec["trajectory_object"] = _wrap_model_errors(
                 root, f"{spec['field']}.trajectory",
-                lambda r=reader, f=frame: _make_trajectory(r, start_config, f),
+                functools.partial(_make_trajectory, reader, start_config, frame),
             )
 
     solvers = _read_solvers(root, "solvers", ("daqp",))
@@ -289,7 +290,7 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
         methods=methods, solvers=solvers, start_outside_limits=outside_mode, raw=data,
     )
     for spec in task_specs:
-        _wrap_model_errors(root, spec["field"], lambda spec=spec: _make_task(spec))
+        _wrap_model_errors(root, spec["field"], functools.partial(_make_task, spec))
     return scenario
 
 

@@ -7,7 +7,7 @@ from clikqp.configuration import Configuration
 from clikqp.errors import InfeasibleQPError, ModelInputError
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
-from clikqp.resolvers.base import BoxBounds
+from clikqp.resolvers.base import Constraints
 from tests.helpers import paper_planar_arm
 
 ARM = paper_planar_arm()
@@ -59,8 +59,8 @@ def test_velocity_limits_must_be_positive(bad):
 def test_box_bounds_are_the_intersection_of_every_limit():
     q = np.deg2rad([0.0, 159.9, 0.0])
     limits = [PositionLimit(ARM.lower, ARM.upper), VelocityLimit(np.full(3, 2.0))]
-    box = BoxBounds(limits, ARM.nq)
-    lower, upper = box.update(Configuration(ARM, q), DT)
+    box = Constraints(limits, ARM.nq)
+    lower, upper = box.box(Configuration(ARM, q), DT)
     position = bounds_of(limits[0], q)
     np.testing.assert_allclose(lower, np.maximum(position[0], -2.0), rtol=1e-15)
     np.testing.assert_allclose(upper, np.minimum(position[1], 2.0), rtol=1e-15)
@@ -72,12 +72,12 @@ def test_conflicting_bounds_outside_the_limits_are_named_or_relaxed():
     q[2] = ARM.upper[2] + 0.01  # 0.01 rad beyond, but only 1 rad/s * 1 ms back per step
     limits = [PositionLimit(ARM.lower, ARM.upper), VelocityLimit(np.full(3, 1.0))]
     config = Configuration(ARM, q)
-    strict = BoxBounds(limits, ARM.nq)
-    lower, upper = strict.update(config, DT)
+    strict = Constraints(limits, ARM.nq)
+    lower, upper = strict.box(config, DT)
     assert lower[2] > upper[2]
     with pytest.raises(InfeasibleQPError, match="q3"):
         strict.explain(config)
-    relaxed = BoxBounds(limits, ARM.nq, relax=True)
-    lower, upper = relaxed.update(config, DT, t=0.25)
+    relaxed = Constraints(limits, ARM.nq, relax=True)
+    lower, upper = relaxed.box(config, DT, t=0.25)
     assert lower[2] == upper[2] == -1.0  # back at the velocity limit
     assert relaxed.events == [{"time": 0.25, "kind": "relaxed_bounds", "joints": ["q3"]}]

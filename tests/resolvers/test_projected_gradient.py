@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from clikqp.configuration import Configuration
-from clikqp.errors import NonFiniteError
+from clikqp.errors import ModelInputError, NonFiniteError
+from clikqp.limits.position import PositionLimit
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
 from clikqp.objectives.posture import PostureObjective
 from clikqp.resolvers.base import ObjectiveCost, ObjectiveTerm
@@ -30,7 +31,8 @@ def test_null_space_projector_annihilates_the_jacobian(make_arm):
 @pytest.mark.parametrize("objective", ["om_a", "om_b"])
 def test_step_meets_the_task_and_moves_along_the_projected_gradient(objective):
     arm = paper_planar_arm()
-    task = PositionTask(CURVE, axes=("x", "y"), gain=50.0)
+    task = PositionTask(axes=("x", "y"), gain=50.0)
+    task.set_target(CURVE.sample(0.3).position, CURVE.sample(0.3).velocity)
     phi = (LiegeoisObjective(arm.lower, arm.upper) if objective == "om_a"
            else PNormObjective(arm.lower, arm.upper, 6))
     resolver = ProjectedGradient([task], [ObjectiveTerm(phi, 250.0)])
@@ -39,7 +41,7 @@ def test_step_meets_the_task_and_moves_along_the_projected_gradient(objective):
     for _ in range(50):
         config = Configuration(arm, random_configuration(arm, rng))
         qdot = resolver.velocity(config, 0.3, 1e-3)
-        jacobian, v = task.compute(config, 0.3)
+        jacobian, v = task.compute(config)
         np.testing.assert_allclose(jacobian @ qdot, v, atol=1e-9)
         pinv = np.linalg.pinv(jacobian)
         expected = pinv @ v + (np.eye(3) - pinv @ jacobian) @ (-250.0 * phi.gradient(config.q))
@@ -50,8 +52,8 @@ def test_step_meets_the_task_and_moves_along_the_projected_gradient(objective):
 def test_singular_jacobian_raises_without_damping_and_is_bounded_with_it():
     arm = paper_planar_arm()
     stretched = Configuration(arm, np.zeros(3))  # fully stretched: rank 1 in the plane
-    far = ClosedCurve(1.0, [3.0, 0.0, 0.0])
-    task = PositionTask(far, axes=("x", "y"), gain=10.0)
+    task = PositionTask(axes=("x", "y"), gain=10.0)
+    task.set_target([3.0, 0.0, 0.0])
     with pytest.raises(NonFiniteError, match="damping"):
         ProjectedGradient([task]).velocity(stretched, 0.0, 1e-3)
     qdot = ProjectedGradient([task], damping=0.05).velocity(stretched, 0.0, 1e-3)
@@ -60,7 +62,8 @@ def test_singular_jacobian_raises_without_damping_and_is_bounded_with_it():
 
 def test_damped_step_tends_to_the_pseudoinverse_as_damping_vanishes():
     arm = paper_spatial_arm()
-    task = PositionTask(CURVE, axes=("x", "z"), gain=20.0)
+    task = PositionTask(axes=("x", "z"), gain=20.0)
+    task.set_target(CURVE.sample(0.1).position)
     config = Configuration(arm, np.array([0.4, -0.5, -0.7, 0.6]))
     exact = ProjectedGradient([task]).velocity(config, 0.1, 1e-3)
     damped = ProjectedGradient([task], damping=1e-6).velocity(config, 0.1, 1e-3)
@@ -77,14 +80,41 @@ def test_descent_velocity_minimises_the_written_objective_cost(objective, order)
     )]
     if objective == "om_a+posture":
         terms.append(ObjectiveTerm(PostureObjective(arm.middle + 0.1), 100.0, order))
-    resolver = ProjectedGradient([PositionTask(CURVE, axes=("x", "z"))], terms)
+    resolver = ProjectedGradient([PositionTask(axes=("x", "z"))], terms)
     cost = ObjectiveCost(terms, arm.nq, scale=1.0, diagonal=1.0)
     rng = np.random.default_rng(8)
     for dt in (1e-3, 1e-3, 2e-3):  # the affine fast path caches per dt
-        q = random_configuration(arm, rng)
+        config = Configuration(arm, random_configuration(arm, rng))
         hessian, linear = np.empty((arm.nq, arm.nq)), np.empty(arm.nq)
-        cost.write(q, dt, hessian, linear)
+        cost.write(config, dt, hessian, linear)
         np.testing.assert_allclose(
-            resolver.descent_velocity(q, dt), -np.linalg.solve(hessian, linear),
+            resolver.descent_velocity(config, dt), -np.linalg.solve(hessian, linear),
             rtol=1e-12, atol=1e-12,
         )
+
+
+def test_hard_limits_are_refused_by_name():
+    arm = paper_planar_arm()
+    with pytest.raises(ModelInputError, match=r"cannot honour hard limits.*position"):
+        ProjectedGradient([PositionTask()], limits=[PositionLimit(arm.lower, arm.upper)])
+
+
+def test_disabled_tasks_drop_out_and_no_task_leaves_the_objective_descent():
+    arm = paper_planar_arm()
+    config = Configuration(arm, np.array([0.3, 0.5, -0.4]))
+    main = PositionTask(axes=("x", "y"), gain=5.0)
+    extra = PositionTask("link2", axes=("x",), gain=5.0)
+    main.set_target(config.position + np.array([0.01, -0.02, 0.0]))
+    extra.set_target([1.0, 1.0, 0.0])
+    term = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 250.0)
+    alone = ProjectedGradient([main], [term]).velocity(config, 0.0, 1e-3)
+    extra.set_weight(0.0)
+    resolver = ProjectedGradient([main, extra], [term])
+    np.testing.assert_allclose(resolver.velocity(config, 0.0, 1e-3), alone, atol=1e-12)
+    extra.set_weight(1.0)  # enabled again: the stack changes the step
+    assert not np.allclose(resolver.velocity(config, 0.0, 1e-3), alone)
+    main.set_weight(0.0)
+    extra.set_weight(0.0)
+    np.testing.assert_allclose(
+        resolver.velocity(config, 0.0, 1e-3), term.descent_velocity(config), atol=1e-12
+    )

@@ -14,10 +14,11 @@ from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.position import PositionTask
 from clikqp.tasks.posture import PostureTask
+from clikqp.tracking import Tracking
 from clikqp.trajectories import ClosedCurve
 from tests.helpers import paper_planar_arm, paper_spatial_arm, random_configuration
 
-SOLVERS = ["daqp", "proxqp", "quadprog", "osqp", "clarabel", "piqp"]
+SOLVERS = available_solvers()
 CURVE_A = ClosedCurve(2.0, [0.0, 0.4, 0.0], cos=[[-0.2, 0, 0]], sin=[[0, 0.3, 0]])
 CURVE_B = ClosedCurve(4.0, [0.15, 0, 0.3914], cos=[[-0.15, 0, 0]], sin=[[0, 0, -0.15]])
 DT = 1e-3
@@ -25,23 +26,35 @@ DT = 1e-3
 
 def cases():
     # Random states are far from the curve: a unit gain keeps task velocities near 1 m/s.
-    yield "planar3", paper_planar_arm(), PositionTask(CURVE_A, ("x", "y"), gain=1.0)
-    yield "spatial4", paper_spatial_arm(), PositionTask(CURVE_B, ("x", "z"), gain=1.0)
+    yield "planar3", paper_planar_arm(), following(PositionTask(axes=("x", "y"), gain=1.0), CURVE_A)
+    yield "spatial4", paper_spatial_arm(), following(
+        PositionTask(axes=("x", "z"), gain=1.0), CURVE_B
+    )
+
+
+def following(task, curve):
+    """Return the task with a tracking that well_conditioned_states uses to set its target."""
+    task.tracking = Tracking(task, curve)
+    return task
 
 
 def well_conditioned_states(arm, task, count, seed, sigma=0.05):
+    """Yield (config, t) with the task's target set to its curve at t."""
     rng = np.random.default_rng(seed)
     found = 0
     while found < count:
         config = Configuration(arm, random_configuration(arm, rng))
-        jacobian, _ = task.compute(config, 0.0)
+        jacobian, _ = task.compute(config)
         if np.linalg.svd(jacobian, compute_uv=False).min() > sigma:
             found += 1
-            yield config, float(rng.uniform(0.0, 4.0))
+            t = float(rng.uniform(0.0, 4.0))
+            task.tracking.update(t)
+            yield config, t
 
 
 def test_all_six_solvers_are_installed():
-    missing = sorted(set(SOLVERS) - set(available_solvers()))
+    expected = {"daqp", "proxqp", "quadprog", "osqp", "clarabel", "piqp"}
+    missing = sorted(expected - set(available_solvers()))
     assert not missing, f"QP solvers missing from this install: {missing}"
 
 
@@ -91,7 +104,7 @@ def test_hierarchical_qp_task_then_objective_is_the_projected_gradient_step(
 def test_lower_levels_never_disturb_the_optimum_of_higher_levels_with_bounds_active(solver):
     """Level 1 alone and level 1 followed by a conflicting level 2 reach the same residual."""
     arm = paper_spatial_arm()
-    task = PositionTask(CURVE_B, ("x", "z"), gain=1.0)
+    task = following(PositionTask(axes=("x", "z"), gain=1.0), CURVE_B)
     # A posture far from the state asks for large motion in every joint: it conflicts.
     posture = PostureTask(np.deg2rad([-200.0, 80.0, 80.0, -150.0]), gain=50.0)
     limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(np.full(4, 1.0))]
@@ -99,7 +112,7 @@ def test_lower_levels_never_disturb_the_optimum_of_higher_levels_with_bounds_act
     stacked = HierarchicalQP([[task], [posture]], limits, solver=solver)
     active = 0
     for config, t in well_conditioned_states(arm, task, 40, seed=9):
-        jacobian, v = task.compute(config, t)
+        jacobian, v = (a.copy() for a in task.compute(config))
         first = alone.velocity(config, t, DT)
         both = stacked.velocity(config, t, DT)
         best = np.linalg.norm(jacobian @ first - v)
@@ -111,7 +124,7 @@ def test_lower_levels_never_disturb_the_optimum_of_higher_levels_with_bounds_act
 
 def test_weighted_qp_respects_hard_bounds_that_the_paper_method_violates():
     arm = paper_planar_arm()
-    task = PositionTask(CURVE_A, ("x", "y"), gain=1.0)
+    task = following(PositionTask(axes=("x", "y"), gain=1.0), CURVE_A)
     limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(np.full(3, 0.5))]
     qp = WeightedQP([task], [], limits, solver="daqp")
     for config, t in well_conditioned_states(arm, task, 30, seed=10):
@@ -124,7 +137,7 @@ def test_weighted_qp_respects_hard_bounds_that_the_paper_method_violates():
 @pytest.mark.parametrize("resolver", ["weighted", "hierarchical"])
 def test_every_solver_gives_the_same_step_with_active_bounds(resolver):
     arm = paper_spatial_arm()
-    task = PositionTask(CURVE_B, ("x", "z"), gain=1.0)
+    task = following(PositionTask(axes=("x", "z"), gain=1.0), CURVE_B)
     term = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 250.0, order=2)
     limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(np.full(4, 0.8))]
 

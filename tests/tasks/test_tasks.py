@@ -1,4 +1,4 @@
-"""Tasks turn a configuration and a time into J and v = xdot_d + K (x_d - x)."""
+"""Tasks turn a configuration and the target they hold into J and v = v_ff + K (target - x)."""
 
 import numpy as np
 import pytest
@@ -10,8 +10,11 @@ from clikqp.tasks.orientation import OrientationTask
 from clikqp.tasks.pose import PoseTask
 from clikqp.tasks.position import PositionTask
 from clikqp.tasks.posture import PostureTask
+from clikqp.tracking import Tracking
 from clikqp.trajectories import ClosedCurve
 from tests.helpers import paper_spatial_arm
+
+Q = np.array([0.3, -0.8, -0.6, 0.4])
 
 
 def curve(amplitude=0.0):
@@ -19,16 +22,26 @@ def curve(amplitude=0.0):
                        rotation=exp3(np.array([0.2, -0.1, 0.3])), rotation_amplitude=amplitude)
 
 
-def test_position_task_selects_axes_and_adds_feedback():
-    arm = paper_spatial_arm()
-    config = Configuration(arm, np.array([0.3, -0.8, -0.6, 0.4]))
-    task = PositionTask(curve(), axes=("x", "z"), gain=7.0)
-    jacobian, v = task.compute(config, 1.3)
-    sample = task.trajectory.sample(1.3)
+def test_position_task_selects_axes_and_adds_feedback_to_the_fed_target():
+    config = Configuration(paper_spatial_arm(), Q)
+    task = PositionTask(axes=("x", "z"), gain=7.0)
+    trajectory = curve()
+    Tracking(task, trajectory).update(1.3)
+    jacobian, v = task.compute(config)
+    sample = trajectory.sample(1.3)
     np.testing.assert_array_equal(jacobian, config.jacobian[[0, 2]])
     np.testing.assert_allclose(
         v, sample.velocity[[0, 2]] + 7.0 * (sample.position[[0, 2]] - config.position[[0, 2]])
     )
+
+
+def test_a_target_set_directly_or_from_a_configuration_gives_the_same_rows():
+    config = Configuration(paper_spatial_arm(), Q)
+    direct, copied = PositionTask(gain=3.0), PositionTask(gain=3.0)
+    direct.set_target(config.position + np.array([0.01, 0.0, -0.02]), velocity=[0.1, 0.0, 0.0])
+    copied.set_target_from_configuration(config)
+    np.testing.assert_allclose(copied.compute(config)[1], 0.0, atol=1e-15)
+    np.testing.assert_allclose(direct.compute(config)[1], [0.13, 0.0, -0.06], atol=1e-12)
 
 
 def test_closed_curve_velocity_is_the_derivative_of_its_position_and_it_closes():
@@ -49,12 +62,12 @@ def test_closed_curve_velocity_is_the_derivative_of_its_position_and_it_closes()
 def test_orientation_jacobian_maps_joint_velocity_to_the_error_rate(kind):
     """d/dt of the orientation coordinates equals J qdot, by finite differences along qdot."""
     arm = paper_spatial_arm()
-    q = np.array([0.3, -0.8, -0.6, 0.4])
     qdot = np.array([0.2, -0.5, 0.3, 0.7])
-    task = OrientationTask(curve(), gain=0.0, error=kind)
-    jacobian, _ = task.compute(Configuration(arm, q), 0.0)
+    task = OrientationTask(gain=0.0, error=kind)
+    task.set_target(np.eye(3))
+    jacobian, _ = task.compute(Configuration(arm, Q))
     h = 1e-6
-    plus, minus = Configuration(arm, q + h * qdot), Configuration(arm, q - h * qdot)
+    plus, minus = Configuration(arm, Q + h * qdot), Configuration(arm, Q - h * qdot)
     if kind == "euler":
         rate = (euler_zyx(plus.rotation) - euler_zyx(minus.rotation)) / (2 * h)
     else:
@@ -63,42 +76,95 @@ def test_orientation_jacobian_maps_joint_velocity_to_the_error_rate(kind):
 
 
 def test_log_error_is_zero_on_target_and_geodesic():
-    arm = paper_spatial_arm()
-    config = Configuration(arm, np.array([0.3, -0.8, -0.6, 0.4]))
-    target = ClosedCurve(1.0, [0, 0, 0], rotation=config.rotation)
-    task = OrientationTask(target, gain=1.0)
-    np.testing.assert_allclose(task.error(config, 0.0), 0.0, atol=1e-12)
+    config = Configuration(paper_spatial_arm(), Q)
+    task = OrientationTask(gain=1.0)
+    task.set_target_from_configuration(config)
+    np.testing.assert_allclose(task.compute_error(config), 0.0, atol=1e-12)
     w = np.array([0.1, 0.4, -0.2])
-    rotated = ClosedCurve(1.0, [0, 0, 0], rotation=exp3(w) @ config.rotation)
-    np.testing.assert_allclose(OrientationTask(rotated).error(config, 0.0), w, atol=1e-12)
+    task.set_target(exp3(w) @ config.rotation)
+    np.testing.assert_allclose(task.compute_error(config), w, atol=1e-12)
 
 
 def test_pose_task_stacks_position_then_orientation_rows():
-    arm = paper_spatial_arm()
-    config = Configuration(arm, np.array([0.3, -0.8, -0.6, 0.4]))
-    task = PoseTask(curve(0.2), position_gain=5.0, orientation_gain=3.0)
-    jacobian, v = task.compute(config, 0.5)
+    config = Configuration(paper_spatial_arm(), Q)
+    task = PoseTask(position_gain=5.0, orientation_gain=3.0)
+    Tracking(task, curve(0.2)).update(0.5)
+    jacobian, v = task.compute(config)
     assert jacobian.shape == (6, 4) and v.shape == (6,)
     np.testing.assert_array_equal(jacobian, config.jacobian)
 
 
+def test_pose_costs_scale_position_and_orientation_rows_apart():
+    config = Configuration(paper_spatial_arm(), Q)
+    plain = PoseTask(position_gain=5.0, orientation_gain=3.0)
+    costly = PoseTask(position_gain=5.0, orientation_gain=3.0, position_cost=4.0,
+                      orientation_cost=[0.25, 1.0, 9.0])
+    for task in (plain, costly):
+        task.set_target(config.position + 0.01, exp3(np.array([0.1, 0.0, 0.2])) @ config.rotation)
+    (j1, v1), (j2, v2) = ([a.copy() for a in t.compute(config)] for t in (plain, costly))
+    scale = np.sqrt([4.0, 4.0, 4.0, 0.25, 1.0, 9.0])
+    np.testing.assert_allclose(j2, scale[:, None] * j1, atol=1e-14)
+    np.testing.assert_allclose(v2, scale * v1, atol=1e-14)
+    np.testing.assert_allclose(costly.compute_jacobian(config), j1, atol=1e-14)
+
+
 def test_posture_task_pulls_towards_the_reference():
-    arm = paper_spatial_arm()
-    config = Configuration(arm, np.array([0.3, -0.8, -0.6, 0.4]))
+    config = Configuration(paper_spatial_arm(), Q)
     reference = np.array([0.0, -1.0, -1.0, 0.0])
-    jacobian, v = PostureTask(reference, gain=2.0).compute(config, 0.0)
+    jacobian, v = PostureTask(reference, gain=2.0).compute(config)
     np.testing.assert_array_equal(jacobian, np.eye(4))
     np.testing.assert_allclose(v, 2.0 * (reference - config.q))
+
+
+def test_a_task_on_another_frame_reads_that_frame():
+    config = Configuration(paper_spatial_arm(), Q)
+    task = PositionTask(frame="link3", gain=1.0)
+    task.set_target_from_configuration(config)
+    np.testing.assert_array_equal(task.target, config.frame_position("link3"))
+    jacobian, _ = task.compute(config)
+    np.testing.assert_array_equal(jacobian, config.frame_jacobian("link3")[:3])
+    assert np.all(jacobian[:, 3] == 0.0)  # joint 4 does not move link 3
 
 
 @pytest.mark.parametrize("axes", [(), ("x", "x"), ("w",)])
 def test_position_task_rejects_bad_axes(axes):
     with pytest.raises(ModelInputError):
-        PositionTask(curve(), axes=axes)
+        PositionTask(axes=axes)
 
 
-def test_tasks_reject_negative_or_nan_gains():
+@pytest.mark.parametrize("make", [
+    lambda: PositionTask(gain=-1.0),
+    lambda: OrientationTask(gain=np.nan),
+    lambda: PositionTask(gain=[1.0, 2.0]),
+    lambda: PositionTask(weight=-1.0),
+    lambda: PoseTask(weight=np.inf),
+    lambda: PoseTask(orientation_cost=-1.0),
+    lambda: PoseTask(position_cost=[1.0, 2.0]),
+    lambda: PositionTask(frame=3),
+    lambda: OrientationTask(error="quaternion"),
+], ids=["negative gain", "nan gain", "gain length", "negative weight", "infinite weight",
+        "negative cost", "cost length", "frame type", "error kind"])
+def test_tasks_reject_bad_parameters_with_a_typed_error(make):
     with pytest.raises(ModelInputError):
-        PositionTask(curve(), gain=-1.0)
+        make()
+
+
+@pytest.mark.parametrize("call", [
+    lambda: PositionTask().set_target([0.0, 1.0]),
+    lambda: PositionTask().set_target([0.0, np.nan, 1.0]),
+    lambda: OrientationTask().set_target(np.ones((3, 3))),
+    lambda: PoseTask().set_target_transform(np.eye(3)),
+    lambda: PostureTask(np.zeros(4)).set_target(np.zeros(3)),
+], ids=["short position", "nan position", "not a rotation", "3x3 transform", "short posture"])
+def test_targets_of_the_wrong_shape_or_value_are_rejected_naming_them(call):
+    with pytest.raises(ModelInputError, match=r"target|posture"):
+        call()
+
+
+def test_weight_zero_marks_a_task_inactive_and_the_weight_can_change():
+    task = PositionTask(weight=0.0)
+    assert not task.active
+    task.set_weight(2.0)
+    assert task.active and task.weight == 2.0
     with pytest.raises(ModelInputError):
-        OrientationTask(curve(), gain=np.nan)
+        task.set_weight(-0.5)

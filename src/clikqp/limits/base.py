@@ -13,6 +13,7 @@ import numpy as np
 
 from clikqp import kernels
 from clikqp.configuration import Configuration
+from clikqp.errors import ModelInputError
 
 
 class Limit(ABC):
@@ -45,3 +46,9 @@ class Limit(ABC):
 
     def check_model(self, nv: int) -> None:  # noqa: B027 - limits without sizes need not check
         """Raise ModelInputError if the limit was built for a model of another size."""
+
+
+def check_joint_count(limit: str, size: int, nv: int) -> None:
+    """Raise ModelInputError if a limit of `size` joints is used on a model of nv joints."""
+    if size != nv:
+        raise ModelInputError(f"{limit} limit was built for {size} joints, the model has {nv}")

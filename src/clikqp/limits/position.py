@@ -7,7 +7,18 @@ import numpy as np
 from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
-from clikqp.limits.base import Limit
+from clikqp.limits.base import Limit, check_joint_count
+
+
+def joint_vector(value: object, what: str) -> np.ndarray:
+    """Return a 1-D float array of joint values, or raise ModelInputError naming it."""
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ModelInputError(f"{what} must be numbers (one per joint), got {value!r}") from exc
+    if array.ndim != 1 or array.size == 0 or np.isnan(array).any():
+        raise ModelInputError(f"{what} must be a vector (n,) of numbers, got shape {array.shape}")
+    return array
 
 
 class PositionLimit(Limit):
@@ -24,13 +35,28 @@ class PositionLimit(Limit):
     ) -> None:
         if not (0.0 < gain <= 1.0):
             raise ModelInputError(f"position-limit gain must be in (0, 1], got {gain}")
-        lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        lower, upper = joint_vector(lower, "lower"), joint_vector(upper, "upper")
+        if lower.shape != upper.shape:
+            raise ModelInputError(
+                f"position-limit lower and upper must have the same shape, got {lower.shape} "
+                f"and {upper.shape}"
+            )
+        if np.any(lower > upper):
+            raise ModelInputError("position-limit lower must not exceed upper")
+        if not (np.isfinite(margin) and np.isfinite(gain)):
+            raise ModelInputError(
+                f"position-limit gain and margin must be finite, got {gain} and {margin}"
+            )
         if margin < 0.0 or np.any(upper - lower <= 2.0 * margin):
             raise ModelInputError(f"position-limit margin must be >= 0 and leave a range: {margin}")
         self.lower = lower + margin
         self.upper = upper - margin
         self.gain = float(gain)
         self._limits = np.vstack((self.lower, self.upper))
+
+    def check_model(self, nv: int) -> None:
+        """Raise ModelInputError unless the limit has nv joints."""
+        check_joint_count(self.name, self.lower.size, nv)
 
     def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
         """Set bounds (2, n) to gain ([q_min; q_max] - q) / dt, rad/s."""

@@ -7,7 +7,8 @@ import numpy as np
 from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
-from clikqp.limits.base import Limit
+from clikqp.limits.base import Limit, check_joint_count
+from clikqp.limits.position import joint_vector
 
 
 class VelocityLimit(Limit):
@@ -16,12 +17,16 @@ class VelocityLimit(Limit):
     name = "velocity"
 
     def __init__(self, velocity_limit: np.ndarray, scale: float = 1.0) -> None:
-        if not (scale > 0.0):
-            raise ModelInputError(f"velocity-limit scale must be positive, got {scale}")
-        self.bound = scale * np.asarray(velocity_limit, dtype=float)
+        if not (np.isfinite(scale) and scale > 0.0):
+            raise ModelInputError(f"velocity-limit scale must be positive and finite, got {scale}")
+        self.bound = scale * joint_vector(velocity_limit, "velocity limits")
         if np.any(~(self.bound > 0.0)):
             raise ModelInputError(f"velocity limits must be positive (rad/s): {self.bound}")
         self._bounds = np.vstack((-self.bound, self.bound))
+
+    def check_model(self, nv: int) -> None:
+        """Raise ModelInputError unless the limit has nv joints."""
+        check_joint_count(self.name, self.bound.size, nv)
 
     def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
         """Set bounds (2, n) to (-v_max, v_max), rad/s."""

@@ -221,7 +221,13 @@ def check_stack(
                 f"for a model of {nv} joints (expected ({task.dim}, {nv}))"
             )
     for term in objectives:
-        gradient = np.asarray(term.objective.compute_gradient(config))
+        try:
+            gradient = np.asarray(term.objective.compute_gradient(config))
+        except (ValueError, IndexError) as exc:  # arrays of another size do not broadcast
+            raise ModelInputError(
+                f"{resolver}: objective {term.objective.name!r} does not fit a model of {nv} "
+                f"joints ({exc})"
+            ) from exc
         if gradient.shape != (nv,):
             raise ModelInputError(
                 f"{resolver}: objective {term.objective.name!r} was built for "

@@ -61,7 +61,6 @@ class ProjectedGradient(Resolver):
         self.events: list[dict] = []
         self.damping2 = float(damping) ** 2
         self._active: tuple[Task, ...] = ()
-        self._jacobian: np.ndarray | None = None
         self._objective: ObjectiveCost | None = None
         self._n = -1
         self._dt = np.nan
@@ -74,7 +73,7 @@ class ProjectedGradient(Resolver):
             self._qdot0 = np.empty(self._n)
         self._active = active
         self.dim = sum(task.dim for task in active)
-        self._jacobian = np.empty((self.dim, self._n))
+        self._stacked = np.empty((self.dim, self._n))
         self._v = np.empty(self.dim)
         self._rhs = np.empty((self.dim, 2), order="F")
 
@@ -94,7 +93,7 @@ class ProjectedGradient(Resolver):
         if len(active) == 1:
             jacobian, v = active[0].compute(config)
         else:
-            jacobian, v = self._jacobian, self._v
+            jacobian, v = self._stacked, self._v
             stack_tasks(active, config, jacobian, v)
         gram = jacobian @ jacobian.T
         if self.damping2:

@@ -69,6 +69,7 @@ class WeightedQP(Resolver):
         self._hessian = np.empty((n, n))
         self._linear = np.empty(n)
         self._bounds = Constraints(self.limits, n, self.relax_bounds, self.events)
+        self._constrained, self._rows = bool(self._bounds), self._bounds.has_rows
         self._objective = ObjectiveCost(
             self.objectives, n, scale=self.regularization, diagonal=self.regularization
         )
@@ -91,10 +92,16 @@ class WeightedQP(Resolver):
         if not accumulate:
             hessian.fill(0.0)
         self._objective.add_hessian(config, dt, hessian)
-        if not self._bounds:
+        if not self._constrained:
             return self.backend.solve(hessian, linear)
         lower, upper = self._bounds.box(config, dt, t)
-        G, h = self._bounds.rows(config, dt) if self._bounds.has_rows else (None, None)
+        if not self._rows:
+            try:
+                return self.backend.solve(hessian, linear, lb=lower, ub=upper)
+            except InfeasibleQPError:
+                self._bounds.explain(config)
+                raise
+        G, h = self._bounds.rows(config, dt)
         try:
             return self.backend.solve(hessian, linear, G=G, h=h, lb=lower, ub=upper)
         except InfeasibleQPError:

@@ -95,7 +95,7 @@ class Task(ABC):
 
     @abstractmethod
     def compute_error(self, config: Configuration) -> np.ndarray:
-        """Return the task error e = target - current, shape (m,) (m for lengths, rad for angles)."""
+        """Return the task error e = target - current, shape (m,) (m or rad by row)."""
 
     def compute_jacobian(self, config: Configuration) -> np.ndarray:
         """Return a copy of the task Jacobian (m, nv), de(current)/dq with e's sign reversed.

@@ -54,7 +54,9 @@ def orientation_rows(
 def check_error_kind(error: str) -> str:
     """Return `error` if it names an orientation error, else raise ModelInputError."""
     if error not in ORIENTATION_ERRORS:
-        raise ModelInputError(f"orientation error must be one of {ORIENTATION_ERRORS}, got {error!r}")
+        raise ModelInputError(
+            f"orientation error must be one of {ORIENTATION_ERRORS}, got {error!r}"
+        )
     return error
 
 

@@ -86,8 +86,11 @@ class PositionTask(Task):
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J (m, nv), rows of the frame's linear Jacobian, and v = pdot_d + K (p_d - p)."""
-        position = config.frame_position(self.frame)
-        frame_jacobian = config.frame_jacobian(self.frame)
+        if config.is_end_frame(self.frame):
+            position, frame_jacobian = config.position, config.jacobian
+        else:
+            position = config.frame_position(self.frame)
+            frame_jacobian = config.frame_jacobian(self.frame)
         if self._slice is not None:
             start, step = self._slice
             kernels.axis_velocity(

@@ -1,0 +1,117 @@
+"""Configuration: every frame's placement and Jacobian, computed once per update, q read-only."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from clikqp.configuration import Configuration
+from clikqp.errors import ModelInputError, NonFiniteError
+from clikqp.models.pinocchio_arm import PinocchioArm
+from clikqp.rotations import log3
+from tests.helpers import paper_planar_arm, paper_spatial_arm
+
+ARMS = {
+    "planar": paper_planar_arm,
+    "dh": paper_spatial_arm,
+    "panda": lambda: PinocchioArm.from_example_robot("panda"),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(ARMS))
+def arm(request):
+    return ARMS[request.param]()
+
+
+def some_frames(arm) -> list[str]:
+    names = list(arm.frame_names)
+    return names if len(names) <= 8 else [*names[:: max(1, len(names) // 6)], arm.end_frame]
+
+
+def finite_difference_frame_jacobian(arm, q, frame, h=1e-6):
+    jacobian = np.empty((6, arm.nv))
+    for i in range(arm.nv):
+        step = np.zeros(arm.nq)
+        step[i] = h
+        plus, minus = Configuration(arm, q + step), Configuration(arm, q - step)
+        jacobian[:3, i] = (plus.frame_position(frame) - minus.frame_position(frame)) / (2 * h)
+        jacobian[3:, i] = log3(plus.frame_rotation(frame) @ minus.frame_rotation(frame).T) / (2 * h)
+    return jacobian
+
+
+def test_every_frame_jacobian_matches_finite_differences(arm):
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q = rng.uniform(arm.lower, arm.upper)
+        config = Configuration(arm, q)
+        for frame in some_frames(arm):
+            np.testing.assert_allclose(
+                config.frame_jacobian(frame), finite_difference_frame_jacobian(arm, q, frame),
+                atol=1e-6, err_msg=frame,
+            )
+
+
+def test_the_end_frame_read_by_name_is_the_eager_one(arm):
+    config = Configuration(arm, arm.middle)
+    assert config.frame_position(arm.end_frame) is config.position
+    assert config.frame_jacobian(None) is config.jacobian
+
+
+def test_a_frame_is_computed_once_per_update(arm, monkeypatch):
+    config = Configuration(arm, arm.middle)
+    frame = next(f for f in arm.frame_names if f != arm.end_frame)
+    calls = []
+    original = arm.frame_kinematics
+    monkeypatch.setattr(arm, "frame_kinematics", lambda *a: (calls.append(1), original(*a)))
+    config.frame_position(frame)
+    config.frame_rotation(frame)
+    config.frame_jacobian(frame)
+    assert len(calls) == 1
+    config.update(arm.middle + 0.01)
+    config.frame_jacobian(frame)
+    assert len(calls) == 2
+
+
+def test_local_jacobian_is_the_world_one_in_the_frame_axes(arm):
+    config = Configuration(arm, arm.middle + 0.1)
+    frame = some_frames(arm)[-2]
+    rotation, world = config.frame_rotation(frame), config.frame_jacobian(frame)
+    local = config.frame_jacobian(frame, reference="local")
+    np.testing.assert_allclose(local[:3], rotation.T @ world[:3], atol=1e-14)
+    np.testing.assert_allclose(local[3:], rotation.T @ world[3:], atol=1e-14)
+    transform = config.get_transform_frame_to_world(frame)
+    np.testing.assert_array_equal(transform[:3, :3], rotation)
+    with pytest.raises(ModelInputError):
+        config.frame_jacobian(frame, reference="body")
+
+
+def test_q_is_a_read_only_copy_and_integrate_moves_it():
+    arm = paper_planar_arm()
+    given = np.array([0.1, 0.2, 0.3])
+    config = Configuration(arm, given)
+    with pytest.raises(ValueError):
+        config.q[0] = 1.0
+    given[0] = 5.0
+    assert config.q[0] == 0.1
+    config.integrate(np.array([1.0, 0.0, -1.0]), 0.01)
+    np.testing.assert_allclose(config.q, [0.11, 0.2, 0.29])
+    np.testing.assert_allclose(config.position, Configuration(arm, config.q.copy()).position)
+
+
+@pytest.mark.parametrize("call", [
+    lambda c: c.update(np.zeros(2)),
+    lambda c: c.update([0.0, np.nan, 0.0]),
+    lambda c: c.integrate(np.zeros(4), 0.01),
+    lambda c: c.frame_position("elbow"),
+], ids=["short q", "nan q", "long qdot", "unknown frame"])
+def test_bad_input_raises_model_input_error_naming_it(call):
+    config = Configuration(paper_planar_arm(), np.zeros(3))
+    with pytest.raises(ModelInputError):
+        call(config)
+
+
+def test_a_non_finite_velocity_leaves_q_unchanged():
+    config = Configuration(paper_planar_arm(), np.zeros(3))
+    with pytest.raises(NonFiniteError):
+        config.integrate(np.array([0.0, np.inf, 0.0]), 0.01)
+    np.testing.assert_array_equal(config.q, 0.0)
