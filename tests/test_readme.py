@@ -14,3 +14,11 @@ def test_the_readme_library_example_runs_and_reproduces_case_b():
     metrics = namespace["metrics"]
     assert metrics["max_error_m"] < 1e-4
     assert metrics["drift_deg"][0] > 100.0 and metrics["drift_deg"][1] < 1e-6
+
+
+def test_the_readme_one_call_example_reaches_its_target():
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    namespace: dict = {}
+    exec(compile(blocks[1], "README.md", "exec"), namespace)
+    error = namespace["np"].linalg.norm(namespace["hand"].compute_error(namespace["config"]))
+    assert error < 1e-4
