@@ -29,6 +29,10 @@ class ObjectiveTerm:
     order: int = 1
 
     def __post_init__(self) -> None:
+        if not isinstance(self.objective, Objective):
+            raise ModelInputError(f"an objective term needs an Objective, got {self.objective!r}")
+        if isinstance(self.gain, bool) or not isinstance(self.gain, int | float | np.floating):
+            raise ModelInputError(f"objective gain k0 must be a number (1/s), got {self.gain!r}")
         if not (np.isfinite(self.gain) and self.gain >= 0.0):
             raise ModelInputError(f"objective gain k0 must be finite and >= 0, got {self.gain}")
         if self.order not in (1, 2):
@@ -202,6 +206,29 @@ def stack_tasks(
         jacobian[row : row + task.dim] = j
         v[row : row + task.dim] = vt
         row += task.dim
+
+
+def check_stack_items(
+    resolver: str,
+    tasks: Sequence[object],
+    objectives: Sequence[object] = (),
+    limits: Sequence[object] = (),
+) -> None:
+    """Raise ModelInputError naming the first item that is not a Task, ObjectiveTerm or Limit."""
+    for what, items, kind in (("tasks", tasks, Task), ("objectives", objectives, ObjectiveTerm),
+                              ("limits", limits, Limit)):
+        for item in items:
+            if not isinstance(item, kind):
+                raise ModelInputError(
+                    f"{resolver}: {what} must be {kind.__name__} objects, got {item!r}"
+                )
+
+
+def check_solver_name(resolver: str, solver: object) -> str:
+    """Return the solver's name, or raise ModelInputError if it is not a string."""
+    if not isinstance(solver, str) or not solver:
+        raise ModelInputError(f"{resolver}: solver must be a solver's name, got {solver!r}")
+    return solver
 
 
 def check_stack(

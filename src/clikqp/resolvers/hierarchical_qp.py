@@ -18,6 +18,7 @@ from clikqp.resolvers.base import (
     ObjectiveTerm,
     Resolver,
     check_dt,
+    check_solver_name,
     check_stack,
 )
 from clikqp.tasks.base import Task
@@ -56,8 +57,7 @@ class HierarchicalQP(Resolver):
     ) -> None:
         if not levels or any(len(level) == 0 for level in levels):
             raise ModelInputError("a hierarchical QP needs at least one level, none of them empty")
-        if solver is None or not isinstance(solver, str):
-            raise ModelInputError(f"solver must be a solver's name, got {solver!r}")
+        check_solver_name(self.name, solver)
         for level in levels:
             for item in level:
                 if not isinstance(item, Task | ObjectiveTerm | Limit):

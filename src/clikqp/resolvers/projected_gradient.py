@@ -17,6 +17,7 @@ from clikqp.resolvers.base import (
     active_tasks,
     check_dt,
     check_stack,
+    check_stack_items,
     stack_tasks,
 )
 from clikqp.tasks.base import Task
@@ -56,6 +57,7 @@ class ProjectedGradient(Resolver):
             )
         if not (np.isfinite(damping) and damping >= 0.0):
             raise ModelInputError(f"damping must be finite and >= 0, got {damping}")
+        check_stack_items(self.name, tasks, objectives)
         self.tasks = tuple(tasks)
         self.objectives = tuple(objectives)
         self.events: list[dict] = []

@@ -17,7 +17,9 @@ from clikqp.resolvers.base import (
     ObjectiveTerm,
     Resolver,
     check_dt,
+    check_solver_name,
     check_stack,
+    check_stack_items,
 )
 from clikqp.tasks.base import Task
 
@@ -51,10 +53,11 @@ class WeightedQP(Resolver):
             raise ModelInputError(
                 f"regularization must be a positive, finite number, got {regularization}"
             )
+        check_stack_items(self.name, tasks, objectives, limits)
         self.tasks = tuple(tasks)
         self.objectives = tuple(objectives)
         self.limits = tuple(limits)
-        self.solver = solver
+        self.solver = check_solver_name(self.name, solver)
         self.regularization = float(regularization)
         self.backend = make_backend(solver, fast=fast)
         self.relax_bounds = relax_bounds
