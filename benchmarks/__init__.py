@@ -1,0 +1,1 @@
+"""Benchmarks of clikqp (not tests): see benchmarks/README.md."""

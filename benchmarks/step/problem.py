@@ -1,0 +1,193 @@
+"""The work: each robot's scenario, the method row of each resolver, its targets sampled once.
+
+``CASES`` maps a robot name to its scenario file and the scenario rows timed for it; a new
+configuration (say the Panda with a collision limit) is one more entry here or in its own
+module (see benchmarks/README.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.step.floor.kinematics import ClosedFormKinematics, PinocchioKinematics
+from benchmarks.step.floor.spec import (
+    FloorProblem,
+    JointSpec,
+    KinematicsFunction,
+    ResolverSpec,
+    Targets,
+    TaskSpec,
+)
+from clikqp.methods import build_resolver
+from clikqp.models.base import RobotModel
+from clikqp.models.pinocchio_arm import PinocchioArm
+from clikqp.resolvers.base import Resolver
+from clikqp.resolvers.hierarchical_qp import HierarchicalQP
+from clikqp.resolvers.weighted_qp import WeightedQP
+from clikqp.scenario import MethodSpec, Scenario, load_scenario
+from clikqp.tasks.base import Task
+from clikqp.trajectories import Trajectory
+
+REPO = Path(__file__).resolve().parents[2]
+WQP_METHOD = "WQP OM A + bounds"
+HQP_METHOD = "HQP OM A + bounds"
+RESOLVERS = ("projected_gradient", "weighted_qp", "hierarchical_qp")
+NUMPY = "numpy"  # the "solver" of the projected-gradient method
+
+
+@dataclass(frozen=True)
+class CaseSpec:
+    """A robot of the benchmark: its scenario file and the scenario row of each QP resolver."""
+
+    scenario: Path
+    rows: dict[str, str] = field(
+        default_factory=lambda: {"weighted_qp": WQP_METHOD, "hierarchical_qp": HQP_METHOD}
+    )
+    projected_gradient: bool = True  # also time the paper's method with the WQP row's objective
+
+
+CASES: dict[str, CaseSpec] = {
+    "panda": CaseSpec(REPO / "tasks" / "panda_pose.toml"),
+    "planar3": CaseSpec(REPO / "tasks" / "paper_planar3.toml"),
+    "spatial4": CaseSpec(REPO / "tasks" / "paper_spatial4.toml"),
+}
+
+
+def sample_targets(trajectory: Trajectory, dt: float, count: int) -> Targets:
+    """Return the samples of `trajectory` at k dt for k = 0 .. count - 1."""
+    samples = [trajectory.sample(k * dt) for k in range(count)]
+    return Targets(
+        position=np.array([s.position for s in samples]),
+        velocity=np.array([s.velocity for s in samples]),
+        rotation=np.array([s.rotation for s in samples]),
+        angular_velocity=np.array([s.angular_velocity for s in samples]),
+    )
+
+
+@dataclass
+class Case:
+    """One robot: its scenario, the method row of each resolver, the sampled targets."""
+
+    robot: str
+    scenario: Scenario
+    specs: dict[str, MethodSpec]
+    targets: Targets
+
+    @property
+    def dt(self) -> float:
+        """Return the control period (s)."""
+        return self.scenario.dt
+
+    @property
+    def model(self) -> RobotModel:
+        """Return the robot model."""
+        return self.scenario.model
+
+    @property
+    def q0(self) -> np.ndarray:
+        """Return the start configuration (a copy)."""
+        return np.array(self.scenario.q0, dtype=float)
+
+    def describe(self) -> str:
+        """Return a one-line description of the robot, task, objective and bounds."""
+        spec, task = self.specs["weighted_qp"], self.scenario.task_spec
+        rows = "pose (6 rows)" if task["type"] == "pose" else (
+            f"position {''.join(task.get('axes', ('x', 'y', 'z')))} "
+            f"({len(task.get('axes', 'xyz'))} rows)"
+        )
+        return (
+            f"{self.robot}: {self.model.nq} joints, {rows} task K={task['gain']:g}/s, "
+            f"{spec.objective.replace('om_a', 'OM A')} order {spec.order} k0={spec.k0:g}, "
+            f"hard bounds {'+'.join(spec.limits)}, dt={self.dt * 1e3:g} ms "
+            f"(scenario {self.scenario.path.relative_to(REPO)})"
+        )
+
+
+def load_case(robot: str, count: int) -> Case:
+    """Return the case of `robot` with targets for `count` steps."""
+    case_spec = CASES[robot]
+    scenario = load_scenario(case_spec.scenario)
+    by_name = {spec.name: spec for spec in scenario.methods}
+    specs = {resolver: by_name[row] for resolver, row in case_spec.rows.items()}
+    if case_spec.projected_gradient:
+        # The paper's method with the same objective (order 2, same k0) as the QP rows, no bounds.
+        specs["projected_gradient"] = dataclasses.replace(
+            specs["weighted_qp"], name="PG OM A order 2", resolver="projected_gradient",
+            limits=(), solver=None,
+        )
+    return Case(robot, scenario, specs, sample_targets(scenario.trajectory, scenario.dt, count))
+
+
+def make_clikqp(case: Case, resolver: str, solver: str) -> tuple[Resolver, Task]:
+    """Return a fresh clikqp resolver (and its primary task) for one configuration."""
+    task = case.scenario.make_task()
+    spec = case.specs[resolver]
+    return build_resolver(case.scenario, spec, solver if solver != NUMPY else "daqp", task), task
+
+
+# ----------------------------------------------------------------------------------------------
+# The floor's problem: the numbers read once from the scenario and the resolver
+# ----------------------------------------------------------------------------------------------
+
+
+def _floor_kinematics(model: RobotModel) -> KinematicsFunction:
+    """Return the floor's kinematics: Pinocchio for a Pinocchio arm, else the closed form."""
+    if isinstance(model, PinocchioArm):
+        probe = model.middle + 0.3 * (model.upper - model.lower)
+        return PinocchioKinematics(model.model, model.frame_id, probe)
+    return ClosedFormKinematics(model.kinematics, model.nq)
+
+
+def _floor_task(task: dict) -> TaskSpec:
+    """Return the floor's task numbers; raise ValueError for what the floor does not implement."""
+    if task["type"] == "pose":
+        if task["orientation_error"] != "log" or task["orientation_weight"] != 1.0:
+            raise ValueError("the floor implements the log error with orientation_weight 1")
+        return TaskSpec("pose", task["gain"], orientation_gain=task["orientation_gain"])
+    if task["type"] == "position":
+        return TaskSpec("position", task["gain"], axes=tuple(task["axes"]))
+    raise ValueError(f"the floor has no task of type {task['type']!r}")
+
+
+def _floor_joints(model: RobotModel, spec: MethodSpec, resolver: str) -> JointSpec:
+    """Return the joint range and bound parameters of the method row."""
+    if resolver != "projected_gradient" and set(spec.limits) != {"position", "velocity"}:
+        raise ValueError(f"the floor expects position and velocity bounds, got {spec.limits}")
+    return JointSpec(
+        lower=model.lower, upper=model.upper,
+        velocity_limit=spec.velocity_limit_scale * model.velocity_limit,
+        margin=spec.position_limit_margin, position_gain=spec.position_limit_gain,
+    )
+
+
+def _floor_resolver(case: Case, resolver: str, solver: str) -> ResolverSpec:
+    """Return the resolver numbers, the QP parameters read from clikqp's resolver."""
+    spec = case.specs[resolver]
+    if spec.objective != "om_a" or spec.posture_gain:
+        raise ValueError("the floor implements OM A without posture term")
+    reference, task = make_clikqp(case, resolver, solver)
+    if task.weight != 1.0:
+        raise ValueError("the floor implements a task weight of 1")
+    numbers = ResolverSpec(resolver, k0=spec.k0, order=spec.order, damping=spec.damping)
+    if isinstance(reference, WeightedQP):
+        return dataclasses.replace(numbers, regularization=reference.regularization)
+    if isinstance(reference, HierarchicalQP):
+        return dataclasses.replace(numbers, level_regularization=reference.level_regularization,
+                                   rank_tolerance=reference.rank_tolerance)
+    return numbers
+
+
+def floor_problem(case: Case, resolver: str, solver: str) -> FloorProblem:
+    """Return the floor's problem for one configuration; ValueError if it has none."""
+    spec = case.specs[resolver]
+    task = _floor_task(case.scenario.task_spec)
+    numbers = _floor_resolver(case, resolver, solver)
+    model = case.model
+    return FloorProblem(
+        dt=case.dt, joints=_floor_joints(model, spec, resolver), task=task, resolver=numbers,
+        targets=case.targets, kinematics=lambda: _floor_kinematics(model),
+    )

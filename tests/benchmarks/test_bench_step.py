@@ -1,0 +1,74 @@
+"""Smoke tests of the step benchmark (benchmarks/step/): it runs, its floor stays independent.
+
+No timing is asserted: the benchmark's numbers are for reading, not for CI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks.step.configuration import run_configuration
+from benchmarks.step.floor import NATIVE_SOLVERS
+from benchmarks.step.problem import load_case
+from clikqp.qp import available_solvers
+
+BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
+FLOOR = BENCHMARKS / "step" / "floor"
+
+
+def _args(steps: int = 20) -> argparse.Namespace:
+    """Return the options of a tiny run."""
+    return argparse.Namespace(steps=steps, warmup=5, block=10, check_steps=5)
+
+
+def test_one_configuration_runs_and_agrees_with_the_floor() -> None:
+    """20 steps of the Panda's weighted QP with daqp: a full record, clikqp equal to the floor."""
+    case = load_case("panda", 22)
+    record = run_configuration(case, "weighted_qp", "daqp", _args())
+    assert "error" not in record
+    assert record["check_ok"]
+    assert record["final_q_drift"] < 1e-8
+    for key in ("step_us", "floor_us", "ratio_to_floor", "kin_us", "floor_solve_us"):
+        assert np.isfinite(record[key])
+
+
+def test_the_floor_imports_nothing_from_clikqp() -> None:
+    """The floor's modules build the QP themselves: no clikqp import anywhere in them."""
+    for path in FLOOR.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            )
+            assert not any(name.split(".")[0] == "clikqp" for name in names), path.name
+
+
+@pytest.mark.parametrize("name", sorted(NATIVE_SOLVERS))
+def test_every_floor_adapter_solves_a_small_qp(name: str) -> None:
+    """Each adapter, twice on its object (set-up then update), gives daqp's minimiser."""
+    if name not in available_solvers():
+        pytest.skip(f"{name} is not installed")
+    rng = np.random.default_rng(3)
+    J = rng.standard_normal((3, 5))
+    P, c = J.T @ J + 1e-3 * np.eye(5), rng.standard_normal(5)
+    lb, ub = -0.5 * np.ones(5), 0.5 * np.ones(5)
+    A = rng.standard_normal((1, 5))
+    b = A @ (0.1 * np.ones(5))
+    solver, exact = NATIVE_SOLVERS[name](), NATIVE_SOLVERS["daqp"]()
+    for rows in ((A, b), (None, None)):  # a new structure: set up again, then update
+        for scale in (1.0, 2.0):
+            x = np.array(solver.solve(scale * P, c, lb, ub, *rows))
+            np.testing.assert_allclose(x, exact.solve(scale * P, c, lb, ub, *rows), atol=1e-6)
+
+
+def test_the_script_entry_still_parses_its_options() -> None:
+    """``python benchmarks/bench_step.py --help`` works from anywhere (the documented command)."""
+    result = subprocess.run([sys.executable, str(BENCHMARKS / "bench_step.py"), "--help"],
+                            capture_output=True, text=True, check=True, cwd="/")
+    assert "--steps" in result.stdout and "--block" in result.stdout
