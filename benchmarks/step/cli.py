@@ -16,6 +16,7 @@ import benchmarks.step as package
 from benchmarks.step.competitors import load_competitors
 from benchmarks.step.configuration import run_configuration
 from benchmarks.step.floor import NATIVE_SOLVERS
+from benchmarks.step.pink_runner import pink_version
 from benchmarks.step.problem import CASES, NUMPY, RESOLVERS, WQP_METHOD, Case, load_case
 from benchmarks.step.report import (
     json_ready,
@@ -67,8 +68,6 @@ def print_header(args: argparse.Namespace) -> list[str]:
     skipped = [s for s in args.solvers if s not in installed]
     if skipped:
         print(f"solvers not installed, skipped: {', '.join(skipped)}")
-    from benchmarks.step.pink_runner import pink_version
-
     version = pink_version()
     print(f"pink: {version if version else 'not importable, comparison skipped'}")
     print(f"per configuration: {args.warmup} untimed warm-up steps, then back to q0 and "
@@ -132,13 +131,14 @@ def finish(records: list[Record], json_path: Path | None) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark; return the exit status."""
+    competitors = load_competitors()  # before the options: extensions may add robots
     args = parse_args(argv)
     solvers = print_header(args)
     count = max(args.warmup, args.steps) + 2
     records: list[Record] = []
     for robot in args.robots:
         records += run_robot(load_case(robot, count), solvers, args)
-    for competitor in load_competitors():
+    for competitor in competitors:
         note = competitor.note(args.robots)
         if note:
             print(f"\n{note}")

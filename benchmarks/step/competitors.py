@@ -2,9 +2,10 @@
 
 A competitor is a label (its record keys are ``{label}_us``, ``{label}_p95_us``,
 ``speedup_vs_{label}``, ``{label}_max_position_error_m`` or ``{label}_error``), a test of which
-configurations it runs on, and a constructor of its runner.  The modules in ``MODULES`` register
-theirs when imported; a new comparison (say pink with its ``SelfCollisionBarrier``) is one new
-module that calls ``register`` and one entry in ``MODULES``.
+configurations it runs on, and a constructor of its runner.  The modules in ``EXTENSIONS`` are
+imported before the options are parsed: they register their competitors and may add cases to
+``problem.CASES``.  A new comparison (say the Panda with a collision limit against pink's
+``SelfCollisionBarrier``) is one new module and one entry in ``EXTENSIONS``.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from typing import Protocol
 from benchmarks.step.problem import Case
 from benchmarks.step.timing import Runner
 
-MODULES = ("benchmarks.step.pink_runner",)
+EXTENSIONS = ("benchmarks.step.pink_runner",)
 
 
 class CompetitorRunner(Runner, Protocol):
@@ -46,8 +47,8 @@ def register(competitor: Competitor) -> None:
 
 
 def load_competitors() -> list[Competitor]:
-    """Import the competitor modules once; return the competitors they registered."""
-    for module in MODULES:
+    """Import the extension modules (once); return the competitors they registered."""
+    for module in EXTENSIONS:
         importlib.import_module(module)
     return COMPETITORS
 

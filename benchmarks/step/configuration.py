@@ -9,7 +9,7 @@ import numpy as np
 
 from benchmarks.step.check import CHECK_TOLERANCE, Agreement, check_agreement
 from benchmarks.step.clikqp_runner import ClikqpRunner, breakdown_clikqp
-from benchmarks.step.competitors import CompetitorRunner, competitors_for
+from benchmarks.step.competitors import Competitor, CompetitorRunner, competitors_for
 from benchmarks.step.floor import FloorRunner, FloorSolveError, breakdown_floor
 from benchmarks.step.floor.spec import FloorProblem
 from benchmarks.step.problem import Case, floor_problem
@@ -73,6 +73,19 @@ def _record_competitor(record: Record, label: str, runner: CompetitorRunner,
     return f"  {label} {median:6.1f} us (max position error {runner.max_error * 1e6:.1f} um)"
 
 
+def _build_competitors(case: Case, resolver: str, solver: str, record: Record
+                       ) -> tuple[list[Competitor], list[CompetitorRunner]]:
+    """Return the competitors of this configuration and their runners (failed ones left out)."""
+    built = []
+    for competitor in competitors_for(case, resolver, solver):
+        try:
+            built.append((competitor, competitor.build(case, solver)))
+        except Exception as exc:  # a competitor that cannot start is reported, clikqp goes on
+            record[f"{competitor.label}_error"] = _describe(exc)
+            print(f"  {competitor.label} could not start: {_describe(exc)}", flush=True)
+    return [c for c, _ in built], [r for _, r in built]
+
+
 def _checked_problem(case: Case, resolver: str, solver: str, record: Record,
                      steps: int) -> FloorProblem | None:
     """Return the floor's problem after the lockstep check (None: the floor has none)."""
@@ -90,8 +103,7 @@ def _timed(case: Case, resolver: str, solver: str, problem: FloorProblem | None,
     """Run the interleaved loop and the breakdowns; fill the record, return the printed line."""
     clikqp = ClikqpRunner(case, resolver, solver)
     floor = FloorRunner(problem, solver, case.q0) if problem is not None else None
-    competitors = competitors_for(case, resolver, solver)
-    rivals = [c.build(case, solver) for c in competitors]
+    competitors, rivals = _build_competitors(case, resolver, solver, record)
     runners: list[Runner] = [clikqp, *([floor] if floor else []), *rivals]
     times = time_interleaved(runners, args.warmup, args.steps, args.block)
     parts = breakdown_clikqp(case, resolver, solver, args.warmup, args.steps)

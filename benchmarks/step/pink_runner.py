@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -39,13 +40,17 @@ class PinkRunner:
     FrameTask (position and orientation cost 1, gain 1) + PostureTask (cost 1e-3, target the
     joint-range middle), the `limits` (ConfigurationLimit with gain 1, as clikqp's position
     bounds, and VelocityLimit by default), then q += v dt.  Solver settings: the benchmark's
-    (settings.QPSOLVERS_SETTINGS[solver]); `barriers` are passed to solve_ik when given.
+    (settings.QPSOLVERS_SETTINGS[solver]).  `collision(model)`, when given, returns
+    (collision_model, collision_data, barriers): the configuration gets the geometry and
+    solve_ik the barriers (the hook of a self-collision comparison).
     """
 
     label = "pink"
 
-    def __init__(self, case: Case, solver: str, limits: Any = pink_limits,
-                 barriers: Any = None) -> None:
+    def __init__(self, case: Case, solver: str,
+                 limits: Callable[[pin.Model], list[Any]] = pink_limits,
+                 collision: Callable[[pin.Model], tuple[Any, Any, list[Any]]] | None = None
+                 ) -> None:
         import pink
         from pink.tasks import FrameTask, PostureTask
 
@@ -54,15 +59,19 @@ class PinkRunner:
             raise TypeError("pink needs a Pinocchio model")
         model = pin.Model(arm.model)  # pink attaches attributes to its model: give it a copy
         self.solve_ik = pink.solve_ik
-        self.configuration = pink.Configuration(model, model.createData(), case.scenario.q0)
+        geometry, geometry_data, barriers = collision(model) if collision else (None, None, [])
+        self.configuration = pink.Configuration(
+            model, model.createData(), case.scenario.q0, collision_model=geometry,
+            collision_data=geometry_data,
+        )
         self.frame_task = FrameTask(arm.end_frame, position_cost=1.0, orientation_cost=1.0)
         posture_task = PostureTask(cost=PINK_POSTURE_COST)
         posture_task.set_target(arm.middle)
         self.tasks = [self.frame_task, posture_task]
         self.options: dict[str, Any] = {"solver": solver, "limits": limits(model),
                                         **QPSOLVERS_SETTINGS[solver]}
-        if barriers is not None:
-            self.options["barriers"] = barriers(model, self.configuration)
+        if barriers:
+            self.options["barriers"] = barriers
         self.targets, self.dt = case.targets, case.dt
         self.frame_id = model.getFrameId(arm.end_frame)
         self.q0 = case.scenario.q0

@@ -134,20 +134,24 @@ def _check_cells(r: Record) -> list[str]:
             fmt(r["check_clikqp_vs_exact"], None), fmt(r["check_floor_vs_exact"], None)]
 
 
+def _factor(value: float | None) -> str:
+    """Return a ratio cell: '1.23x', or '-' when there is none."""
+    return "-" if value is None else fmt(value, 2) + "x"
+
+
 def _timing_row(r: Record, labels: Sequence[str]) -> list[str]:
     """Return one row of the timing table."""
     row = [r["resolver"], r["solver"], fmt(r["step_us"]), fmt(r["step_p95_us"]),
-           fmt(r.get("floor_us")), fmt(r.get("floor_p95_us")),
-           fmt(r.get("ratio_to_floor"), 2) + "x"]
+           fmt(r.get("floor_us")), fmt(r.get("floor_p95_us")), _factor(r.get("ratio_to_floor"))]
     for label in labels:
-        speedup = f"speedup_vs_{label}"
-        row += [fmt(r.get(f"{label}_us")), fmt(r[speedup], 2) + "x" if speedup in r else "-"]
+        row += [fmt(r.get(f"{label}_us")), _factor(r.get(f"speedup_vs_{label}"))]
     return row + _check_cells(r)
 
 
 def print_timing(robot: str, records: Sequence[Record], labels: Sequence[str]) -> None:
     """Print the timing table of one robot (`labels`: the competitors with a column)."""
-    present = [label for label in labels if any(f"{label}_us" in r for r in records)]
+    present = [label for label in dict.fromkeys(labels)
+               if any(f"{label}_us" in r for r in records)]
     print(f"\n{robot}: clikqp, floor and pink steps interleaved in one loop")
     header = ["resolver", "solver", "clikqp med", "p95", "floor med", "p95", "ratio"]
     for label in present:
