@@ -62,8 +62,11 @@ def print_header(args: argparse.Namespace) -> list[str]:
     print("clikqp step benchmark")
     for line in machine_lines():
         print(line)
-    for mismatch in settings_mismatches():
+    mismatches = settings_mismatches()
+    for mismatch in mismatches:
         warn_loudly(f"solver settings differ from clikqp's: {mismatch}")
+    if not mismatches:
+        print("solver settings of the floor and of pink: the same as clikqp's")
     installed = available_solvers()
     skipped = [s for s in args.solvers if s not in installed]
     if skipped:

@@ -86,12 +86,13 @@ class Daqp(NativeSolver):
             upper[n:] = b
             lower[n:] = b
         if self._solver is None:
-            self._solver = daqp.Model()
-            self._solver.settings = self.settings
-            flag, _ = self._solver.setup(P, c, np.empty((0, n)) if A is None else A, upper,
-                                         lower, self._sense)
+            model = daqp.Model()
+            model.settings = self.settings
+            flag, _ = model.setup(P, c, np.empty((0, n)) if A is None else A, upper, lower,
+                                  self._sense)
             if flag < 0:
                 self.reject(f"setup exitflag {flag}")
+            self._solver = model
         else:
             self._solver.update(H=P, f=c, A=A, bupper=upper, blower=lower)
         x, _, exitflag, _ = self._solver.solve()
