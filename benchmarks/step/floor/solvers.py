@@ -42,21 +42,21 @@ class NativeSolver:
 
     def solve(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None = None,
               b: Array | None = None) -> Array:
-        """Return the minimiser x (n,); raise FloorSolveError if not solved."""
-        shape = (c.shape[0], 0 if A is None else A.shape[0])
-        if self._shape != shape:
-            self._shape = shape
-            self._solver = None
-            self.allocate(*shape)
-        return self.run(P, c, lb, ub, A, b)
+        """Return the minimiser x (n,); raise FloorSolveError if not solved.
+
+        Each adapter starts with the structure test (inline: the floor's hot path makes no call
+        it can avoid) and calls `restructure` when the problem's shape changes.
+        """
+        raise NotImplementedError
+
+    def restructure(self, c: Array, A: Array | None) -> None:
+        """Start anew for another structure (n, m): drop the solver object, allocate buffers."""
+        self._shape = (c.shape[0], 0 if A is None else A.shape[0])
+        self._solver = None
+        self.allocate(*self._shape)
 
     def allocate(self, n: int, m: int) -> None:
         """Allocate the buffers of a problem with n variables and m equality rows."""
-
-    def run(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None,
-            b: Array | None) -> Array:
-        """Set up or update the solver object, solve, return x."""
-        raise NotImplementedError
 
     def reject(self, status: object, almost: bool = False) -> None:
         """Count an "almost solved" answer (kept: the floor is for timing), else raise."""
@@ -76,9 +76,11 @@ class Daqp(NativeSolver):
         self._sense = np.zeros(n + m, dtype=np.intc)
         self._sense[n:] = 5
 
-    def run(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None,
-            b: Array | None) -> Array:
+    def solve(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None = None,
+              b: Array | None = None) -> Array:
         """Return the minimiser x (n,)."""
+        if self._shape != (c.shape[0], 0 if A is None else A.shape[0]):
+            self.restructure(c, A)
         n, upper, lower = c.shape[0], self._upper, self._lower
         upper[:n] = ub
         lower[:n] = lb
@@ -106,9 +108,11 @@ class Proxqp(NativeSolver):
 
     name = "proxqp"
 
-    def run(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None,
-            b: Array | None) -> Array:
+    def solve(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None = None,
+              b: Array | None = None) -> Array:
         """Return the minimiser x (n,) (a view on the solver's memory)."""
+        if self._shape != (c.shape[0], 0 if A is None else A.shape[0]):
+            self.restructure(c, A)
         if self._solver is None:
             n, m = self._shape
             qp = proxqp.dense.QP(n, m, 0, True)
@@ -141,9 +145,11 @@ class Quadprog(NativeSolver):
         self._b = np.empty(m + 2 * n)
         self._a = np.empty(n)
 
-    def run(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None,
-            b: Array | None) -> Array:
+    def solve(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None = None,
+              b: Array | None = None) -> Array:
         """Return the minimiser x (n,)."""
+        if self._shape != (c.shape[0], 0 if A is None else A.shape[0]):
+            self.restructure(c, A)
         n, m = self._shape
         C, bvec = self._C, self._b
         if A is not None:
@@ -168,9 +174,11 @@ class Osqp(NativeSolver):
         self._p, self._a = UpperTriangle(n), StackedRows(n, m, (1.0,))
         self._l, self._u = np.empty(m + n), np.empty(m + n)
 
-    def run(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None,
-            b: Array | None) -> Array:
+    def solve(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None = None,
+              b: Array | None = None) -> Array:
         """Return the minimiser x (n,)."""
+        if self._shape != (c.shape[0], 0 if A is None else A.shape[0]):
+            self.restructure(c, A)
         m, lower, upper = self._shape[1], self._l, self._u
         if A is not None:
             self._a.set_rows(A)
@@ -212,9 +220,11 @@ class Clarabel(NativeSolver):
         for key, value in {**self.settings, "verbose": False}.items():
             setattr(self._options, key, value)
 
-    def run(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None,
-            b: Array | None) -> Array:
+    def solve(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None = None,
+              b: Array | None = None) -> Array:
         """Return the minimiser x (n,)."""
+        if self._shape != (c.shape[0], 0 if A is None else A.shape[0]):
+            self.restructure(c, A)
         n, m = self._shape
         rhs = self._rhs
         if A is not None:
@@ -245,12 +255,14 @@ class Piqp(NativeSolver):
         """A column-major copy of A (PIQP takes Fortran-ordered matrices)."""
         self._a = np.empty((m, n), order="F")
 
-    def run(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None,
-            b: Array | None) -> Array:
+    def solve(self, P: Array, c: Array, lb: Array, ub: Array, A: Array | None = None,
+              b: Array | None = None) -> Array:
         """Return the minimiser x (n,) (a view on the solver's memory).
 
         P is symmetric, so P.T is the same values in column-major order.
         """
+        if self._shape != (c.shape[0], 0 if A is None else A.shape[0]):
+            self.restructure(c, A)
         a_matrix = None
         if A is not None:
             self._a[...] = A
