@@ -49,7 +49,7 @@ def check_agreement(case: Case, problem: FloorProblem, resolver_name: str, solve
     All three see the same q_k at every step (clikqp's trajectory), so any difference is the
     problem or the solver's accuracy, not drift.
     """
-    resolver, _ = make_clikqp(case, resolver_name, solver)
+    resolver, tracking = make_clikqp(case, resolver_name, solver)
     floor = Floor(problem, solver)
     exact = Floor(problem, "daqp") if resolver_name != "projected_gradient" else None
     config = Configuration(case.model, case.scenario.q0)
@@ -57,6 +57,7 @@ def check_agreement(case: Case, problem: FloorProblem, resolver_name: str, solve
     worst = np.zeros(3)
     for k in range(steps):
         config.update(q)
+        tracking.update(k * dt)
         qdot = np.array(resolver.velocity(config, k * dt, dt))
         qdot_floor = np.array(floor.step(q, k))
         qdot_exact = np.array(exact.step(q, k)) if exact is not None else qdot_floor

@@ -13,7 +13,7 @@ from benchmarks.step.problem import Case, make_clikqp
 from benchmarks.step.timing import Stopwatch, gc_paused, shim
 from clikqp.configuration import Configuration
 from clikqp.resolvers.base import Resolver
-from clikqp.tasks.base import Task
+from clikqp.tracking import Tracking
 
 Array = np.ndarray
 BREAKDOWN_PARTS = ("kin", "task", "traj", "bounds", "basis", "assembly", "solve", "call",
@@ -22,30 +22,34 @@ WATCHED = ("task", "traj", "bounds", "basis", "solve", "call")
 
 
 class ClikqpRunner:
-    """clikqp's step: Configuration.update(q), resolver.velocity, q += dt qdot."""
+    """clikqp's step as `simulate` runs it: the trajectory feeds the task its target at
+    t = k dt, resolver.velocity, then Configuration.integrate (Euler step and kinematics)."""
 
     label = "clikqp"
 
     def __init__(self, case: Case, resolver_name: str, solver: str) -> None:
-        self.resolver, _ = make_clikqp(case, resolver_name, solver)
+        self.resolver, self.tracking = make_clikqp(case, resolver_name, solver)
         self.config = Configuration(case.model, case.scenario.q0)
         self.q0 = case.scenario.q0
-        self.q = self.q0.copy()
         self.dt = case.dt
 
     def step(self, k: int) -> None:
         """Run step k from t = k dt."""
         dt = self.dt
-        self.config.update(self.q)
-        qdot = self.resolver.velocity(self.config, k * dt, dt)
-        self.q += dt * qdot
+        self.tracking.update(k * dt)
+        self.config.integrate(self.resolver.velocity(self.config, k * dt, dt), dt)
+
+    @property
+    def q(self) -> Array:
+        """Return the current configuration (rad, read-only)."""
+        return self.config.q
 
     def after(self, k: int) -> None:
         """Nothing to record."""
 
     def rewind(self) -> None:
         """Go back to q0."""
-        self.q = self.q0.copy()
+        self.config.update(self.q0)
 
 
 def _backends(resolver: Resolver) -> list[Any]:
@@ -54,17 +58,13 @@ def _backends(resolver: Resolver) -> list[Any]:
     return backends or ([resolver.backend] if hasattr(resolver, "backend") else [])
 
 
-def _instrument(stack: ExitStack, resolver: Resolver, task: Task,
+def _instrument(stack: ExitStack, resolver: Resolver, tracking: Tracking,
                 watches: dict[str, Stopwatch]) -> None:
     """Shim the library calls of one step with the stopwatches (undone when `stack` closes)."""
-    stack.enter_context(shim(task, "compute", watches["task"]))
-    # The tasks' hot path reads the trajectory through evaluate() (cached by t) where the
-    # library has it, else through sample().
-    trajectory = task.trajectory
-    sampler = "evaluate" if hasattr(trajectory, "evaluate") else "sample"
-    stack.enter_context(shim(trajectory, sampler, watches["traj"]))
+    stack.enter_context(shim(tracking.task, "compute", watches["task"]))
+    stack.enter_context(shim(tracking.trajectory, "evaluate", watches["traj"]))
     if hasattr(resolver, "_bounds"):
-        stack.enter_context(shim(resolver._bounds, "update", watches["bounds"]))
+        stack.enter_context(shim(resolver._bounds, "box", watches["bounds"]))
     if hasattr(resolver, "_row_basis"):
         stack.enter_context(shim(resolver, "_row_basis", watches["basis"]))
     via_qpsolvers = False
@@ -78,23 +78,25 @@ def _instrument(stack: ExitStack, resolver: Resolver, task: Task,
         stack.enter_context(shim(qpsolvers, "solve_problem", watches["call"]))
 
 
-def _timed_steps(resolver: Resolver, config: Configuration, q: Array, dt: float,
+def _timed_steps(resolver: Resolver, tracking: Tracking, config: Configuration, dt: float,
                  watches: dict[str, Stopwatch], steps: int) -> tuple[dict[str, Array], int]:
-    """Run `steps` instrumented steps from q; return the ns of each part and the traj calls."""
+    """Run `steps` instrumented steps from config; return the ns of each part and traj calls."""
     parts: dict[str, Array] = {name: np.empty(steps) for name in BREAKDOWN_PARTS}
     clock = time.perf_counter_ns
     traj_calls = 0
+    kinematics = config.model.kinematics
     with gc_paused():
         for i in range(steps):
             t0 = clock()
-            config.update(q)
-            t1 = clock()
+            tracking.update(i * dt)
             qdot = resolver.velocity(config, i * dt, dt)
+            t1 = clock()
+            config.integrate(qdot, dt)
             t2 = clock()
-            q += dt * qdot
+            kinematics(config._q, config.position, config.rotation, config.jacobian)
             t3 = clock()
-            parts["kin"][i], parts["resolver"][i] = t1 - t0, t2 - t1
-            parts["integ"][i], parts["total"][i] = t3 - t2, t3 - t0
+            parts["kin"][i], parts["resolver"][i] = t3 - t2, t1 - t0
+            parts["integ"][i], parts["total"][i] = t2 - t1 - (t3 - t2), t2 - t0
             for name, watch in watches.items():
                 parts[name][i], calls = watch.take()
                 traj_calls += calls if name == "traj" else 0
@@ -105,26 +107,27 @@ def breakdown_clikqp(case: Case, resolver_name: str, solver: str, warmup: int, s
                      ) -> dict[str, float]:
     """Return the median us per step of each part of clikqp's step (instrumented run).
 
-    kin: Configuration.update; task: task.compute (includes traj: trajectory.evaluate, or
-    .sample in older trees; calls = its calls per step);
-    bounds: BoxBounds.update; basis: HierarchicalQP._row_basis (rank test; SVD if deficient);
+    kin: the model's kinematics (timed once more after each step, at the same q);
+    resolver: feeding the target (traj: trajectory.evaluate; calls = its calls per step) and
+    resolver.velocity; task: task.compute;
+    bounds: Constraints.box; basis: HierarchicalQP._row_basis (rank test; SVD if deficient);
     solve: backend.solve;
     call: the solver call inside it (native backends: their update + solve, _run; a qpsolvers
     backend: qpsolvers.solve_problem); assembly: resolver.velocity - task - solve
-    (so it includes bounds and basis); integ: q += dt qdot; total: the instrumented step.
+    (so it includes bounds and basis); integ: Configuration.integrate less its kinematics;
+    total: the instrumented step (feed, resolver, integrate).
     """
-    resolver, task = make_clikqp(case, resolver_name, solver)
+    resolver, tracking = make_clikqp(case, resolver_name, solver)
     config = Configuration(case.model, case.scenario.q0)
-    q, dt = case.scenario.q0.copy(), case.dt
+    dt = case.dt
     for k in range(warmup):  # also builds the resolver's lazily allocated buffers
-        config.update(q)
-        q += dt * resolver.velocity(config, k * dt, dt)
+        tracking.update(k * dt)
+        config.integrate(resolver.velocity(config, k * dt, dt), dt)
     watches = {name: Stopwatch() for name in WATCHED}
     with ExitStack() as stack:
-        _instrument(stack, resolver, task, watches)
-        # rewind: the timed steps are the run from t = 0
-        parts, traj_calls = _timed_steps(resolver, config, case.scenario.q0.copy(), dt,
-                                         watches, steps)
+        _instrument(stack, resolver, tracking, watches)
+        config.update(case.scenario.q0)  # rewind: the timed steps are the run from t = 0
+        parts, traj_calls = _timed_steps(resolver, tracking, config, dt, watches, steps)
     parts["assembly"] = parts["resolver"] - parts["task"] - parts["solve"]
     result = {f"{name}_us": float(np.median(values)) / 1e3 for name, values in parts.items()}
     if not _backends(resolver):

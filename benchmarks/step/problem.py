@@ -29,7 +29,7 @@ from clikqp.resolvers.base import Resolver
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.scenario import MethodSpec, Scenario, load_scenario
-from clikqp.tasks.base import Task
+from clikqp.tracking import Tracking
 from clikqp.trajectories import Trajectory
 
 REPO = Path(__file__).resolve().parents[2]
@@ -122,11 +122,12 @@ def load_case(robot: str, count: int) -> Case:
     return Case(robot, scenario, specs, sample_targets(scenario.trajectory, scenario.dt, count))
 
 
-def make_clikqp(case: Case, resolver: str, solver: str) -> tuple[Resolver, Task]:
-    """Return a fresh clikqp resolver (and its primary task) for one configuration."""
-    task = case.scenario.make_task()
+def make_clikqp(case: Case, resolver: str, solver: str) -> tuple[Resolver, Tracking]:
+    """Return a fresh clikqp resolver and the tracking that feeds its primary task."""
+    tasks, trackings = case.scenario.make_tasks()
     spec = case.specs[resolver]
-    return build_resolver(case.scenario, spec, solver if solver != NUMPY else "daqp", task), task
+    built = build_resolver(case.scenario, spec, solver if solver != NUMPY else "daqp", tasks)
+    return built, trackings[0]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -145,8 +146,9 @@ def _floor_kinematics(model: RobotModel) -> KinematicsFunction:
 def _floor_task(task: dict) -> TaskSpec:
     """Return the floor's task numbers; raise ValueError for what the floor does not implement."""
     if task["type"] == "pose":
-        if task["orientation_error"] != "log" or task["orientation_weight"] != 1.0:
-            raise ValueError("the floor implements the log error with orientation_weight 1")
+        if task["orientation_error"] != "log" or (
+            task["position_cost"], task["orientation_cost"]) != (1.0, 1.0):
+            raise ValueError("the floor implements the log error with unit costs")
         return TaskSpec("pose", task["gain"], orientation_gain=task["orientation_gain"])
     if task["type"] == "position":
         return TaskSpec("position", task["gain"], axes=tuple(task["axes"]))
@@ -169,8 +171,8 @@ def _floor_resolver(case: Case, resolver: str, solver: str) -> ResolverSpec:
     spec = case.specs[resolver]
     if spec.objective != "om_a" or spec.posture_gain:
         raise ValueError("the floor implements OM A without posture term")
-    reference, task = make_clikqp(case, resolver, solver)
-    if task.weight != 1.0:
+    reference, tracking = make_clikqp(case, resolver, solver)
+    if tracking.task.weight != 1.0:
         raise ValueError("the floor implements a task weight of 1")
     numbers = ResolverSpec(resolver, k0=spec.k0, order=spec.order, damping=spec.damping)
     if isinstance(reference, WeightedQP):
