@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+from clikqp.catalog import LIMITS, OBJECTIVES, RESOLVERS
+from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit
-from clikqp.limits.position import PositionLimit
-from clikqp.limits.velocity import VelocityLimit
 from clikqp.metrics import compute_metrics
-from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
-from clikqp.objectives.posture import PostureObjective, equilibrium_reference
+from clikqp.objectives.posture import PostureObjective
 from clikqp.resolvers.base import ObjectiveTerm, Resolver
 from clikqp.resolvers.fallback import FallbackResolver
-from clikqp.resolvers.hierarchical_qp import HierarchicalQP
-from clikqp.resolvers.projected_gradient import ProjectedGradient
-from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.scenario import MethodSpec, Scenario
 from clikqp.simulation import RunResult, simulate
 from clikqp.tasks.base import Task
@@ -32,14 +31,14 @@ def method_solvers(scenario: Scenario, spec: MethodSpec) -> tuple[str, ...]:
 
 
 def objective_terms(scenario: Scenario, spec: MethodSpec) -> list[ObjectiveTerm]:
-    """Return the joint-limit objective term of a method (empty for free motion)."""
-    model = scenario.model
-    if spec.objective == "om_a":
-        return [ObjectiveTerm(LiegeoisObjective(model.lower, model.upper), spec.k0, spec.order)]
-    if spec.objective == "om_b":
-        objective = PNormObjective(model.lower, model.upper, spec.p)
-        return [ObjectiveTerm(objective, spec.k0, spec.order)]
-    return []
+    """Return the method's objective terms, each built through its catalog entry."""
+    return [
+        ObjectiveTerm(
+            OBJECTIVES.entry(objective.kind).build(scenario.model, objective.params),
+            objective.k0, objective.order,
+        )
+        for objective in spec.objectives
+    ]
 
 
 def posture_terms(
@@ -47,27 +46,55 @@ def posture_terms(
 ) -> list[ObjectiveTerm]:
     """Return the attraction to the start posture (empty when its gain is 0).
 
-    Its reference is shifted so that the start minimises posture plus joint-limit objective.
+    Its reference is shifted so that the start minimises posture plus the other objectives:
+    q_ref = q0 + sum (k0 / k_p) grad Phi(q0).
     """
     if spec.posture_gain <= 0.0:
         return []
-    reference = equilibrium_reference(
-        scenario.q0, spec.posture_gain, [(term.objective, term.gain) for term in objectives]
-    )
+    start = Configuration(scenario.model, scenario.q0)
+    reference = np.array(scenario.q0, dtype=float)
+    for term in objectives:
+        reference += (term.gain / spec.posture_gain) * term.objective.compute_gradient(start)
     return [ObjectiveTerm(PostureObjective(reference), spec.posture_gain, spec.order)]
 
 
 def hard_limits(scenario: Scenario, spec: MethodSpec) -> list[Limit]:
-    """Return the hard velocity bounds a method asks for."""
-    model = scenario.model
-    limits: list[Limit] = []
-    if "position" in spec.limits:
-        limits.append(PositionLimit(
-            model.lower, model.upper, spec.position_limit_gain, spec.position_limit_margin
-        ))
-    if "velocity" in spec.limits:
-        limits.append(VelocityLimit(model.velocity_limit, spec.velocity_limit_scale))
-    return limits
+    """Return the hard limits a method asks for, each built through its catalog entry."""
+    return [LIMITS.entry(name).build(scenario.model, spec.params) for name in spec.limits]
+
+
+@dataclass
+class Stack:
+    """What a resolver is built from: the tasks, objectives and limits of one method row."""
+
+    tasks: Sequence[Task]
+    task_names: Sequence[str]
+    objectives: list[ObjectiveTerm]
+    posture: list[ObjectiveTerm]
+    limits: list[Limit]
+    solver: str
+    fast: bool
+    relax: bool
+    level_names: tuple[tuple[str, ...], ...]
+    method: str
+
+    @property
+    def all_objectives(self) -> list[ObjectiveTerm]:
+        """Return the objective terms followed by the posture term."""
+        return self.objectives + self.posture
+
+    def levels(self) -> list[list[Task | ObjectiveTerm]]:
+        """Return the hierarchical levels the level names describe (empty levels dropped)."""
+        named: dict[str, Sequence[Task | ObjectiveTerm]] = {
+            "task": list(self.tasks), "objective": self.objectives, "posture": self.posture,
+            **{name: [task] for name, task in zip(self.task_names, self.tasks, strict=True)},
+        }
+        names = self.level_names or (("task",), ("objective", "posture"))
+        built = [[item for name in level for item in named[name]] for level in names]
+        built = [level for level in built if level]
+        if not built:
+            raise ModelInputError(f"method '{self.method}': every level is empty")
+        return built
 
 
 def build_resolver(
@@ -90,29 +117,14 @@ def _build_core(
     scenario: Scenario, spec: MethodSpec, solver: str, tasks: Sequence[Task], fast: bool
 ) -> Resolver:
     objectives = objective_terms(scenario, spec)
-    posture = posture_terms(scenario, spec, objectives)
-    if spec.resolver == "projected_gradient":
-        return ProjectedGradient(tasks, objectives + posture, damping=spec.damping)
-    limits = hard_limits(scenario, spec)
-    relax = scenario.start_outside_limits == "recover"
-    if spec.resolver == "weighted_qp":
-        return WeightedQP(
-            tasks, objectives + posture, limits, solver=solver,
-            regularization=spec.regularization, fast=fast, relax_bounds=relax,
-        )
-    named: dict[str, Sequence[Task | ObjectiveTerm]] = {
-        "task": list(tasks), "objective": objectives, "posture": posture,
-        **{name: [task] for name, task in zip(scenario.task_names, tasks, strict=True)},
-    }
-    levels = spec.levels or (("task",), ("objective", "posture"))
-    built = []
-    for level in levels:
-        items = [item for name in level for item in named[name]]
-        if items:
-            built.append(items)
-    if not built:
-        raise ModelInputError(f"method '{spec.name}': every level is empty")
-    return HierarchicalQP(built, limits, solver=solver, fast=fast, relax_bounds=relax)
+    stack = Stack(
+        tasks=tasks, task_names=scenario.task_names, objectives=objectives,
+        posture=posture_terms(scenario, spec, objectives), limits=hard_limits(scenario, spec),
+        solver=solver, fast=fast, relax=scenario.start_outside_limits == "recover",
+        level_names=spec.levels, method=spec.name,
+    )
+    resolver: Resolver = RESOLVERS.entry(spec.resolver).build(stack, spec.params)
+    return resolver
 
 
 def run_method(

@@ -8,17 +8,19 @@ from __future__ import annotations
 
 import functools
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from clikqp.catalog import LIMITS, OBJECTIVES, RESOLVERS, TASKS
 from clikqp.configuration import Configuration
 from clikqp.errors import ClikqpError, ModelInputError, ScenarioError, SolverNotAvailableError
 from clikqp.models.base import RobotModel
 from clikqp.qp import available_solvers
+from clikqp.registry import Entry, Parameter
 from clikqp.simulation import MAX_STEPS, check_start
 from clikqp.tasks.base import Task
 from clikqp.tracking import Tracking
@@ -29,11 +31,17 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-RESOLVERS = ("projected_gradient", "weighted_qp", "hierarchical_qp")
-OBJECTIVES = ("none", "om_a", "om_b")
-LIMITS = ("position", "velocity")
 ROBOT_TYPES = ("planar", "dh", "urdf")
-TASK_TYPES = ("position", "orientation", "pose")
+
+
+@dataclass(frozen=True)
+class ObjectiveSpec:
+    """One objective of a method: its catalog name, gain k0 (1/s), model order, parameters."""
+
+    kind: str
+    k0: float
+    order: int = 1
+    params: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -42,21 +50,34 @@ class MethodSpec:
 
     name: str
     resolver: str
-    objective: str = "none"
-    p: float = 6.0
+    objective: str = "none"  # the first objective's name ("none" without objectives)
     k0: float = 0.0
     order: int = 1
-    damping: float = 0.0
+    objectives: tuple[ObjectiveSpec, ...] = ()
     limits: tuple[str, ...] = ()
-    position_limit_gain: float = 1.0
-    position_limit_margin: float = 0.0  # rad
-    velocity_limit_scale: float = 1.0
     solver: str | None = None
-    regularization: float = 1e-6
     posture_gain: float = 0.0
     levels: tuple[tuple[str, ...], ...] = ()
     on_failure: str = "raise"
     fallback_solver: str | None = None
+    # The parameters the catalog's resolver and limit entries declare, by name (radians).
+    params: dict[str, Any] = field(default_factory=dict)
+
+    # A declared parameter reads and writes as an attribute too (spec.damping, spec.p, ...).
+    # Writing replaces the dict, so copies made by copy.copy or dataclasses.replace never
+    # share a change.
+    def __getattr__(self, name: str) -> Any:
+        params = self.__dict__.get("params", {})
+        if name in params:
+            return params[name]
+        raise AttributeError(f"MethodSpec has no field {name!r}")
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        params = self.__dict__.get("params")
+        if params is not None and name in params:
+            object.__setattr__(self, "params", {**params, name: value})
+        else:
+            object.__setattr__(self, name, value)
 
 
 @dataclass
@@ -262,7 +283,7 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
         raise root.fail("methods", "must list at least one method")
     defaults = root.table_("defaults", {})
     for key in defaults.table:
-        if key not in _METHOD_FIELDS or key == "name":
+        if key not in method_fields() or key == "name":
             raise defaults.fail(key, "unknown method field")
     task_names = tuple(spec["name"] for spec in task_specs)
     methods = [
@@ -326,7 +347,7 @@ def _make_model(robot: _Reader, path: Path) -> RobotModel:
         lower, upper, velocity = _read_limits(
             robot, model.nq, (model.lower, model.upper, model.velocity_limit)
         )
-        model._set_limits(model.joint_names, lower, upper, velocity)
+        model.set_limits(model.joint_names, lower, upper, velocity)
         robot.check_unknown()
         return model
     if kind == "planar":
@@ -435,30 +456,27 @@ def _read_tasks(root: _Reader, model: RobotModel) -> list[dict[str, Any]]:
 def _read_task(
     table: _Reader, model: RobotModel, field: str, default_name: str, own_trajectory: bool
 ) -> dict[str, Any]:
-    spec: dict[str, Any] = {"type": table.choice("type", TASK_TYPES), "field": field}
+    kind = table.choice("type", TASKS.names())
+    spec: dict[str, Any] = {"type": kind, "field": field}
     spec["name"] = table.get("name", str, default_name)
     frame = table.get("frame", str, None)
     try:
         spec["frame"] = None if frame is None else model.check_frame(frame)
     except ModelInputError as exc:
         raise table.fail("frame", str(exc), frame) from exc
-    if spec["type"] == "position":
+    if kind == "position":
         axes = table.get("axes", list, ["x", "y", "z"])
         if not axes or any(a not in ("x", "y", "z") for a in axes) or len(set(axes)) != len(axes):
             raise table.fail("axes", "expected a non-empty subset of [\"x\", \"y\", \"z\"]", axes)
         spec["axes"] = tuple(axes)
-    spec["gain"] = table.number("gain", positive=True)
-    spec["weight"] = table.number("weight", 1.0, nonneg=True)
-    if spec["type"] != "position":
-        spec["orientation_gain"] = table.number("orientation_gain", spec["gain"], positive=True)
-        spec["orientation_error"] = table.choice("orientation_error", ("log", "euler"), "log")
-    if spec["type"] == "pose":
-        spec["position_cost"] = table.number("position_cost", 1.0, nonneg=True)
+    if kind == "pose" and table.has("orientation_weight"):
         # orientation_weight is the older name of orientation_cost.
-        old = table.number("orientation_weight", None, positive=True)
-        spec["orientation_cost"] = table.number(
-            "orientation_cost", 1.0 if old is None else old, nonneg=True
-        )
+        if table.has("orientation_cost"):
+            raise table.fail("orientation_weight", "give orientation_cost or its older name")
+        table.table["orientation_cost"] = table.number("orientation_weight", positive=True)
+    spec.update(_read_parameters(table, [TASKS.entry(kind)]))
+    if spec.get("orientation_gain", 0.0) is None:
+        spec["orientation_gain"] = spec["gain"]
     if own_trajectory and table.has("trajectory"):
         spec["trajectory_reader"] = table.table_("trajectory")
     table.check_unknown()
@@ -466,22 +484,8 @@ def _read_task(
 
 
 def _make_task(spec: dict[str, Any]) -> Task:
-    from clikqp.tasks.orientation import OrientationTask
-    from clikqp.tasks.pose import PoseTask
-    from clikqp.tasks.position import PositionTask
-
-    if spec["type"] == "position":
-        return PositionTask(spec["frame"], spec["axes"], gain=spec["gain"], weight=spec["weight"])
-    if spec["type"] == "orientation":
-        return OrientationTask(
-            spec["frame"], gain=spec["orientation_gain"], weight=spec["weight"],
-            error=spec["orientation_error"],
-        )
-    return PoseTask(
-        spec["frame"], position_gain=spec["gain"], orientation_gain=spec["orientation_gain"],
-        weight=spec["weight"], position_cost=spec["position_cost"],
-        orientation_cost=spec["orientation_cost"], error=spec["orientation_error"],
-    )
+    task: Task = TASKS.entry(spec["type"]).build(spec["frame"], spec)
+    return task
 
 
 def _read_solvers(root: _Reader, key: str, default: tuple[str, ...]) -> tuple[str, ...]:
@@ -491,11 +495,85 @@ def _read_solvers(root: _Reader, key: str, default: tuple[str, ...]) -> tuple[st
     return tuple(solvers)
 
 
-_METHOD_FIELDS = {
-    "name", "resolver", "objective", "p", "k0", "order", "damping", "limits",
-    "position_limit_gain", "position_limit_margin", "velocity_limit_scale", "solver",
-    "regularization", "posture_gain", "levels", "on_failure", "fallback_solver",
+_CORE_METHOD_FIELDS = {
+    "name", "resolver", "objective", "objectives", "k0", "order", "limits", "solver",
+    "posture_gain", "levels", "on_failure", "fallback_solver",
 }
+
+
+def _method_parameters() -> dict[str, Parameter]:
+    """Return the parameters that resolvers, limits and objectives declare, by name."""
+    return {**OBJECTIVES.parameters(), **LIMITS.parameters(), **RESOLVERS.parameters()}
+
+
+def method_fields() -> set[str]:
+    """Return every field a [[methods]] table (or [defaults]) may hold."""
+    return _CORE_METHOD_FIELDS | set(_method_parameters())
+
+
+def _read_parameter(reader: _Reader, parameter: Parameter) -> Any:
+    """Return a declared parameter's value from a table, checked, angles in radians."""
+    key, default = parameter.name, parameter.default
+    if parameter.kind == "number":
+        value = reader.number(key, default)
+        if value is not None and parameter.angle:
+            value *= reader.angle_scale
+    elif parameter.kind == "integer":
+        value = reader.get(key, int, default, "an integer")
+    elif parameter.kind == "boolean":
+        value = reader.get(key, bool, default)
+    else:
+        value = reader.get(key, str, default)
+    if value is not None and value is not ...:
+        raw = value / reader.angle_scale if parameter.angle else value
+        problem = parameter.check(raw)
+        if problem:
+            raise reader.fail(key, problem, reader.table.get(key, value))
+    return value
+
+
+def _read_parameters(reader: _Reader, entries: Sequence[Entry]) -> dict[str, Any]:
+    """Return the values of the parameters the entries declare (each read once)."""
+    values: dict[str, Any] = {}
+    for entry in entries:
+        for parameter in entry.parameters:
+            if parameter.name not in values:
+                values[parameter.name] = _read_parameter(reader, parameter)
+    return values
+
+
+def _read_objectives(m: _Reader, scale: float) -> tuple[ObjectiveSpec, ...]:
+    """Return the method's objectives: `objectives = [{type, k0, order, ...}]` or the single
+    `objective` with the method's `k0`, `order` and the objective's parameters."""
+    order = m.get("order", int, 1, "1 or 2")
+    if order not in (1, 2):
+        raise m.fail("order", "expected 1 (gradient) or 2 (gradient and Hessian)", order)
+    k0 = m.number("k0", 0.0, nonneg=True)
+    names = ("none", *OBJECTIVES.names())
+    if m.has("objectives"):
+        if m.has("objective"):
+            raise m.fail("objective", "give either objective or objectives, not both")
+        rows = m.get("objectives", list, what="a list of {type, k0, ...} tables")
+        found = []
+        for i, row in enumerate(rows):
+            if not isinstance(row, dict):
+                raise m.fail(f"objectives[{i}]", "expected a table {type, k0, ...}", row)
+            table = _Reader(m.path, row, f"{m.field('objectives')}[{i}].", scale)
+            kind = table.choice("type", OBJECTIVES.names())
+            gain = table.number("k0", positive=True)
+            row_order = table.get("order", int, order, "1 or 2")
+            if row_order not in (1, 2):
+                raise table.fail("order", "expected 1 or 2", row_order)
+            params = _read_parameters(table, [OBJECTIVES.entry(kind)])
+            table.check_unknown()
+            found.append(ObjectiveSpec(kind, gain, row_order, params))
+        return tuple(found)
+    kind = m.choice("objective", names, "none")
+    if kind == "none":
+        return ()
+    if k0 <= 0.0:
+        raise m.fail("k0", f"objective '{kind}' needs a gain k0 > 0", k0)
+    return (ObjectiveSpec(kind, k0, order, _read_parameters(m, [OBJECTIVES.entry(kind)])),)
 
 
 def _read_method(
@@ -511,32 +589,26 @@ def _read_method(
         raise ScenarioError(str(path), f"methods[{index}]", "expected a table", entry)
     merged = {**defaults, **entry}
     m = _Reader(path, merged, prefix, scale)
-    spec = MethodSpec(name=m.get("name", str), resolver=m.choice("resolver", RESOLVERS))
-    spec.objective = m.choice("objective", OBJECTIVES, "none")
-    spec.p = m.number("p", 6.0)
-    if spec.p < 2.0:
-        raise m.fail("p", "OM B needs p >= 2", spec.p)
-    spec.k0 = m.number("k0", 0.0, nonneg=True)
-    if spec.objective != "none" and spec.k0 <= 0.0:
-        raise m.fail("k0", f"objective '{spec.objective}' needs a gain k0 > 0", spec.k0)
-    spec.order = m.get("order", int, 1, "1 or 2")
-    if spec.order not in (1, 2):
-        raise m.fail("order", "expected 1 (gradient) or 2 (gradient and Hessian)", spec.order)
-    spec.damping = m.number("damping", 0.0, nonneg=True)
+    spec = MethodSpec(name=m.get("name", str), resolver=m.choice("resolver", RESOLVERS.names()))
+    spec.objectives = _read_objectives(m, scale)
+    spec.objective = spec.objectives[0].kind if spec.objectives else "none"
+    spec.k0 = spec.objectives[0].k0 if spec.objectives else m.number("k0", 0.0, nonneg=True)
+    spec.order = m.get("order", int, 1)
     limits = m.get("limits", list, [], "a list of limit names")
     for limit in limits:
         if limit not in LIMITS:
-            raise m.fail("limits", f"unknown limit; expected a subset of {list(LIMITS)}", limit)
+            raise m.fail(
+                "limits", f"unknown limit; expected a subset of {list(LIMITS.names())}", limit
+            )
     spec.limits = tuple(limits)
     if spec.limits and spec.resolver == "projected_gradient":
         raise m.fail("limits", "the projected-gradient method has no hard bounds; use a QP")
-    spec.position_limit_gain = m.number("position_limit_gain", 1.0, positive=True)
-    if spec.position_limit_gain > 1.0:
-        raise m.fail("position_limit_gain", "must be in (0, 1]", spec.position_limit_gain)
-    spec.position_limit_margin = m.number("position_limit_margin", 0.0, nonneg=True) * scale
-    spec.velocity_limit_scale = m.number("velocity_limit_scale", 1.0, positive=True)
+    # Every declared parameter, read (and checked) whether or not the row's entries use it,
+    # so that a bad value in [defaults] is caught whatever the row.
+    spec.params = {
+        name: _read_parameter(m, parameter) for name, parameter in _method_parameters().items()
+    }
     spec.solver = m.get("solver", str, None)
-    spec.regularization = m.number("regularization", 1e-6, positive=True)
     spec.posture_gain = m.number("posture_gain", 0.0, nonneg=True)
     levels = m.get("levels", list, [], "a list of levels, each a list of names")
     allowed = {"task", "objective", "posture", *task_names}
@@ -552,7 +624,8 @@ def _read_method(
     spec.fallback_solver = m.get("fallback_solver", str, None)
     if spec.on_failure == "fallback_solver" and spec.fallback_solver is None:
         raise m.fail("fallback_solver", "on_failure = 'fallback_solver' needs a solver name")
+    fields = method_fields()
     for key in entry:
-        if key not in _METHOD_FIELDS:
+        if key not in fields:
             raise m.fail(key, "unknown field")
     return spec

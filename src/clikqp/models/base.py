@@ -29,13 +29,14 @@ class RobotModel(ABC):
     velocity_limit: np.ndarray
     end_frame: str
 
-    def _set_limits(
+    def set_limits(
         self,
         names: Sequence[str],
         lower: Vector,
         upper: Vector,
         velocity_limit: Vector | None = None,
     ) -> None:
+        """Set the joint names and their position (rad or m) and velocity limits, checked."""
         self.joint_names = tuple(names)
         n = len(self.joint_names)
         self.lower = _finite_vector(lower, n, "lower limits", allow_inf=False)

@@ -109,7 +109,7 @@ class ModifiedDHArm(DHTableArm):
         self.tool = np.array(tool, dtype=float)
         if self.tool.shape != (3,) or not np.all(np.isfinite(self.tool)):
             raise ModelInputError(f"tool offset must be 3 finite numbers (m): {tool!r}")
-        self._set_limits([f"q{i + 1}" for i in range(len(links))], lower, upper, velocity_limit)
+        self.set_limits([f"q{i + 1}" for i in range(len(links))], lower, upper, velocity_limit)
         # One row per joint: [alpha, a, d, theta offset, prismatic], the kinematics kernel's table.
         self.table = np.array(
             [[link.alpha, link.a, link.d, link.theta_offset, float(link.prismatic)]

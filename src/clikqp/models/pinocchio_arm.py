@@ -43,7 +43,7 @@ class PinocchioArm(RobotModel):
             raise ModelInputError(f"joints without finite position limits: {unbounded}")
         velocity = np.array(model.velocityLimit, dtype=float)
         velocity[velocity <= 0.0] = np.inf
-        self._set_limits(names, lower.tolist(), upper.tolist(), velocity.tolist())
+        self.set_limits(names, lower.tolist(), upper.tolist(), velocity.tolist())
         self._single_joint = self.nq == 1
         self._frame_ids = {
             str(f.name): _frame_id(model, str(f.name)) for f in model.frames

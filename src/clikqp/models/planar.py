@@ -31,7 +31,7 @@ class PlanarArm(DHTableArm):
         self.name = name
         self.link_lengths = lengths
         n = lengths.size
-        self._set_limits([f"q{i + 1}" for i in range(n)], lower, upper, velocity_limit)
+        self.set_limits([f"q{i + 1}" for i in range(n)], lower, upper, velocity_limit)
         # The same arm as a modified-DH table: joint i sits at the end of link i - 1 (a_{i-1}),
         # all axes along z, the last link is the tool offset.
         self.table = np.zeros((n, 5))

@@ -1,0 +1,136 @@
+"""What scenario files can name: one registration block per task, objective, limit, resolver.
+
+Adding a kind means its own module, its test and one block here: the scenario reader takes
+its name and parameters from the block, `methods.py` builds it through the block.
+
+Builders take:
+  tasks       (frame, params) -> Task
+  objectives  (model, params) -> Objective
+  limits      (model, params) -> Limit
+  resolvers   (stack, params) -> Resolver, `stack` a `methods.Stack`
+where `params` maps each declared parameter's name to its value (radians for angles).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from clikqp.limits.position import PositionLimit
+from clikqp.limits.velocity import VelocityLimit
+from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
+from clikqp.registry import Parameter, Registry
+from clikqp.resolvers.hierarchical_qp import HierarchicalQP
+from clikqp.resolvers.projected_gradient import ProjectedGradient
+from clikqp.resolvers.weighted_qp import WeightedQP
+from clikqp.tasks.orientation import ORIENTATION_ERRORS, OrientationTask
+from clikqp.tasks.pose import PoseTask
+from clikqp.tasks.position import PositionTask
+
+TASKS = Registry("task")
+OBJECTIVES = Registry("objective")
+LIMITS = Registry("limit")
+RESOLVERS = Registry("resolver")
+
+_GAIN = Parameter("gain", ..., minimum=0.0, exclusive_minimum=True, summary="K (1/s)")
+_WEIGHT = Parameter("weight", 1.0, minimum=0.0, summary="0 disables the task")
+_ERROR = Parameter("orientation_error", "log", kind="string", choices=ORIENTATION_ERRORS)
+
+
+def _orientation_gain(params: dict[str, Any]) -> float:
+    """Return the orientation rows' gain: its own, else the task's gain (1/s)."""
+    gain = params.get("orientation_gain")
+    return float(params["gain"] if gain is None else gain)
+
+
+_ORIENTATION_GAIN = Parameter(
+    "orientation_gain", None, minimum=0.0, exclusive_minimum=True,
+    summary="K of the orientation rows (1/s); default: gain",
+)
+
+# ---------------------------------------------------------------------------------- tasks
+TASKS.register(
+    "position",
+    lambda frame, p: PositionTask(frame, p["axes"], gain=p["gain"], weight=p["weight"]),
+    (_GAIN, _WEIGHT),
+    "a frame's origin on some world axes (`axes`, m)",
+)
+TASKS.register(
+    "orientation",
+    lambda frame, p: OrientationTask(
+        frame, gain=_orientation_gain(p), weight=p["weight"], error=p["orientation_error"]
+    ),
+    (_GAIN, _WEIGHT, _ORIENTATION_GAIN, _ERROR),
+    "a frame's rotation (rad)",
+)
+TASKS.register(
+    "pose",
+    lambda frame, p: PoseTask(
+        frame, position_gain=p["gain"], orientation_gain=_orientation_gain(p),
+        weight=p["weight"], position_cost=p["position_cost"],
+        orientation_cost=p["orientation_cost"], error=p["orientation_error"],
+    ),
+    (_GAIN, _WEIGHT, _ORIENTATION_GAIN, _ERROR,
+     Parameter("position_cost", 1.0, minimum=0.0),
+     Parameter("orientation_cost", 1.0, minimum=0.0)),
+    "a frame's position and rotation, each row kind with its cost",
+)
+
+# ----------------------------------------------------------------------------- objectives
+OBJECTIVES.register(
+    "om_a",
+    lambda model, p: LiegeoisObjective(model.lower, model.upper),
+    summary="Liegeois: mean squared normalised distance from the joint-range middles",
+)
+OBJECTIVES.register(
+    "om_b",
+    lambda model, p: PNormObjective(model.lower, model.upper, p["p"]),
+    (Parameter("p", 6.0, minimum=2.0, summary="the norm's order, >= 2"),),
+    summary="Klein: p-norm of the normalised distances",
+)
+
+# --------------------------------------------------------------------------------- limits
+LIMITS.register(
+    "position",
+    lambda model, p: PositionLimit(
+        model.lower, model.upper, p["position_limit_gain"], p["position_limit_margin"]
+    ),
+    (Parameter("position_limit_gain", 1.0, minimum=0.0, exclusive_minimum=True, maximum=1.0,
+               summary="the share of the distance to a limit one step may cover"),
+     Parameter("position_limit_margin", 0.0, minimum=0.0, angle=True,
+               summary="kept inside the limits (rad)")),
+    "joint position limits as velocity bounds over the step",
+)
+LIMITS.register(
+    "velocity",
+    lambda model, p: VelocityLimit(model.velocity_limit, p["velocity_limit_scale"]),
+    (Parameter("velocity_limit_scale", 1.0, minimum=0.0, exclusive_minimum=True),),
+    "joint velocity limits (scaled)",
+)
+
+# ------------------------------------------------------------------------------ resolvers
+RESOLVERS.register(
+    "projected_gradient",
+    lambda stack, p: ProjectedGradient(stack.tasks, stack.all_objectives, damping=p["damping"],
+                                       limits=stack.limits),
+    (Parameter("damping", 0.0, minimum=0.0, summary="damped least squares (0: pseudoinverse)"),),
+    "the paper's method: pseudoinverse plus projected objective gradient",
+)
+RESOLVERS.register(
+    "weighted_qp",
+    lambda stack, p: WeightedQP(
+        stack.tasks, stack.all_objectives, stack.limits, solver=stack.solver,
+        regularization=p["regularization"], fast=stack.fast, relax_bounds=stack.relax,
+    ),
+    (Parameter("regularization", 1e-6, minimum=0.0, exclusive_minimum=True,
+               summary="lambda: velocity damping and the objectives' weight"),),
+    "one QP: tasks and objectives as costs, limits as constraints",
+)
+RESOLVERS.register(
+    "hierarchical_qp",
+    lambda stack, p: HierarchicalQP(
+        stack.levels(), stack.limits, solver=stack.solver, fast=stack.fast,
+        relax_bounds=stack.relax,
+    ),
+    (),
+    "strict priorities, one QP per level (`levels`)",
+)
