@@ -98,10 +98,10 @@ class Task(ABC):
         """Return the task error e = target - current, shape (m,) (m or rad by row)."""
 
     def compute_jacobian(self, config: Configuration) -> np.ndarray:
-        """Return a copy of the task Jacobian (m, nv), de(current)/dq with e's sign reversed.
+        """Return the task Jacobian (m, nv) without the row costs (a copy).
 
-        J is the derivative of the task's *current* value (position, angle), so that
-        d e / dt = v_target - J qdot.
+        J is the derivative of the task's current value (position, angles) with respect to
+        q, so that the error changes as de/dt = v_target - J qdot.
         """
         jacobian, _ = self.compute(config)
         jacobian = jacobian.copy()
