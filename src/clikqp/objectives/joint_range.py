@@ -55,7 +55,11 @@ class LiegeoisObjective(_NormalisedDistance):
 
 
 class PNormObjective(_NormalisedDistance):
-    """OM B: Phi(q) = || (q - qbar) / range ||_p, p >= 2; p -> inf approaches the max."""
+    """OM B: Phi(q) = || (q - qbar) / range ||_p, p >= 2; p -> inf approaches the max.
+
+    Value, gradient and Hessian are computed in scaled form, r = |u| / max|u| (so that
+    sum r^p lies in [1, n]), which neither underflows nor overflows for any finite p >= 2.
+    """
 
     name = "om_b"
 
@@ -64,27 +68,49 @@ class PNormObjective(_NormalisedDistance):
         if not (np.isfinite(p) and p >= 2.0):
             raise ModelInputError(f"OM B needs a finite p >= 2, got p = {p}")
         self.p = float(p)
+        n = self.range.size
+        self._others = np.ones((n, n)) - np.eye(n)
+
+    def _scaled(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+        """Return (u, w = r^p, S = sum w, |u| / ||u||_p), or None at u = 0."""
+        u = self.normalised(q)
+        magnitude = np.abs(u)
+        largest = float(magnitude.max())
+        if largest == 0.0:
+            return None
+        w = (magnitude / largest) ** self.p
+        total = float(w.sum())
+        ratio = magnitude / (largest * total ** (1.0 / self.p))
+        return u, w, total, ratio
 
     def value(self, q: np.ndarray) -> float:
         """Return Phi(q) = ||u||_p (dimensionless)."""
-        return float(np.sum(np.abs(self.normalised(q)) ** self.p) ** (1.0 / self.p))
+        scaled = self._scaled(q)
+        if scaled is None:
+            return 0.0
+        u, _, total, _ = scaled
+        return float(np.abs(u).max() * total ** (1.0 / self.p))
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        """Return grad Phi = sign(u) |u|^(p-1) / ||u||_p^(p-1) / range, shape (n,); 0 at u = 0."""
-        u = self.normalised(q)
-        norm = np.sum(np.abs(u) ** self.p) ** (1.0 / self.p)
-        if norm == 0.0:
-            return np.zeros_like(u)
-        return np.sign(u) * (np.abs(u) / norm) ** (self.p - 1.0) / self.range
+        """Return grad Phi = sign(u) (|u| / ||u||_p)^(p-1) / range, shape (n,); 0 at u = 0."""
+        scaled = self._scaled(q)
+        if scaled is None:
+            return np.zeros(self.range.size)
+        u, _, _, ratio = scaled
+        return np.sign(u) * ratio ** (self.p - 1.0) / self.range
 
     def hessian(self, q: np.ndarray) -> np.ndarray:
         """Return the Hessian of ||u||_p in q, shape (n, n); positive semidefinite."""
-        u = self.normalised(q)
-        norm = np.sum(np.abs(u) ** self.p) ** (1.0 / self.p)
-        if norm == 0.0:
+        scaled = self._scaled(q)
+        if scaled is None:
             # The norm has a kink at the middle; the smallest curvature there is zero.
-            return np.zeros((u.size, u.size))
-        ratio = np.abs(u) / norm
+            return np.zeros((self.range.size, self.range.size))
+        u, w, total, ratio = scaled
+        norm = float(np.abs(u).max() * total ** (1.0 / self.p))
         g = np.sign(u) * ratio ** (self.p - 1.0)
-        h_u = (self.p - 1.0) / norm * (np.diag(ratio ** (self.p - 2.0)) - np.outer(g, g))
+        h_u = -np.outer(g, g)
+        # ratio^(p-2) - g_i^2 = ratio^(p-2) (S - w_i) / S; S - w_i is summed from the other
+        # joints' w, not subtracted, since it cancels to nothing when one joint dominates.
+        np.fill_diagonal(h_u, ratio ** (self.p - 2.0) * (self._others @ w) / total)
+        h_u *= (self.p - 1.0) / norm
         return h_u / np.outer(self.range, self.range)
