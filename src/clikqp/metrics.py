@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from clikqp.simulation import RunResult
+from clikqp.errors import ModelInputError
+from clikqp.simulation import STEP_TOLERANCE, RunResult
 
 METRIC_KEYS = (
     "max_error_m",
@@ -57,12 +58,35 @@ def compute_metrics(run: RunResult) -> dict:
 
 
 def drift_per_period(run: RunResult) -> list[float]:
-    """Return ||q(kT) - q((k-1)T)|| in degrees for each whole period k = 1, 2, ...."""
+    """Return ||q(kT) - q((k-1)T)|| in degrees for each whole period k = 1, 2, ... in the run.
+
+    q(kT) is exact even when the period T is not a whole number of steps: see period_samples.
+    """
     if run.period is None:
         return []
-    per = round(run.period / run.dt)
-    at_periods = run.q[::per]
+    at_periods = period_samples(run)
     return np.rad2deg(np.linalg.norm(np.diff(at_periods, axis=0), axis=1)).tolist()
+
+
+def period_samples(run: RunResult) -> np.ndarray:
+    """Return q (K+1, n) rad at t = kT, k = 0..K, for the K whole periods T of the run.
+
+    When T is a whole number of steps these are the recorded samples. Otherwise q(kT) is
+    interpolated linearly between the two samples around kT, which is exact: explicit Euler
+    moves q at the constant velocity qdot_k from t_k to t_k + dt, so the integrated path is
+    piecewise linear in t.
+    """
+    if run.period is None:
+        raise ModelInputError("the run has no period (its trajectory is not periodic)")
+    period, dt = float(run.period), run.dt
+    duration = run.t[-1]
+    periods = int(np.floor(duration / period + STEP_TOLERANCE * dt / period))
+    ratio = period / dt
+    per = round(ratio)
+    if per >= 1 and abs(ratio - per) <= STEP_TOLERANCE:
+        return run.q[: periods * per + 1 : per]
+    times = np.minimum(np.arange(periods + 1) * period, duration)
+    return np.column_stack([np.interp(times, run.t, joint) for joint in run.q.T])
 
 
 def chatter_count(steps: np.ndarray, dt: float) -> int:

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
+import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from tqdm import tqdm
 
 from clikqp import kernels
 from clikqp.configuration import Configuration
@@ -16,6 +19,25 @@ from clikqp.tasks.base import Task
 
 # A run stores every sample: past this many steps it would not fit in memory.
 MAX_STEPS = 10**8
+# Default refusal threshold of simulate's memory estimate (bytes): 2 GiB.
+MAX_MEMORY_BYTES = 2 * 1024**3
+# Floats per sample beyond the n joint angles: t, position (3), rotation (9), step time, the
+# two error norms and the desired-trajectory block (18) a run keeps, plus the temporaries of
+# evaluating the errors after the loop (about 30: the curve's coefficient rows and products).
+SAMPLE_FLOATS = 64
+# A duration within this many steps of a whole number of steps counts as whole (4.0 / 0.001
+# is 3999.9999999999995 in floating point).
+STEP_TOLERANCE = 1e-6
+# Auto progress: time the first PROGRESS_PROBE steps; show a bar when the run's estimate
+# exceeds PROGRESS_AFTER_S and stderr is a terminal.
+PROGRESS_PROBE = 200
+PROGRESS_AFTER_S = 3.0
+PROGRESS_REFRESH_S = 0.5  # s between redraws of the bar
+# Joint-motion guard (rad, or m for a prismatic joint, per step): half a turn, beyond which a
+# revolute joint's step cannot be told from the shorter turn the other way. Tracking steps
+# stay far below it (case A: at most 0.03 rad at dt = 1 ms), the undamped pseudoinverse's
+# leaps towards an unreachable target far above (23 rad in one 1 ms step).
+MAX_JOINT_STEP = math.pi
 
 
 @dataclass
@@ -56,32 +78,47 @@ def simulate(
     duration: float,
     dt: float,
     allow_start_outside_limits: bool = False,
+    max_memory_bytes: int = MAX_MEMORY_BYTES,
+    progress: bool | None = None,
+    max_joint_step: float = MAX_JOINT_STEP,
 ) -> RunResult:
     """Return the time series of tracking `primary` (and the resolver's other tasks) from q0.
 
     A start outside the joint limits raises StartOutsideLimitsError unless allowed (then the
-    resolver's objectives or relaxed bounds are expected to bring it back).
+    resolver's objectives or relaxed bounds are expected to bring it back). `duration` must be
+    a whole number of steps `dt` (to 1e-6 of a step): any other raises ModelInputError naming
+    the nearest valid durations, never a silently shortened run. A run whose arrays would take
+    more than `max_memory_bytes` (run_memory_bytes; default 2 GiB) raises ModelInputError
+    before allocating. `progress` shows a bar on stderr: True always, False never, None
+    (default) when stderr is a terminal and the first steps predict more than 3 s.
+    Joint-motion guard: a step that would move a joint by more than `max_joint_step` (rad
+    or m; default pi, inf turns it off) raises NonFiniteError naming the joint instead of
+    leaping, as the undamped projected gradient does near a singularity or towards an
+    unreachable target.
     """
     q0 = model.check_configuration(q0)
     if not allow_start_outside_limits:
         check_start(model, q0)
-    if not (np.isfinite(dt) and dt > 0.0):
-        raise ModelInputError(f"time step dt must be positive (s), got {dt}")
-    if not (np.isfinite(duration) and duration > 0.0):
-        raise ModelInputError(f"duration must be positive (s), got {duration}")
-    if duration / dt > MAX_STEPS:
-        raise ModelInputError(f"duration / dt = {duration / dt:.3g} steps exceeds {MAX_STEPS:.0e}")
-    steps = round(duration / dt)
-    config = Configuration(model, q0)
+    steps = step_count(duration, dt)
+    trajectory = getattr(primary, "trajectory", None)
+    check_period(getattr(trajectory, "period", None), dt)
     n = model.nq
+    check_memory(steps, n, max_memory_bytes)
+    if not max_joint_step > 0.0:  # also refuses NaN; inf turns the guard off
+        raise ModelInputError(
+            f"max_joint_step must be > 0 (rad per step, inf for no guard), got {max_joint_step}"
+        )
+    guard = (max_joint_step / dt) ** 2  # on |qdot|^2, which bounds every qdot_i^2
+    config = Configuration(model, q0)
     t = np.arange(steps + 1) * dt
     q = np.empty((steps + 1, n))
     position = np.empty((steps + 1, 3))
     rotation = np.empty((steps + 1, 3, 3))
     step_time = np.empty(steps)
-    trajectory = getattr(primary, "trajectory", None)
     resolver.reset()
     clock = time.perf_counter
+    bar = _Progress(steps, progress, clock())
+    tick = bar.next_tick
     qk = config.q  # integrated in place: Configuration.update then skips the copy
     for k in range(steps + 1):
         # Only copies in the loop: the errors are evaluated for all samples after the run.
@@ -95,12 +132,17 @@ def simulate(
             qdot = resolver.velocity(config, t[k], dt)
         except StepError as exc:
             raise exc.at(k, float(t[k])) from exc
+        if qdot.dot(qdot) > guard:
+            _check_joint_motion(model, resolver, qdot, dt, max_joint_step, k)
         if not kernels.euler_step(qk, qdot, dt):  # q += qdot dt unless qdot is not finite
             raise NonFiniteError(
                 f"resolver '{resolver.name}' returned a non-finite velocity {qdot.tolist()}"
             ).at(k, float(t[k]))
         config.update(qk)
         step_time[k] = clock() - start
+        if k == tick:
+            tick = bar.tick(k + 1)
+    bar.close()
     position_error, orientation_error = primary.error_norms_many(t, position, rotation)
     desired = (
         trajectory.evaluate_many(t)[0] if trajectory is not None
@@ -127,3 +169,107 @@ def simulate(
         period=getattr(trajectory, "period", None),
         events=[{"step": round(e["time"] / dt), **e} for e in resolver.events],
     )
+
+
+def step_count(duration: float, dt: float) -> int:
+    """Return duration / dt (s / s) as an int; raise ModelInputError unless it is whole."""
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ModelInputError(f"time step dt must be positive (s), got {dt}")
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ModelInputError(f"duration must be positive (s), got {duration}")
+    ratio = duration / dt
+    if ratio > MAX_STEPS:
+        raise ModelInputError(f"duration / dt = {ratio:.3g} steps exceeds {MAX_STEPS:.0e}")
+    steps = round(ratio)
+    if steps < 1 or abs(ratio - steps) > STEP_TOLERANCE:
+        below, above = max(math.floor(ratio), 1), max(math.ceil(ratio), 1)
+        if above == below:
+            above += 1
+        raise ModelInputError(
+            f"duration = {duration:g} s is not a whole number of steps of dt = {dt:g} s "
+            f"({ratio:.6g} steps); use duration = {below * dt:g} s or {above * dt:g} s, or a dt "
+            "that divides the duration"
+        )
+    return steps
+
+
+def check_period(period: float | None, dt: float) -> None:
+    """Raise ModelInputError if the trajectory's period (s) is shorter than one step dt (s)."""
+    if period is not None and not period >= dt:
+        raise ModelInputError(
+            f"the trajectory's period = {period:g} s is shorter than one step dt = {dt:g} s: "
+            "the run would not sample the curve; use a dt below the period"
+        )
+
+
+def run_memory_bytes(steps: int, n: int) -> int:
+    """Return simulate's estimated peak memory (bytes) for `steps` steps of an n-joint model."""
+    return 8 * (steps + 1) * (n + SAMPLE_FLOATS)
+
+
+def check_memory(steps: int, n: int, max_memory_bytes: float) -> None:
+    """Raise ModelInputError if run_memory_bytes(steps, n) exceeds max_memory_bytes."""
+    if not max_memory_bytes > 0:
+        raise ModelInputError(f"max_memory_bytes must be > 0, got {max_memory_bytes}")
+    needed = run_memory_bytes(steps, n)
+    if needed > max_memory_bytes:
+        raise ModelInputError(
+            f"the run would store {steps} steps of {n} joints, about {needed / 2**30:.3g} GiB "
+            f"({needed} bytes), above max_memory_bytes = {max_memory_bytes:.0f} "
+            f"({max_memory_bytes / 2**30:.3g} GiB); shorten the duration, use a larger dt, "
+            "or raise max_memory_bytes"
+        )
+
+
+def _check_joint_motion(
+    model: RobotModel, resolver: Resolver, qdot: np.ndarray, dt: float, limit: float, k: int
+) -> None:
+    """Raise NonFiniteError at step k if some joint would move more than `limit` in dt (s)."""
+    i = int(np.argmax(np.abs(qdot)))
+    step = abs(float(qdot[i])) * dt
+    if step > limit:
+        raise NonFiniteError(
+            f"joint-motion guard: resolver '{resolver.name}' would move joint "
+            f"{model.joint_names[i]} by {step:.6g} rad ({np.rad2deg(step):.4g} deg) in one step"
+            f" of dt = {dt:g} s, above max_joint_step = {limit:g}; the task Jacobian is "
+            "near-singular or the target out of reach: set damping > 0 (projected gradient) or "
+            "velocity limits (QP), or raise simulate's max_joint_step"
+        ).at(k, k * dt)
+
+
+def _bar(steps: int) -> tqdm:
+    return tqdm(total=steps, unit="step", file=sys.stderr, leave=False,
+                mininterval=PROGRESS_REFRESH_S)
+
+
+class _Progress:
+    """A tqdm bar on stderr for simulate's loop, updated every ~0.5 % of the steps."""
+
+    def __init__(self, steps: int, enabled: bool | None, started: float) -> None:
+        self.steps, self.enabled, self.started = steps, enabled, started
+        self.stride = max(1, steps // 200)
+        self.bar: tqdm | None = None
+        if enabled:
+            self.bar = _bar(steps)
+        # The loop calls tick() once it has done next_tick + 1 steps; -1 never matches.
+        if self.bar is not None:
+            self.next_tick = min(self.stride, steps) - 1
+        elif enabled is None and steps > PROGRESS_PROBE and sys.stderr.isatty():
+            self.next_tick = PROGRESS_PROBE - 1
+        else:
+            self.next_tick = -1
+
+    def tick(self, done: int) -> int:
+        """Update the bar after `done` steps; return the next step index to call tick at."""
+        if self.bar is None:
+            elapsed = time.perf_counter() - self.started
+            if elapsed * self.steps / done <= PROGRESS_AFTER_S:
+                return -1
+            self.bar = _bar(self.steps)
+        self.bar.update(done - self.bar.n)
+        return min(done + self.stride, self.steps) - 1
+
+    def close(self) -> None:
+        """Close the bar, if one was shown."""
+        if self.bar is not None:
+            self.bar.close()
