@@ -1,22 +1,18 @@
-"""Bad input never ends in a traceback: a typed error, its exit code, one line naming the cause.
+"""Bad input never ends in a traceback: a typed error with its exit code, or a documented result.
 
-Scenario files are broken one way at a time and run through the command line in process
-(`clikqp.cli.main`) and through the library (`load_scenario` + `run_method`); library inputs
-(targets, configurations, limits, solvers) are broken directly. Every case that runs adds a
-row to `docs/bad_inputs.md`, written by this module when all of its cases ran: the table is
-what the suite observed, not a promise. A Hypothesis fuzz mutates the shipped scenario files
-and asserts that each mutation either loads or raises ScenarioError.
-
-A gap found here is pinned by an xfail(strict=True) test until it is fixed; its row shows what
-the user gets meanwhile (none is open now).
+Every case of the registry in `tests/bad_inputs/` (one module per area: scenario files, the
+library API, numerics, QP solvers, ...) runs here as one parametrised test; a known gap is a
+strict xfail whose reason names the fix. `python docs/make_bad_inputs.py` runs the same
+registry and writes `docs/bad_inputs.md`; this module writes nothing. Besides the registry:
+scenario-file errors found while running name the file and field, a Hypothesis fuzz mutates
+the shipped scenario files (each mutation loads or raises ScenarioError), and the
+FallbackResolver's policies are checked step by step.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import sys
-import warnings
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +21,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from clikqp.cli import main
 from clikqp.configuration import Configuration
 from clikqp.errors import (
     ClikqpError,
@@ -36,336 +31,115 @@ from clikqp.errors import (
     SolverFailureError,
     SolverNotAvailableError,
     StartOutsideLimitsError,
-    StepError,
 )
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
-from clikqp.methods import method_solvers, run_method
-from clikqp.models.planar import PlanarArm
 from clikqp.objectives.joint_range import LiegeoisObjective
-from clikqp.qp import available_solvers, make_backend
+from clikqp.qp import available_solvers
 from clikqp.resolvers.base import ObjectiveTerm, Resolver
 from clikqp.resolvers.fallback import FallbackResolver
-from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.scenario import load_scenario, parse_scenario
 from clikqp.simulation import simulate
-from clikqp.tasks.position import PositionTask
-from clikqp.trajectories import ClosedCurve, Sample, Trajectory
+from tests.bad_inputs._common import (
+    BASE,
+    ROOT,
+    START,
+    TASKS,
+    edited,
+    ellipse_task,
+    planar_arm,
+    run_library,
+)
+from tests.bad_inputs.cases import Case, Outcome, all_cases, observe, verdict
+from tests.bad_inputs.solvers import failing_from, raise_failure
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-ROOT = Path(__file__).resolve().parents[1]
-TASKS = ROOT / "tasks"
-TABLE_PATH = ROOT / "docs" / "bad_inputs.md"
-PLANAR_TEXT = (TASKS / "paper_planar3.toml").read_text()
-# The same scenario over 50 steps, so that errors met while running come fast.
-BASE = PLANAR_TEXT.replace("duration = 4.0", "duration = 0.05")
-assert BASE != PLANAR_TEXT
-
-# ----------------------------------------------------------------------------------------------
-# The table of what the user gets, written from the cases that ran
-# ----------------------------------------------------------------------------------------------
-
-ROW_ORDER: list[str] = []  # every case label, in the order of the table
-ROWS: dict[str, tuple[str, str, str]] = {}  # label -> (exception, exit code, message)
+CASES = all_cases()
 
 
-def row(label: str) -> str:
-    """Register a table row (at import time) and return its label."""
-    assert label not in ROW_ORDER, label
-    ROW_ORDER.append(label)
-    return label
+def _param(case: Case) -> Any:
+    marks = [pytest.mark.xfail(strict=True, reason=case.gap)] if case.gap else []
+    return pytest.param(case, id=f"{case.area}: {case.label}", marks=marks)
 
 
-def record(label: str, outcome: BaseException | str, message: str | None = None) -> None:
-    """Store what the user got for a case: a typed error, an untyped one, or a plain result."""
-    if isinstance(outcome, ClikqpError):
-        kind, code = type(outcome).__name__, str(outcome.exit_code)
-    elif isinstance(outcome, BaseException):
-        kind, code = f"{type(outcome).__name__} (untyped: a traceback)", "1"
-    else:
-        kind, code = outcome, "0"
-    text = message if message is not None else ("" if isinstance(outcome, str) else str(outcome))
-    ROWS[label] = (kind, code, text)
+@pytest.mark.parametrize("case", [_param(case) for case in CASES])
+def test_a_bad_input_gives_its_typed_error_or_its_documented_result(case: Case, tmp_path):
+    outcome = observe(case, tmp_path)
+    problem = verdict(case, outcome)
+    assert problem is None, problem
 
 
-def _markdown_cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ").strip()
+def test_the_registry_has_at_least_150_distinct_cases_in_every_area():
+    labels = [case.label for case in CASES]
+    assert len(set(labels)) == len(labels) >= 150
+    assert {"scenario file", "library API", "numerics", "QP solvers"} <= {c.area for c in CASES}
 
 
-def write_table() -> None:
-    """Write docs/bad_inputs.md from ROWS, in ROW_ORDER."""
-    lines = [
-        "# Bad inputs and what the user gets",
-        "",
-        "Written by `tests/test_bad_inputs.py` from the cases it ran (do not edit by hand).",
-        "Scenario-file cases are run as `clikqp run bad.toml --no-plots`; the message is the",
-        "line printed on stderr, and the exit code is the command's. Library cases call the",
-        "Python API; the message is `str(exception)`. A row whose exception is marked",
-        "*untyped* would be a known gap (pinned by an xfail test in the module).",
-        "",
-        "| input tried | exception | exit code | message |",
-        "|---|---|---|---|",
+def test_a_case_label_registered_twice_is_refused():
+    from tests.bad_inputs.cases import register
+
+    with pytest.raises(ValueError, match="registered twice"):
+        register(CASES[0])
+
+
+def test_the_verdict_catches_a_wrong_type_a_missing_fragment_and_an_unexpected_result():
+    expects = Case("x", "test", lambda _: "ok", ModelInputError, "named")
+    assert verdict(expects, Outcome(ModelInputError("named"), "named")) is None
+    assert "expected ModelInputError" in verdict(expects, Outcome(ValueError("named"), "named"))
+    assert "expected ModelInputError" in verdict(expects, Outcome(None, "named"))
+    assert "lacks 'named'" in verdict(expects, Outcome(ModelInputError("other"), "other"))
+    result = Case("y", "test", lambda _: "ok", None, "ok")
+    assert verdict(result, Outcome(None, "ok")) is None
+    assert "expected a result" in verdict(result, Outcome(ModelInputError("ok"), "ok"))
+    assert Outcome(ValueError("v"), "v").kind == "ValueError (untyped: a traceback)"
+    assert Outcome(ValueError("v"), "v").exit_code == 1
+    assert Outcome(ModelInputError("v"), "v").exit_code == 3
+
+
+def test_the_generator_renders_each_case_with_its_status(tmp_path):
+    spec = importlib.util.spec_from_file_location("make_bad_inputs",
+                                                  ROOT / "docs" / "make_bad_inputs.py")
+    assert spec is not None and spec.loader is not None
+    generator = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(generator)
+    cases = [
+        Case("a | b", "area 1", lambda _: "fine", None, "fine"),
+        Case("typed", "area 1", lambda _: "x", ModelInputError, "q"),
+        Case("gap", "area 2", lambda _: "x", ModelInputError, gap="fix it in x.py"),
     ]
-    for label in ROW_ORDER:
-        kind, code, message = ROWS[label]
-        lines.append(
-            f"| {_markdown_cell(label)} | {_markdown_cell(kind)} | {code} | "
-            f"{_markdown_cell(message)} |"
-        )
-    TABLE_PATH.parent.mkdir(parents=True, exist_ok=True)
-    TABLE_PATH.write_text("\n".join(lines) + "\n")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def bad_inputs_table():
-    """After the module: write the table, but only if every case ran (no partial tables)."""
-    yield
-    if all(label in ROWS for label in ROW_ORDER):
-        write_table()
+    outcomes = [Outcome(None, "fine"), Outcome(ModelInputError("bad q"), "bad q"),
+                Outcome(ValueError("boom"), "boom")]
+    text = generator.render(list(zip(cases, outcomes, strict=True)))
+    assert "| a \\| b | result | 0 | fine | as required |" in text
+    assert "| typed | ModelInputError | 3 | bad q | as required |" in text
+    assert "| gap | ValueError (untyped: a traceback) | 1 | boom | known gap 1 |" in text
+    assert "1. gap: fix it in x.py" in text
+    assert text.index("## area 1") < text.index("## area 2")
+    assert "3 cases" in text
 
 
 # ----------------------------------------------------------------------------------------------
-# Running a scenario file both ways
+# Scenario-file errors found while running still name the file and the field
 # ----------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class BadFile:
-    """A scenario file broken one way: edits (old -> new, once each) of the planar base."""
-
-    label: str
-    edits: tuple[tuple[str, str], ...]
-    error: type[ClikqpError]
-    field: str | None = None  # the ScenarioError field; None for errors met while running
-    prepend: str = ""
-    text: str | None = None  # the whole file, instead of edits
-
-
-def _urdf(robot_lines: str) -> tuple[str, str]:
-    return ('type = "planar"\nlink_lengths = [0.5, 0.4, 0.3]', robot_lines)
-
-
-LOWER = "lower = [-360, -160, -160]"
-VELOCITY = "velocity_limit = [180, 180, 180]"
-
-BAD_FILES = [
-    BadFile(row("file: malformed TOML (unclosed list)"), (), ScenarioError, "(syntax)",
-            text="name = [unclosed\n"),
-    BadFile(row("file: a key given twice (dt)"),
-            (("dt = 0.001", "dt = 0.001\ndt = 0.002"),), ScenarioError, "(syntax)"),
-    BadFile(row("file: [start] given as a number (start = 5)"),
-            (("[start]\nq = [180, -90, -90]", ""),), ScenarioError, "start",
-            prepend="start = 5\n"),
-    BadFile(row('wrong type: dt = "fast"'), (("dt = 0.001", 'dt = "fast"'),),
-            ScenarioError, "simulation.dt"),
-    BadFile(row('wrong type: link_lengths = "long"'),
-            (("link_lengths = [0.5, 0.4, 0.3]", 'link_lengths = "long"'),),
-            ScenarioError, "robot.link_lengths"),
-    BadFile(row('wrong type: a start angle is a string, q = [180, "x", -90]'),
-            (("q = [180, -90, -90]", 'q = [180, "x", -90]'),), ScenarioError, "start.q"),
-    BadFile(row("wrong type: task gain = true"), (("gain = 100.0", "gain = true"),),
-            ScenarioError, "task.gain"),
-    BadFile(row("wrong type: a method name is a number"),
-            (('name = "free"', "name = 3"),), ScenarioError, "methods[0].name"),
-    BadFile(row('wrong type: p = "six"'), (("p = 6", 'p = "six"'),),
-            ScenarioError, "methods[4].p"),
-    BadFile(row("missing key: simulation.duration"), (("duration = 0.05", ""),),
-            ScenarioError, "simulation.duration"),
-    BadFile(row("missing key: task.gain"), (("gain = 100.0", ""),), ScenarioError, "task.gain"),
-    BadFile(row("missing key: robot.type"), (('type = "planar"', ""),),
-            ScenarioError, "robot.type"),
-    BadFile(row("missing table: [trajectory]"),
-            (('[trajectory]\ntype = "closed_curve"', "[nothing]"),), ScenarioError, "trajectory"),
-    BadFile(row("missing key: a method's resolver"),
-            (('name = "free"\nresolver = "projected_gradient"', 'name = "free"'),),
-            ScenarioError, "methods[0].resolver"),
-    BadFile(row('unknown method: resolver = "magic"'),
-            (('resolver = "projected_gradient"', 'resolver = "magic"'),),
-            ScenarioError, "methods[0].resolver"),
-    BadFile(row('unknown objective: objective = "om_z"'),
-            (('objective = "om_a"', 'objective = "om_z"'),), ScenarioError, "methods[1].objective"),
-    BadFile(row('unknown limit: limits = ["position", "torque"]'),
-            (('limits = ["position", "velocity"]', 'limits = ["position", "torque"]'),),
-            ScenarioError, "methods[5].limits"),
-    BadFile(row('unknown on_failure policy: on_failure = "retry"'),
-            (('name = "QP free + bounds"', 'name = "QP free + bounds"\non_failure = "retry"'),),
-            ScenarioError, "methods[5].on_failure"),
-    BadFile(row("unknown field at the top: bogus = 1"), (), ScenarioError, "bogus",
-            prepend="bogus = 1\n"),
-    BadFile(row('unknown field in [robot]: color = "red"'),
-            (('type = "planar"', 'type = "planar"\ncolor = "red"'),), ScenarioError, "robot.color"),
-    BadFile(row('unknown angle unit: angles = "grad"'),
-            (('angles = "deg"', 'angles = "grad"'),), ScenarioError, "angles"),
-    BadFile(row("negative dt: dt = -0.001"), (("dt = 0.001", "dt = -0.001"),),
-            ScenarioError, "simulation.dt"),
-    BadFile(row("zero dt: dt = 0"), (("dt = 0.001", "dt = 0"),), ScenarioError, "simulation.dt"),
-    BadFile(row("duration shorter than one step"), (("duration = 0.05", "duration = 0.0001"),),
-            ScenarioError, "simulation.duration"),
-    BadFile(row("empty limits: lower = []"), ((LOWER, "lower = []"),), ScenarioError,
-            "robot.lower"),
-    BadFile(row("empty robot: link_lengths = []"),
-            (("link_lengths = [0.5, 0.4, 0.3]", "link_lengths = []"),),
-            ScenarioError, "robot.link_lengths"),
-    BadFile(row("too few limits: lower = [-360, -160]"), ((LOWER, "lower = [-360, -160]"),),
-            ScenarioError, "robot.lower"),
-    BadFile(row("NaN (TOML nan): dt = nan"), (("dt = 0.001", "dt = nan"),),
-            ScenarioError, "simulation.dt"),
-    BadFile(row("NaN (TOML nan): q = [nan, -90, -90]"),
-            (("q = [180, -90, -90]", "q = [nan, -90, -90]"),), ScenarioError, "start.q"),
-    BadFile(row("NaN (TOML nan): task gain = nan"), (("gain = 100.0", "gain = nan"),),
-            ScenarioError, "task.gain"),
-    BadFile(row("NaN (TOML nan): trajectory center = [nan, 0.4, 0.0]"),
-            (("center = [0.0, 0.4, 0.0]", "center = [nan, 0.4, 0.0]"),),
-            ScenarioError, "trajectory.center"),
-    BadFile(row("NaN (TOML nan): k0 = nan in [defaults]"), (("k0 = 250.0", "k0 = nan"),),
-            ScenarioError, "methods[0].k0"),
-    BadFile(row("infinite link length: link_lengths = [inf, 0.4, 0.3]"),
-            (("link_lengths = [0.5, 0.4, 0.3]", "link_lengths = [inf, 0.4, 0.3]"),),
-            ScenarioError, "robot.link_lengths"),
-    BadFile(row("lower > upper: lower = [-360, 170, -160]"),
-            ((LOWER, "lower = [-360, 170, -160]"),), ScenarioError, "robot"),
-    BadFile(row("velocity limit 0: velocity_limit = [0, 180, 180]"),
-            ((VELOCITY, "velocity_limit = [0, 180, 180]"),), ScenarioError, "robot"),
-    BadFile(row("negative velocity limit: velocity_limit = [-1, 180, 180]"),
-            ((VELOCITY, "velocity_limit = [-1, 180, 180]"),), ScenarioError, "robot"),
-    BadFile(row('URDF path that does not exist: urdf = "nowhere.urdf"'),
-            (_urdf('type = "urdf"\nurdf = "nowhere.urdf"\nend_frame = "tool0"'),),
-            ScenarioError, "robot"),
-    BadFile(row('unknown example robot: example_robot = "r2d2"'),
-            (_urdf('type = "urdf"\nexample_robot = "r2d2"'),), ScenarioError, "robot"),
-    BadFile(row('unknown end frame: example_robot = "ur5", end_frame = "nope"'),
-            (_urdf('type = "urdf"\nexample_robot = "ur5"\nend_frame = "nope"'),),
-            ScenarioError, "robot"),
-    BadFile(row("OM B with p < 2: p = 1"), (("p = 2", "p = 1"),), ScenarioError, "methods[2].p"),
-    BadFile(row("position_limit_gain > 1"),
-            (('name = "QP free + bounds"',
-              'name = "QP free + bounds"\nposition_limit_gain = 1.5'),),
-            ScenarioError, "methods[5].position_limit_gain"),
-    BadFile(row("two methods with the same name"), (('name = "OM A"', 'name = "free"'),),
-            ScenarioError, "methods"),
-    BadFile(row("hard limits on the projected gradient"),
-            (('name = "free"\nresolver = "projected_gradient"',
-              'name = "free"\nresolver = "projected_gradient"\nlimits = ["position"]'),),
-            ScenarioError, "methods[0].limits"),
-    # Met while running, not while loading.
-    BadFile(row("start outside limits: q = [180, -170, -90] (q2 >= -160)"),
-            (("q = [180, -90, -90]", "q = [180, -170, -90]"),), StartOutsideLimitsError),
-    BadFile(row('unknown solver in a method: solver = "nope"'),
-            (('name = "QP free + bounds"', 'name = "QP free + bounds"\nsolver = "nope"'),),
-            SolverNotAvailableError),
-    BadFile(row('unknown solver for the file: solvers = ["nope"]'),
-            (('solvers = ["daqp"]', 'solvers = ["nope"]'),), SolverNotAvailableError),
-]
-
-
-def scenario_text(case: BadFile) -> str:
-    if case.text is not None:
-        return case.text
-    text = BASE
-    for old, new in case.edits:
-        assert old in text, (case.label, old)
-        text = text.replace(old, new, 1)
-    return case.prepend + text
-
-
-def run_library(path: Path) -> None:
-    """Load a scenario file and run each of its methods, as `clikqp run` does."""
-    scenario = load_scenario(path)
-    for spec in scenario.methods:
-        run_method(scenario, spec, method_solvers(scenario, spec)[0])
-
-
-def run_cli(path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
-    """Return (exit code, stderr) of `clikqp run FILE --no-plots` run in process."""
-    code = main(["run", str(path), "--no-plots", "--out", str(tmp_path / "out")])
-    return code, capsys.readouterr().err
-
-
-def shown(message: str, tmp_path: Path) -> str:
-    """Return a message with the temporary directory removed (stable table contents)."""
-    return message.replace(str(tmp_path) + "/", "").replace(str(tmp_path), "")
-
-
-def assert_one_error_line(err: str) -> str:
-    assert "Traceback" not in err
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("clikqp: error: "), err
-    return lines[0]
-
-
-@pytest.mark.parametrize("case", BAD_FILES, ids=[c.label for c in BAD_FILES])
-def test_a_bad_scenario_file_gives_one_typed_error_line_with_its_exit_code(
-    case, tmp_path, capsys
-):
-    path = tmp_path / "bad.toml"
-    path.write_text(scenario_text(case))
-    with pytest.raises(ClikqpError) as info:
-        run_library(path)
-    error = info.value
-    code, err = run_cli(path, tmp_path, capsys)
-    line = assert_one_error_line(err)
-    record(case.label, error, shown(line, tmp_path))
-    assert type(error) is case.error, error
-    assert code == error.exit_code != 0
-    assert line == f"clikqp: error: {error}"
-    if case.field is not None:
-        assert isinstance(error, ScenarioError)
-        assert error.field == case.field or error.field.startswith(case.field + "."), error.field
-        assert f"{path}: field '{error.field}'" in line
-
-
-RECOVER_START = row("start 5 deg outside the limits with outside_limits = 'recover' and "
-                    "hard bounds (180 deg/s)")
-
-
-def test_a_start_outside_limits_in_recover_mode_comes_back_at_the_velocity_limit(tmp_path):
-    path = tmp_path / "recover.toml"
-    path.write_text(BASE.replace(
-        "q = [180, -90, -90]", 'q = [180, -165, -90]\noutside_limits = "recover"', 1
-    ))
-    scenario = load_scenario(path)
-    spec = next(m for m in scenario.methods if m.name == "WQP OM A + bounds")
-    run, metrics = run_method(scenario, spec, "daqp")
-    relaxed = [e for e in run.events if e["kind"] == "relaxed_bounds"]
-    record(RECOVER_START, "runs", f"{len(relaxed)} 'relaxed_bounds' events (q2) in the "
-           "results, then the bounds hold")
-    # 5 deg at 180 deg/s: 28 steps of 1 ms at the velocity limit, one event each.
-    assert [e["step"] for e in relaxed] == list(range(len(relaxed))) and len(relaxed) >= 27
-    assert all(e["joints"] == ["q2"] for e in relaxed)
-    inside = np.flatnonzero(run.q[:, 1] >= scenario.model.lower[1])[0]
-    np.testing.assert_allclose(np.diff(run.q[: inside + 1, 1]), np.deg2rad(180.0) * 1e-3)
-    assert np.all(run.q[inside:, 1] >= scenario.model.lower[1] - 1e-9)
-    assert metrics["events"] == run.events
-
-
-def test_an_unknown_solver_lists_the_installed_ones(tmp_path):
-    path = tmp_path / "bad.toml"
-    path.write_text(BASE.replace('solvers = ["daqp"]', 'solvers = ["nope"]'))
-    with pytest.raises(ClikqpError) as info:
-        run_library(path)
-    assert "nope" in str(info.value)
-    assert all(solver in str(info.value) for solver in available_solvers())
-
-
-START_OUTSIDE = next(c for c in BAD_FILES if c.error is StartOutsideLimitsError)
-UNKNOWN_SOLVER = next(c for c in BAD_FILES if c.label.startswith("unknown solver in a method"))
 
 
 @pytest.mark.parametrize(
-    ("case", "field"), [(START_OUTSIDE, "start.q"), (UNKNOWN_SOLVER, "methods[5].solver")],
+    ("edit", "field"),
+    [(("q = [180, -90, -90]", "q = [180, -170, -90]"), "start.q"),
+     (('name = "QP free + bounds"', 'name = "QP free + bounds"\nsolver = "nope"'),
+      "methods[5].solver")],
     ids=["start outside limits", "unknown solver"],
 )
 def test_errors_in_a_file_found_while_running_still_name_the_file_and_field(
-    case, field, tmp_path
+    edit, field, tmp_path
 ):
     path = tmp_path / "bad.toml"
-    path.write_text(scenario_text(case))
+    path.write_text(edited((edit,)))
     with pytest.raises(ClikqpError) as info:
         run_library(path)
     assert str(path) in str(info.value) and field in str(info.value)
@@ -374,8 +148,9 @@ def test_errors_in_a_file_found_while_running_still_name_the_file_and_field(
 @pytest.mark.parametrize(
     ("old", "new", "field"),
     [
-        (LOWER, "lower = [-360, 170, -160]", "robot.lower"),
-        (VELOCITY, "velocity_limit = [0, 180, 180]", "robot.velocity_limit"),
+        ("lower = [-360, -160, -160]", "lower = [-360, 170, -160]", "robot.lower"),
+        ("velocity_limit = [180, 180, 180]", "velocity_limit = [0, 180, 180]",
+         "robot.velocity_limit"),
         ("cos = [[-0.2, 0.0, 0.0]]", "cos = [[nan, 0.0, 0.0]]", "trajectory.cos"),
     ],
 )
@@ -387,68 +162,13 @@ def test_a_model_level_error_names_the_exact_field(old, new, field, tmp_path):
     assert info.value.field.startswith(field)
 
 
-# Gaps: inputs that load silently or end in a traceback today.
-ORDER_FRACTION = row("order = 1.5 (not an integer)")
-DEFAULTS_TYPO = row("unknown field in [defaults]: k00 = 3 (a typo)")
-HUGE_DURATION = row("duration = 1e12 s (10^15 steps)")
-NESTED_LEVELS = row('levels = [[["task"]]] (a list where a name is expected)')
-
-
-def test_a_fractional_objective_order_is_a_scenario_error(tmp_path):
+def test_an_unknown_solver_lists_the_installed_ones(tmp_path):
     path = tmp_path / "bad.toml"
-    path.write_text(BASE.replace("order = 2", "order = 1.5", 1))
-    try:
-        load_scenario(path)
-    except ScenarioError as exc:
-        record(ORDER_FRACTION, exc, shown(str(exc), tmp_path))
-        assert exc.field == "methods[6].order"
-    else:
-        record(ORDER_FRACTION, "loads (order 1 used)")
-        pytest.fail("order = 1.5 was accepted")
-
-
-def test_an_unknown_field_in_defaults_is_a_scenario_error(tmp_path):
-    path = tmp_path / "bad.toml"
-    path.write_text(BASE.replace("k0 = 250.0", "k0 = 250.0\nk00 = 3", 1))
-    try:
-        load_scenario(path)
-    except ScenarioError as exc:
-        record(DEFAULTS_TYPO, exc, shown(str(exc), tmp_path))
-        assert "k00" in exc.field
-    else:
-        record(DEFAULTS_TYPO, "loads (the key is ignored)")
-        pytest.fail("[defaults] k00 was accepted")
-
-
-def test_a_duration_too_long_to_store_is_a_typed_error(tmp_path, capsys):
-    path = tmp_path / "bad.toml"
-    path.write_text(BASE.replace("duration = 0.05", "duration = 1e12", 1))
-    try:
-        code, err = run_cli(path, tmp_path, capsys)
-    except MemoryError as exc:
-        record(HUGE_DURATION, exc, str(exc))
-        raise
-    record(HUGE_DURATION, "exit", shown(err.strip(), tmp_path))
-    assert_one_error_line(err)
-    assert code != 0
-
-
-def test_a_nested_list_in_levels_is_a_scenario_error(tmp_path):
-    path = tmp_path / "bad.toml"
-    text = BASE.replace(
-        'name = "HQP OM A + bounds"', 'name = "HQP OM A + bounds"\nlevels = [[["task"]]]', 1
-    )
-    path.write_text(text)
-    try:
-        load_scenario(path)
-    except ScenarioError as exc:
-        record(NESTED_LEVELS, exc, shown(str(exc), tmp_path))
-    except Exception as exc:
-        record(NESTED_LEVELS, exc, str(exc))
-        raise
-    else:
-        record(NESTED_LEVELS, "loads")
-        pytest.fail("a nested list in levels was accepted")
+    path.write_text(BASE.replace('solvers = ["daqp"]', 'solvers = ["nope"]'))
+    with pytest.raises(ClikqpError) as info:
+        run_library(path)
+    assert "nope" in str(info.value)
+    assert all(solver in str(info.value) for solver in available_solvers())
 
 
 # ----------------------------------------------------------------------------------------------
@@ -456,8 +176,6 @@ def test_a_nested_list_in_levels_is_a_scenario_error(tmp_path):
 # ----------------------------------------------------------------------------------------------
 
 SHIPPED = sorted(TASKS.glob("*.toml"))
-FUZZ_ROW = row("fuzz (Hypothesis): shipped scenario files with a key deleted, a value of "
-               "another type, an unknown key, a line deleted or the text truncated")
 
 _scalars = st.one_of(
     st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True),
@@ -521,9 +239,6 @@ def test_a_mutated_scenario_document_loads_or_raises_a_scenario_error(document):
     except (StartOutsideLimitsError, SolverNotAvailableError) as exc:
         # A mutated unit or limit can put the start outside; both errors name file and field.
         assert str(path) in str(exc) and "field '" in str(exc)
-    record(FUZZ_ROW, "ScenarioError or loads", "each mutation loads or raises ScenarioError "
-           "(exit 2) naming the file and the field, or StartOutsideLimitsError (exit 4) / "
-           "SolverNotAvailableError (exit 9) naming them")
 
 
 @given(source=st.sampled_from(SHIPPED), data=st.data())
@@ -545,336 +260,6 @@ def test_a_truncated_or_line_deleted_scenario_file_loads_or_raises_a_scenario_er
     except (StartOutsideLimitsError, SolverNotAvailableError) as exc:
         # Deleting `angles = "deg"` puts the start outside; both errors name file and field.
         assert str(path) in str(exc) and "field '" in str(exc)
-
-
-# ----------------------------------------------------------------------------------------------
-# Library inputs: targets, configurations, limits
-# ----------------------------------------------------------------------------------------------
-
-
-def planar_arm(velocity_limit: list[float] | None = None) -> PlanarArm:
-    return PlanarArm(
-        [0.5, 0.4, 0.3], np.deg2rad([-360, -160, -160]), np.deg2rad([360, 160, 160]),
-        velocity_limit=velocity_limit,
-    )
-
-
-START = np.deg2rad([180.0, -90.0, -90.0])
-ELLIPSE = ClosedCurve(2.0, [0.0, 0.4, 0.0], cos=[[-0.2, 0, 0]], sin=[[0, 0.3, 0]])
-
-
-def expect_error(label: str, error: type[BaseException], build: Callable[[], object]) -> None:
-    """Assert that build() raises `error` (a ClikqpError) and record the row."""
-    with pytest.raises(error) as info:
-        build()
-    record(label, info.value)
-
-
-NAN_CENTER = row("ClosedCurve(center=[nan, 0.4, 0])")
-INF_HARMONIC = row("ClosedCurve(cos=[[inf, 0, 0]])")
-NAN_PERIOD = row("ClosedCurve(period=nan)")
-
-
-def test_a_nan_or_inf_closed_curve_is_rejected_at_construction():
-    expect_error(NAN_CENTER, ModelInputError, lambda: ClosedCurve(2.0, [np.nan, 0.4, 0.0]))
-    expect_error(
-        INF_HARMONIC, ModelInputError, lambda: ClosedCurve(2.0, [0, 0, 0], cos=[[np.inf, 0, 0]])
-    )
-    expect_error(NAN_PERIOD, ModelInputError, lambda: ClosedCurve(np.nan, [0.0, 0.4, 0.0]))
-
-
-NAN_AMPLITUDE = row("ClosedCurve(rotation_amplitude=nan)")
-
-
-def test_a_nan_rotation_amplitude_is_rejected_at_construction():
-    expect_error(NAN_AMPLITUDE, ModelInputError,
-                 lambda: ClosedCurve(2.0, [0.0, 0.4, 0.0], rotation_amplitude=float("nan")))
-
-
-class NaNAfter(Trajectory):
-    """The ellipse, but NaN (or inf) from time `after` (s) on."""
-
-    period = 2.0
-
-    def __init__(self, after: float, value: float = float("nan")) -> None:
-        self.after, self.value = after, value
-
-    def evaluate(self, t: float) -> Sample:
-        exact = ELLIPSE.sample(t)  # an independent copy: the curve's cached one stays intact
-        if t >= self.after - 1e-12:
-            exact.position = np.full(3, self.value)
-        return exact
-
-    sample = evaluate
-
-
-NAN_TARGET_PG = row("a trajectory that returns NaN from t = 0.5 s (projected gradient)")
-INF_TARGET_WQP = row("a trajectory that returns inf from t = 0.5 s (weighted QP, daqp, bounds)")
-
-
-@pytest.mark.filterwarnings("ignore::RuntimeWarning")
-@pytest.mark.parametrize(
-    ("label", "make", "value"),
-    [
-        (NAN_TARGET_PG, lambda task: ProjectedGradient([task]), float("nan")),
-        (INF_TARGET_WQP, lambda task: WeightedQP(
-            [task], limits=[VelocityLimit([3.0] * 3)], solver="daqp"), float("inf")),
-    ],
-    ids=["projected_gradient-nan", "weighted_qp-inf"],
-)
-def test_nan_target_raises_a_typed_error_with_step_and_time(label, make, value):
-    arm = planar_arm()
-    task = PositionTask(NaNAfter(0.5, value), axes=("x", "y"), gain=100.0)
-    with pytest.raises(StepError) as info:
-        simulate(arm, make(task), START, task, duration=1.0, dt=0.01)
-    record(label, info.value)
-    assert info.value.step == 50 and info.value.time == pytest.approx(0.5)
-    assert str(info.value).startswith("step 50, t=0.5 s: ")
-
-
-NAN_TARGET_HOLD = row("a trajectory that returns inf from t = 0.5 s, weighted QP wrapped in "
-                      "FallbackResolver(mode='hold')")
-
-
-@pytest.mark.filterwarnings("ignore::RuntimeWarning")
-def test_a_nan_target_is_not_mistaken_for_a_solver_failure_that_a_hold_policy_hides():
-    arm = planar_arm()
-    task = PositionTask(NaNAfter(0.5, float("inf")), axes=("x", "y"), gain=100.0)
-    qp = WeightedQP([task], limits=[VelocityLimit([3.0] * 3)], solver="daqp")
-    resolver = FallbackResolver(qp, mode="hold")
-    try:
-        simulate(arm, resolver, START, task, duration=1.0, dt=0.01)
-    except NonFiniteError as exc:
-        record(NAN_TARGET_HOLD, exc)
-        return
-    record(NAN_TARGET_HOLD, "runs to the end, holding",
-           f"{len(resolver.events)} hold events, the first: {resolver.events[0]['error']}")
-    raise AssertionError("a NaN target was held through as a solver failure")
-
-
-NAN_LAST_TARGET = row("a trajectory that returns NaN only at the last sample t = duration")
-
-
-def test_a_nan_target_at_the_last_sample_is_not_returned_silently():
-    arm = planar_arm()
-    task = PositionTask(NaNAfter(1.0), axes=("x", "y"), gain=100.0)
-    try:
-        run = simulate(arm, ProjectedGradient([task]), START, task, duration=1.0, dt=0.01)
-    except StepError as exc:
-        record(NAN_LAST_TARGET, exc)
-        return
-    record(NAN_LAST_TARGET, "returns a RunResult",
-           f"position_error[-1] = {run.position_error[-1]}, desired_position[-1] = "
-           f"{run.desired_position[-1].tolist()}")
-    pytest.fail("simulate returned NaN in its result")
-
-
-WRONG_SHAPE_Q = row("q of shape (2,) for a 3-joint arm")
-WRONG_RANK_Q = row("q of shape (3, 1)")
-STRING_Q = row('q = "abc"')
-NAN_Q = row("q = [nan, 0, 0]")
-INF_Q = row("q = [0, inf, 0] passed to simulate")
-
-
-def test_a_configuration_of_the_wrong_shape_type_or_value_is_rejected():
-    arm = planar_arm()
-    task = PositionTask(ELLIPSE, axes=("x", "y"), gain=100.0)
-    expect_error(WRONG_SHAPE_Q, ModelInputError, lambda: Configuration(arm, np.zeros(2)))
-    expect_error(WRONG_RANK_Q, ModelInputError, lambda: Configuration(arm, np.zeros((3, 1))))
-    expect_error(STRING_Q, ModelInputError, lambda: Configuration(arm, "abc"))
-    expect_error(NAN_Q, ModelInputError, lambda: Configuration(arm, [np.nan, 0.0, 0.0]))
-    expect_error(INF_Q, ModelInputError, lambda: simulate(
-        arm, ProjectedGradient([task]), np.array([0.0, np.inf, 0.0]), task, 0.1, 0.01
-    ))
-
-
-COMPLEX_Q = row("q = np.array([1j, 0, 0]) (complex dtype)")
-TEXT_Q = row('q = ["1", "2", "3"] (strings)')
-
-
-@pytest.mark.parametrize(
-    ("label", "q"), [(COMPLEX_Q, np.array([1j, 0.0, 0.0])), (TEXT_Q, ["1", "2", "3"])],
-    ids=["complex", "strings"],
-)
-def test_a_configuration_of_a_non_real_dtype_is_rejected(label, q):
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", np.exceptions.ComplexWarning)
-            config = Configuration(planar_arm(), q)
-    except ModelInputError as exc:
-        record(label, exc)
-        return
-    record(label, "accepted", f"q becomes {config.q.tolist()}")
-    pytest.fail(f"{q!r} was accepted as {config.q}")
-
-
-ZERO_VELOCITY_LIMIT = row("PlanarArm(velocity_limit=[0, 1, 1])")
-NEGATIVE_VELOCITY_BOUND = row("VelocityLimit([1, -1, 1])")
-NAN_VELOCITY_SCALE = row("VelocityLimit([1, 1, 1], scale=nan)")
-BAD_POSITION_GAIN = row("PositionLimit(lower, upper, gain=0)")
-
-
-def test_velocity_limits_must_be_positive():
-    expect_error(ZERO_VELOCITY_LIMIT, ModelInputError, lambda: planar_arm([0.0, 1.0, 1.0]))
-    expect_error(NEGATIVE_VELOCITY_BOUND, ModelInputError, lambda: VelocityLimit([1, -1, 1]))
-    expect_error(
-        NAN_VELOCITY_SCALE, ModelInputError, lambda: VelocityLimit([1, 1, 1], scale=np.nan)
-    )
-    arm = planar_arm()
-    expect_error(
-        BAD_POSITION_GAIN, ModelInputError, lambda: PositionLimit(arm.lower, arm.upper, gain=0.0)
-    )
-
-
-# ----------------------------------------------------------------------------------------------
-# Solvers: infeasible steps, failures, missing solvers
-# ----------------------------------------------------------------------------------------------
-
-INFEASIBLE_LIBRARY = row("simulate(allow_start_outside_limits=True) from q2 5 deg below its "
-                         "limit, 180 deg/s bounds, relax_bounds off")
-START_OUTSIDE_LIBRARY = row("simulate from q2 5 deg below its limit")
-
-
-def test_an_infeasible_step_raises_with_the_step_time_and_conflicting_joint():
-    """Bounds conflict only outside the limits: allowed there, without relaxation."""
-    arm = planar_arm(np.deg2rad([180.0] * 3).tolist())
-    task = PositionTask(ELLIPSE, axes=("x", "y"), gain=100.0)
-    limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(arm.velocity_limit)]
-    q0 = np.deg2rad([180.0, -165.0, -90.0])
-    with pytest.raises(InfeasibleQPError) as info:
-        simulate(arm, WeightedQP([task], limits=limits), q0, task, duration=0.1, dt=1e-3,
-                 allow_start_outside_limits=True)
-    record(INFEASIBLE_LIBRARY, info.value)
-    assert info.value.step == 0 and info.value.exit_code == 6
-    assert "q2" in str(info.value) and "conflict" in str(info.value)
-    expect_error(START_OUTSIDE_LIBRARY, StartOutsideLimitsError, lambda: simulate(
-        arm, WeightedQP([task], limits=limits), q0, task, duration=0.1, dt=1e-3
-    ))
-
-
-def weighted_qp(solver: str = "daqp") -> tuple[PlanarArm, PositionTask, WeightedQP]:
-    """The paper's planar arm and ellipse, a weighted QP with 3 rad/s velocity bounds."""
-    arm = planar_arm()
-    task = PositionTask(ELLIPSE, axes=("x", "y"), gain=100.0)
-    return arm, task, WeightedQP([task], limits=[VelocityLimit([3.0] * 3)], solver=solver)
-
-
-SOLVER_RAISES = row("QP backend raises SolverFailureError at t = 0.05 s (monkeypatched)")
-SOLVER_NAN = row("QP backend returns NaN at t = 0.05 s (monkeypatched solve)")
-
-
-def _failing_from(step: int, result: Callable[[np.ndarray], np.ndarray], solve: Callable):
-    calls = {"n": 0}
-
-    def patched(P, q, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] > step:
-            return result(q)
-        return solve(P, q, *args, **kwargs)
-
-    return patched
-
-
-def _raise_failure(q: np.ndarray) -> np.ndarray:
-    raise SolverFailureError("QP solver daqp failed (status monkeypatched)")
-
-
-def test_a_solver_failure_raises_with_the_step_and_time(monkeypatch):
-    arm, task, resolver = weighted_qp()
-    monkeypatch.setattr(resolver.backend, "solve", _failing_from(5, _raise_failure,
-                                                                 resolver.backend.solve))
-    with pytest.raises(SolverFailureError) as info:
-        simulate(arm, resolver, START, task, duration=0.1, dt=0.01)
-    record(SOLVER_RAISES, info.value)
-    assert info.value.step == 5 and str(info.value).startswith("step 5, t=0.05 s: ")
-
-
-def test_a_solver_returning_nan_raises_a_non_finite_error_with_the_step(monkeypatch):
-    arm, task, resolver = weighted_qp()
-    nan = _failing_from(5, lambda q: np.full(q.size, np.nan), resolver.backend.solve)
-    monkeypatch.setattr(resolver.backend, "solve", nan)
-    with pytest.raises(NonFiniteError) as info:
-        simulate(arm, resolver, START, task, duration=0.1, dt=0.01)
-    record(SOLVER_NAN, info.value)
-    assert info.value.step == 5 and "non-finite" in str(info.value)
-
-
-DAQP_NAN = row("DAQP itself returns a NaN solution (monkeypatched daqp run)")
-QPSOLVERS_RAISES = row("qpsolvers raises ValueError inside the quadprog backend")
-
-
-def test_backends_turn_a_nan_or_raising_solver_into_a_solver_failure(monkeypatch):
-    from clikqp.qp import daqp_backend, qpsolvers_backend
-
-    P, q = np.eye(2), np.ones(2)
-    backend = make_backend("daqp")
-    monkeypatch.setattr(backend, "_run", lambda P, q, warm: (1, np.full(2, np.nan)))
-    expect_error(DAQP_NAN, SolverFailureError, lambda: backend.solve(P, q))
-    assert isinstance(backend, daqp_backend.DaqpBackend)
-
-    def broken(*args: object, **kwargs: object) -> None:
-        raise ValueError("matrix G is not positive definite")
-
-    monkeypatch.setattr(qpsolvers_backend.qpsolvers, "solve_problem", broken)
-    quadprog = make_backend("quadprog", fast=False)
-    expect_error(QPSOLVERS_RAISES, SolverFailureError, lambda: quadprog.solve(P, q))
-    assert "ValueError" in ROWS[QPSOLVERS_RAISES][2]
-
-
-MISSING_SOLVER = row('make_backend("nope")')
-
-
-def test_a_missing_solver_lists_the_installed_ones():
-    expect_error(MISSING_SOLVER, SolverNotAvailableError, lambda: make_backend("nope"))
-    message = ROWS[MISSING_SOLVER][2]
-    assert "'nope'" in message
-    assert all(name in message for name in available_solvers())
-    with pytest.raises(SolverNotAvailableError):
-        weighted_qp("nope")
-
-
-DAQP_TWICE = row("the daqp backend asked to solve an unconstrained QP a second time")
-
-
-def test_the_daqp_backend_solves_an_unconstrained_qp_twice():
-    """It once failed its warm update without constraint rows (every weighted QP without
-    limits then failed at step 1)."""
-    backend = make_backend("daqp")
-    P, q = np.eye(2), np.array([1.0, -2.0])
-    np.testing.assert_allclose(backend.solve(P, q), [-1.0, 2.0])
-    try:
-        second = backend.solve(P, q)
-    except ClikqpError as exc:
-        record(DAQP_TWICE, exc)
-        raise
-    record(DAQP_TWICE, "solved", str(second.tolist()))
-    np.testing.assert_allclose(second, [-1.0, 2.0])
-
-
-PIQP_READ_ONLY = row("hierarchical QP with hard bounds and solver piqp")
-
-
-@pytest.mark.skipif("piqp" not in available_solvers(), reason="piqp is not installed")
-def test_a_hierarchical_qp_with_piqp_and_bounds_gives_a_finite_step_or_a_typed_error():
-    """hierarchical_qp.py clips the backend's returned array in place; piqp's was read-only
-    (a ValueError traceback) until the qpsolvers backend returned its own copy."""
-    from clikqp.resolvers.hierarchical_qp import HierarchicalQP
-
-    arm = planar_arm([3.0] * 3)
-    task = PositionTask(ELLIPSE, axes=("x", "y"), gain=100.0)
-    term = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 250.0)
-    limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(arm.velocity_limit)]
-    resolver = HierarchicalQP([[task], [term]], limits, solver="piqp")
-    try:
-        qdot = resolver.velocity(Configuration(arm, START), 0.0, 1e-3)
-    except ClikqpError as exc:
-        record(PIQP_READ_ONLY, exc)
-        return
-    except Exception as exc:
-        record(PIQP_READ_ONLY, exc)
-        raise
-    record(PIQP_READ_ONLY, "finite step", str(np.round(qdot, 6).tolist()))
-    assert np.all(np.isfinite(qdot))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -903,8 +288,7 @@ class Scripted(Resolver):
 
 
 def _fallback_run(resolver: Resolver):
-    arm = planar_arm()
-    task = PositionTask(ELLIPSE, axes=("x", "y"), gain=100.0)
+    arm, task = planar_arm(), ellipse_task()
     return simulate(arm, resolver, START, task, duration=0.05, dt=0.01)
 
 
@@ -989,11 +373,11 @@ def test_the_fallback_resolver_rejects_an_unknown_mode_or_a_missing_fallback():
 
 
 def test_a_daqp_run_with_every_solve_failing_matches_the_quadprog_run(monkeypatch):
-    arm, task, _ = weighted_qp("daqp")
+    arm, task = planar_arm(), ellipse_task()
     objective = [ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 250.0)]
     limits = [VelocityLimit([3.0] * 3)]
     primary = WeightedQP([task], objective, limits, solver="daqp")
-    monkeypatch.setattr(primary.backend, "solve", _failing_from(0, _raise_failure, None))
+    monkeypatch.setattr(primary.backend, "solve", failing_from(0, raise_failure, None))
     fallback = WeightedQP([task], objective, limits, solver="quadprog")
     resolver = FallbackResolver(primary, fallback)
     run = simulate(arm, resolver, START, task, duration=0.2, dt=0.01)
@@ -1006,7 +390,7 @@ def test_a_daqp_run_with_every_solve_failing_matches_the_quadprog_run(monkeypatc
 
 def test_the_wrapped_resolvers_own_events_are_not_lost_behind_the_wrapper():
     arm = planar_arm(np.deg2rad([180.0] * 3).tolist())
-    task = PositionTask(ELLIPSE, axes=("x", "y"), gain=100.0)
+    task = ellipse_task()
     limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(arm.velocity_limit)]
     q0 = np.deg2rad([180.0, -165.0, -90.0])
 
@@ -1021,35 +405,3 @@ def test_the_wrapped_resolvers_own_events_are_not_lost_behind_the_wrapper():
     assert len(bare.events) > 20 and {e["kind"] for e in bare.events} == {"relaxed_bounds"}
     assert wrapped.events == bare.events
     np.testing.assert_array_equal(wrapped.q, bare.q)
-
-
-ON_FAILURE_HOLD = row('on_failure = "hold" in a scenario, every QP solve failing')
-
-
-def test_a_scenario_on_failure_policy_wraps_the_resolver_and_reports_events(
-    tmp_path, monkeypatch
-):
-    from clikqp.qp import daqp_backend
-
-    path = tmp_path / "hold.toml"
-    path.write_text(BASE.replace(
-        'name = "QP free + bounds"', 'name = "QP free + bounds"\non_failure = "hold"', 1
-    ))
-    monkeypatch.setattr(
-        daqp_backend.DaqpBackend, "solve", lambda self, *a, **k: _raise_failure(np.zeros(1))
-    )
-    scenario = load_scenario(path)
-    spec = next(m for m in scenario.methods if m.name == "QP free + bounds")
-    try:
-        run, metrics = run_method(scenario, spec, "daqp")
-    except ClikqpError as exc:
-        record(ON_FAILURE_HOLD, exc)
-        raise
-    record(ON_FAILURE_HOLD, "runs, holding q0",
-           f"{len(metrics['events'])} 'hold' events in the results, one per step")
-    assert len(run.events) == 50 and metrics["events"] == run.events
-    assert [e["step"] for e in run.events] == list(range(50))
-    assert all(e["kind"] == "hold" and e["error_type"] == "SolverFailureError"
-               for e in run.events)
-    np.testing.assert_array_equal(run.q, np.broadcast_to(scenario.q0, run.q.shape))
-

@@ -8,12 +8,30 @@ from clikqp.errors import ModelInputError
 from clikqp.objectives.base import Objective
 
 
+def _limits(values: np.ndarray, name: str) -> np.ndarray:
+    """Return the limits as a float array of shape (n,), n >= 1; raise ModelInputError if not."""
+    try:
+        array = np.array(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ModelInputError(f"joint-limit objectives: {name} must be numbers (rad), got "
+                              f"{values!r}") from exc
+    if array.ndim != 1 or array.size == 0:
+        raise ModelInputError(f"joint-limit objectives: {name} must have shape (n,), n >= 1, "
+                              f"got shape {array.shape}")
+    return array
+
+
 class _NormalisedDistance(Objective):
     """Shared part: u = (q - qbar) / (q_max - q_min), the normalised distance from the middle."""
 
     def __init__(self, lower: np.ndarray, upper: np.ndarray) -> None:
-        self.lower = np.array(lower, dtype=float)
-        self.upper = np.array(upper, dtype=float)
+        self.lower = _limits(lower, "lower")
+        self.upper = _limits(upper, "upper")
+        if self.lower.shape != self.upper.shape:
+            raise ModelInputError(
+                f"joint-limit objectives need lower and upper of one length, got "
+                f"{self.lower.size} lower and {self.upper.size} upper limits"
+            )
         self.middle = 0.5 * (self.lower + self.upper)
         self.range = self.upper - self.lower
         if np.any(~np.isfinite(self.range)) or np.any(self.range <= 0.0):

@@ -1,0 +1,429 @@
+"""Library inputs broken directly: trajectories, configurations, models, limits, objectives,
+tasks and resolvers built with wrong shapes, types, signs or values, and runs fed bad targets."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from clikqp.configuration import Configuration
+from clikqp.errors import (
+    ClikqpError,
+    InfeasibleQPError,
+    ModelInputError,
+    NonFiniteError,
+    SolverFailureError,
+    SolverNotAvailableError,
+    StartOutsideLimitsError,
+)
+from clikqp.limits.position import PositionLimit
+from clikqp.limits.velocity import VelocityLimit
+from clikqp.models.dh import DHLink, ModifiedDHArm
+from clikqp.models.planar import PlanarArm
+from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
+from clikqp.objectives.posture import PostureObjective
+from clikqp.resolvers.base import ObjectiveTerm
+from clikqp.resolvers.fallback import FallbackResolver
+from clikqp.resolvers.hierarchical_qp import HierarchicalQP
+from clikqp.resolvers.projected_gradient import ProjectedGradient
+from clikqp.resolvers.weighted_qp import WeightedQP
+from clikqp.simulation import simulate
+from clikqp.tasks.pose import PoseTask
+from clikqp.tasks.position import PositionTask
+from clikqp.tasks.posture import PostureTask
+from clikqp.trajectories import ClosedCurve, Sample, Trajectory
+from tests.bad_inputs._common import ELLIPSE, START, ellipse_task, mentions, planar_arm
+from tests.bad_inputs.cases import Case, register
+
+AREA = "library API"
+ARM = planar_arm()
+
+
+def _call(build: Callable[[], object], _workdir: Path) -> str:
+    result = build()
+    return f"returns {_describe(result)}"
+
+
+def _describe(result: object) -> str:
+    if isinstance(result, np.ndarray):
+        return f"an array {np.round(result, 6).tolist()}"
+    return type(result).__name__
+
+
+def api(label: str, build: Callable[[], object], error: type[ClikqpError] | None = ModelInputError,
+        fragment: str = "", gap: str | None = None, area: str = AREA) -> Case:
+    """A case calling build(): it must raise `error` (or return, for error None)."""
+    return Case(label, area, partial(_call, build), error, fragment, gap)
+
+
+def step(resolver_factory: Callable[[PositionTask], object], q: np.ndarray = START,
+         dt: float = 1e-3, model: PlanarArm | ModifiedDHArm = ARM) -> Callable[[], object]:
+    """Return a call of one resolver step at q (rad) on `model` tracking the ellipse."""
+    def build() -> object:
+        resolver = resolver_factory(ellipse_task())
+        return resolver.velocity(Configuration(model, q), 0.0, dt)  # type: ignore[attr-defined]
+    return build
+
+
+def run(resolver_factory: Callable[[PositionTask], object], duration: float = 0.1,
+        dt: float = 0.01, q0: np.ndarray = START, **options: object) -> Callable[[], object]:
+    """Return a call of simulate() on case A's arm and ellipse."""
+    def build() -> object:
+        task = ellipse_task()
+        resolver = resolver_factory(task)
+        return simulate(ARM, resolver, q0, task, duration, dt, **options)  # type: ignore[arg-type]
+    return build
+
+
+def spatial_arm() -> ModifiedDHArm:
+    links = [DHLink(0.0, 0.0), DHLink(-np.pi / 2, 0.1), DHLink(0.0, 0.25), DHLink(0.0, 0.2)]
+    return ModifiedDHArm(links, np.deg2rad([-360, -120, -100, -160]),
+                         np.deg2rad([360, 90, 90, 160]), tool=(0.2, 0.0, 0.0))
+
+
+# ----------------------------------------------------------------------------------------------
+# Trajectories
+# ----------------------------------------------------------------------------------------------
+
+register(
+    api("ClosedCurve(center=[nan, 0.4, 0])", lambda: ClosedCurve(2.0, [np.nan, 0.4, 0.0])),
+    api("ClosedCurve(cos=[[inf, 0, 0]])",
+        lambda: ClosedCurve(2.0, [0, 0, 0], cos=[[np.inf, 0, 0]])),
+    api("ClosedCurve(period=nan)", lambda: ClosedCurve(np.nan, [0.0, 0.4, 0.0])),
+    api("ClosedCurve(rotation_amplitude=nan)",
+        lambda: ClosedCurve(2.0, [0.0, 0.4, 0.0], rotation_amplitude=float("nan"))),
+    api("ClosedCurve(period=0)", lambda: ClosedCurve(0.0, [0.0, 0.4, 0.0])),
+    api("ClosedCurve(period=-2)", lambda: ClosedCurve(-2.0, [0.0, 0.4, 0.0])),
+    api("ClosedCurve(center=[0, 0.4]) (2 numbers)", lambda: ClosedCurve(2.0, [0.0, 0.4])),
+    api("ClosedCurve(cos=[[-0.2, 0]]) (a harmonic of 2 numbers)",
+        lambda: ClosedCurve(2.0, [0.0, 0.4, 0.0], cos=[[-0.2, 0.0]])),
+    api("ClosedCurve(cos=[[1, 0, 0]], sin=[[0, 1, 0], [0, 0, 1]]) (unequal harmonics)",
+        lambda: ClosedCurve(2.0, [0, 0, 0], cos=[[1, 0, 0]], sin=[[0, 1, 0], [0, 0, 1]]),
+        None, "returns ClosedCurve"),
+    api('ClosedCurve(center="abc")', lambda: ClosedCurve(2.0, "abc")),  # type: ignore[arg-type]
+)
+
+
+# ----------------------------------------------------------------------------------------------
+# Targets that turn NaN or inf during a run
+# ----------------------------------------------------------------------------------------------
+
+
+class NaNAfter(Trajectory):
+    """The ellipse, but NaN (or inf) from time `after` (s) on."""
+
+    period = 2.0
+
+    def __init__(self, after: float, value: float = float("nan")) -> None:
+        self.after, self.value = after, value
+
+    def evaluate(self, t: float) -> Sample:
+        exact = ELLIPSE.sample(t)  # an independent copy: the curve's cached one stays intact
+        if t >= self.after - 1e-12:
+            exact.position = np.full(3, self.value)
+        return exact
+
+    sample = evaluate
+
+
+def bad_target_run(make: Callable[[PositionTask], object], after: float, value: float,
+                   _workdir: Path) -> str:
+    task = PositionTask(NaNAfter(after, value), axes=("x", "y"), gain=100.0)
+    resolver = make(task)
+    result = simulate(ARM, resolver, START, task, duration=1.0, dt=0.01)  # type: ignore[arg-type]
+    events = getattr(resolver, "events", [])
+    return (f"runs to the end: position_error[-1] = {result.position_error[-1]}, "
+            f"{len(events)} events")
+
+
+def _bounded_qp(task: PositionTask) -> WeightedQP:
+    return WeightedQP([task], limits=[VelocityLimit([3.0] * 3)], solver="daqp")
+
+
+register(
+    Case("a trajectory that returns NaN from t = 0.5 s (projected gradient)", AREA,
+         partial(bad_target_run, lambda task: ProjectedGradient([task]), 0.5, float("nan")),
+         NonFiniteError, "step 50, t=0.5 s: "),
+    Case("a trajectory that returns inf from t = 0.5 s (weighted QP, daqp, bounds)", AREA,
+         partial(bad_target_run, _bounded_qp, 0.5, float("inf")), SolverFailureError,
+         "step 50, t=0.5 s: "),
+    Case("a trajectory that returns inf from t = 0.5 s, weighted QP wrapped in "
+         "FallbackResolver(mode='hold')", AREA,
+         partial(bad_target_run, lambda task: FallbackResolver(_bounded_qp(task), mode="hold"),
+                 0.5, float("inf")), NonFiniteError, "step 50, t=0.5 s: "),
+    Case("a trajectory that returns NaN only at the last sample t = duration", AREA,
+         partial(bad_target_run, lambda task: ProjectedGradient([task]), 1.0, float("nan")),
+         NonFiniteError, "step 100, t=1 s: the desired trajectory is not finite"),
+)
+
+
+# ----------------------------------------------------------------------------------------------
+# Configurations
+# ----------------------------------------------------------------------------------------------
+
+
+def _complex_configuration() -> object:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", np.exceptions.ComplexWarning)
+        return Configuration(ARM, np.array([1j, 0.0, 0.0]))
+
+
+def _short_update() -> object:
+    config = Configuration(ARM, START)
+    config.update(np.zeros(2))
+    return config.q
+
+
+register(
+    api("q of shape (2,) for a 3-joint arm", lambda: Configuration(ARM, np.zeros(2))),
+    api("q of shape (3, 1)", lambda: Configuration(ARM, np.zeros((3, 1)))),
+    api('q = "abc"', lambda: Configuration(ARM, "abc")),  # type: ignore[arg-type]
+    api("q = [nan, 0, 0]", lambda: Configuration(ARM, [np.nan, 0.0, 0.0])),  # type: ignore[arg-type]
+    api("q = [0, inf, 0] passed to simulate",
+        run(lambda task: ProjectedGradient([task]), q0=np.array([0.0, np.inf, 0.0]))),
+    api("q = np.array([1j, 0, 0]) (complex dtype)", _complex_configuration),
+    api('q = ["1", "2", "3"] (strings)',
+        lambda: Configuration(ARM, ["1", "2", "3"])),  # type: ignore[arg-type]
+    api("Configuration.update with a vector of 2 for a 3-joint arm", _short_update,
+        gap="configuration.py: Configuration.update copies the vector into q without a shape "
+        "check (a numpy broadcast error, or a silent broadcast of one number); check "
+        "`q.shape == (nq,)` there and raise ModelInputError naming q and the expected shape"),
+    api("Configuration.update with [nan, 0, 0]",
+        lambda: Configuration(ARM, START).update(np.array([np.nan, 0.0, 0.0])),
+        gap="configuration.py: update() accepts NaN silently (simulate checks qdot before it, "
+        "other callers do not); check finiteness (one dot product) and raise ModelInputError"),
+    api("simulate from q of shape (4,) on a 3-joint arm",
+        run(lambda task: ProjectedGradient([task]), q0=np.zeros(4))),
+)
+
+
+# ----------------------------------------------------------------------------------------------
+# Models
+# ----------------------------------------------------------------------------------------------
+
+register(
+    api("PlanarArm(velocity_limit=[0, 1, 1])", lambda: planar_arm([0.0, 1.0, 1.0])),
+    api("PlanarArm(link_lengths=[])", lambda: PlanarArm([], [], [])),
+    api("PlanarArm(link_lengths=[0.5, nan, 0.3])",
+        lambda: PlanarArm([0.5, np.nan, 0.3], ARM.lower, ARM.upper)),
+    api("PlanarArm with 2 lower limits for 3 links",
+        lambda: PlanarArm([0.5, 0.4, 0.3], ARM.lower[:2], ARM.upper)),
+    api("PlanarArm with lower > upper for one joint",
+        lambda: PlanarArm([0.5, 0.4, 0.3], ARM.upper, ARM.lower)),
+    api("PlanarArm(velocity_limit=[1, 1]) (2 numbers for 3 joints)",
+        lambda: planar_arm([1.0, 1.0])),
+    api("ModifiedDHArm([]) (no links)", lambda: ModifiedDHArm([], [], [])),
+    api("ModifiedDHArm with 3 lower limits for 4 links",
+        lambda: ModifiedDHArm(spatial_arm().links, np.zeros(3), np.ones(4))),
+)
+
+
+# ----------------------------------------------------------------------------------------------
+# Limits and objectives: shapes, signs
+# ----------------------------------------------------------------------------------------------
+
+LIMIT_SHAPE_FIX = (
+    "{where}: check that lower and upper (and the bound) are 1-D of one length n, and that "
+    "n == config.nq at the first step, raising ModelInputError naming the argument and shape"
+)
+
+
+def limit_with_model(limit_factory: Callable[[], object]) -> Callable[[], object]:
+    """A weighted QP step with the limit on the 3-joint arm."""
+    return step(lambda task: WeightedQP([task], limits=[limit_factory()]))  # type: ignore[list-item]
+
+
+register(
+    api("VelocityLimit([1, -1, 1])", lambda: VelocityLimit([1, -1, 1])),  # type: ignore[arg-type]
+    api("VelocityLimit([1, 1, 1], scale=nan)",
+        lambda: VelocityLimit([1, 1, 1], scale=np.nan)),  # type: ignore[arg-type]
+    api("PositionLimit(lower, upper, gain=0)",
+        lambda: PositionLimit(ARM.lower, ARM.upper, gain=0.0)),
+    api("PositionLimit(lower, upper, gain=nan)",
+        lambda: PositionLimit(ARM.lower, ARM.upper, gain=np.nan)),
+    api("PositionLimit(lower, upper, margin=nan)",
+        lambda: PositionLimit(ARM.lower, ARM.upper, margin=np.nan),
+        gap="limits/position.py: `margin < 0.0 or ...` is False for NaN, so the margin is "
+        "accepted and every bound becomes NaN; test `not margin >= 0.0`"),
+    api("PositionLimit with 2 lower and 3 upper limits",
+        lambda: PositionLimit(ARM.lower[:2], ARM.upper),
+        gap=LIMIT_SHAPE_FIX.format(where="limits/position.py PositionLimit.__init__")
+        + " (today: a numpy broadcast ValueError)"),
+    api("PositionLimit of 2 joints used with a 3-joint arm",
+        limit_with_model(lambda: PositionLimit(ARM.lower[:2], ARM.upper[:2])),
+        gap=LIMIT_SHAPE_FIX.format(where="limits/position.py (write) or resolvers/base.py "
+                                   "BoxBounds") + " (today: a numpy broadcast ValueError)"),
+    api("VelocityLimit of 4 joints used with a 3-joint arm",
+        limit_with_model(lambda: VelocityLimit([1.0] * 4)),
+        gap=LIMIT_SHAPE_FIX.format(where="limits/velocity.py (write) or resolvers/base.py "
+                                   "BoxBounds") + " (today: a numpy broadcast ValueError)"),
+    api("VelocityLimit([[1, 1, 1]]) (2-D)", lambda: VelocityLimit([[1.0, 1.0, 1.0]]),  # type: ignore[list-item]
+        gap=LIMIT_SHAPE_FIX.format(where="limits/velocity.py VelocityLimit.__init__")
+        + " (today: accepted)"),
+    api("LiegeoisObjective with lower > upper", lambda: LiegeoisObjective(ARM.upper, ARM.lower)),
+    api("LiegeoisObjective with inf limits",
+        lambda: LiegeoisObjective(np.full(3, -np.inf), np.full(3, np.inf))),
+    api("LiegeoisObjective with 2 lower and 3 upper limits",
+        lambda: LiegeoisObjective(ARM.lower[:2], ARM.upper), fragment="2 lower and 3 upper"),
+    api("PNormObjective with 2-D limits",
+        lambda: PNormObjective(ARM.lower[None], ARM.upper[None]), fragment="shape (1, 3)"),
+    api('LiegeoisObjective(lower="abc")',
+        lambda: LiegeoisObjective("abc", ARM.upper),  # type: ignore[arg-type]
+        fragment="lower must be numbers"),
+    api("PNormObjective(p=1)", lambda: PNormObjective(ARM.lower, ARM.upper, 1.0)),
+    api("PNormObjective(p=inf)", lambda: PNormObjective(ARM.lower, ARM.upper, np.inf)),
+    api("PNormObjective(p=nan)", lambda: PNormObjective(ARM.lower, ARM.upper, np.nan)),
+    api("PostureObjective reference of 2 joints used with a 3-joint arm",
+        step(lambda task: ProjectedGradient(
+            [task], [ObjectiveTerm(PostureObjective(np.zeros(2)), 10.0)])),
+        gap="objectives/posture.py: check the reference's length against q (or at the "
+        "resolver's first step) and raise ModelInputError naming the reference"),
+    api("PostureObjective(reference=[nan, 0, 0])",
+        lambda: PostureObjective(np.array([np.nan, 0.0, 0.0])),
+        gap="objectives/posture.py: refuse a non-finite reference with ModelInputError"),
+    api("ObjectiveTerm(gain=-1)", lambda: ObjectiveTerm(LiegeoisObjective(ARM.lower, ARM.upper),
+                                                        -1.0)),
+    api("ObjectiveTerm(gain=nan)", lambda: ObjectiveTerm(LiegeoisObjective(ARM.lower, ARM.upper),
+                                                         np.nan)),
+    api("ObjectiveTerm(order=3)", lambda: ObjectiveTerm(LiegeoisObjective(ARM.lower, ARM.upper),
+                                                        1.0, order=3)),
+)
+
+
+# ----------------------------------------------------------------------------------------------
+# Tasks
+# ----------------------------------------------------------------------------------------------
+
+register(
+    api('PositionTask(axes=("x", "w"))', lambda: PositionTask(ELLIPSE, axes=("x", "w"))),
+    api("PositionTask(axes=())", lambda: PositionTask(ELLIPSE, axes=())),
+    api("PositionTask(gain=-100)", lambda: PositionTask(ELLIPSE, gain=-100.0)),
+    api("PositionTask(gain=nan)", lambda: PositionTask(ELLIPSE, gain=np.nan)),
+    api("PositionTask(weight=-1)", lambda: PositionTask(ELLIPSE, weight=-1.0)),
+    api("PoseTask(orientation_weight=-1)",
+        lambda: PoseTask(ELLIPSE, orientation_weight=-1.0),
+        gap="tasks/pose.py: a negative orientation weight is accepted and NaN follows "
+        "(sqrt of a negative weight); refuse orientation_weight < 0 or NaN with "
+        "ModelInputError"),
+    api('PoseTask(error="quaternion")', lambda: PoseTask(ELLIPSE, error="quaternion")),
+    api("PostureTask(reference=[0, 0]) stepped on a 3-joint arm",
+        step(lambda task: WeightedQP([task, PostureTask(np.zeros(2), gain=1.0)])),
+        gap="tasks/posture.py: check len(reference) == config.nq at the first step and "
+        "raise ModelInputError naming the reference (today: a numpy broadcast error)"),
+)
+
+
+# ----------------------------------------------------------------------------------------------
+# Resolvers: construction and their first step
+# ----------------------------------------------------------------------------------------------
+
+register(
+    api("ProjectedGradient([]) (no task)", lambda: ProjectedGradient([])),
+    api("ProjectedGradient(damping=-0.1)",
+        lambda: ProjectedGradient([ellipse_task()], damping=-0.1)),
+    api("ProjectedGradient(damping=nan)",
+        lambda: ProjectedGradient([ellipse_task()], damping=np.nan)),
+    api("WeightedQP([]) (no task)", lambda: WeightedQP([])),
+    api("WeightedQP(regularization=0)",
+        lambda: WeightedQP([ellipse_task()], regularization=0.0)),
+    api("WeightedQP(regularization=-1e-6)",
+        lambda: WeightedQP([ellipse_task()], regularization=-1e-6)),
+    api("WeightedQP(regularization=nan)",
+        lambda: WeightedQP([ellipse_task()], regularization=np.nan)),
+    api('WeightedQP(solver="nope")', lambda: WeightedQP([ellipse_task()], solver="nope"),
+        SolverNotAvailableError, "'nope'"),
+    api("WeightedQP(solver=None)",
+        lambda: WeightedQP([ellipse_task()], solver=None),  # type: ignore[arg-type]
+        gap="qp/__init__.py make_backend: None reaches a dict lookup or .lower() (an "
+        "untyped error); check `isinstance(solver, str)` and raise ModelInputError naming "
+        "solver and the installed solvers"),
+    api("HierarchicalQP([]) (no level)", lambda: HierarchicalQP([])),
+    api("HierarchicalQP([[]]) (an empty level)", lambda: HierarchicalQP([[]])),
+    api("FallbackResolver(mode='retry')",
+        lambda: FallbackResolver(ProjectedGradient([ellipse_task()]), mode="retry")),
+    api("FallbackResolver(mode='fallback_solver') without a fallback",
+        lambda: FallbackResolver(ProjectedGradient([ellipse_task()]), None,
+                                 mode="fallback_solver")),
+    api("a projected-gradient step with dt = 0",
+        step(lambda task: ProjectedGradient(
+            [task], [ObjectiveTerm(LiegeoisObjective(ARM.lower, ARM.upper), 250.0, 2)]),
+            dt=0.0), None, "returns an array",
+        gap=None),
+    api("a weighted-QP step with bounds and dt = 0",
+        step(lambda task: WeightedQP([task], limits=[PositionLimit(ARM.lower, ARM.upper)]),
+             dt=0.0),
+        gap="resolvers/base.py BoxBounds (or each resolver's velocity): refuse dt <= 0 or NaN "
+        "with ModelInputError naming dt; position bounds divide by dt"),
+    api("a weighted-QP step with dt = nan",
+        step(lambda task: WeightedQP([task], limits=[PositionLimit(ARM.lower, ARM.upper)]),
+             dt=np.nan),
+        gap="resolvers/base.py BoxBounds: refuse a NaN dt with ModelInputError naming dt"),
+    api("a projected gradient built for the ellipse stepped on the 4-joint spatial arm",
+        step(lambda task: ProjectedGradient([task]), q=np.deg2rad([90, -90, -90, 45]),
+             model=spatial_arm()), None, "returns an array"),
+    api("a weighted QP with a 3-joint velocity limit stepped on the 4-joint arm",
+        step(lambda task: WeightedQP([task], limits=[VelocityLimit([1.0] * 3)]),
+             q=np.deg2rad([90, -90, -90, 45]), model=spatial_arm()),
+        gap=LIMIT_SHAPE_FIX.format(where="resolvers/base.py BoxBounds")
+        + " (today: a numpy broadcast ValueError)"),
+)
+
+
+# ----------------------------------------------------------------------------------------------
+# simulate's own arguments
+# ----------------------------------------------------------------------------------------------
+
+
+def infeasible_start(_workdir: Path) -> str:
+    """Bounds conflict only outside the limits: allowed there, without relaxation."""
+    arm = planar_arm(np.deg2rad([180.0] * 3).tolist())
+    task = ellipse_task()
+    limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(arm.velocity_limit)]
+    q0 = np.deg2rad([180.0, -165.0, -90.0])
+    try:
+        simulate(arm, WeightedQP([task], limits=limits), q0, task, duration=0.1, dt=1e-3,
+                 allow_start_outside_limits=True)
+    except InfeasibleQPError as exc:
+        assert exc.step == 0 and exc.exit_code == 6
+        mentions(exc, "q2", "conflict")
+        raise
+    return "runs"
+
+
+def start_outside(_workdir: Path) -> str:
+    arm = planar_arm(np.deg2rad([180.0] * 3).tolist())
+    task = ellipse_task()
+    limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(arm.velocity_limit)]
+    simulate(arm, WeightedQP([task], limits=limits), np.deg2rad([180.0, -165.0, -90.0]), task,
+             duration=0.1, dt=1e-3)
+    return "runs"
+
+
+def _pg(task: PositionTask) -> ProjectedGradient:
+    return ProjectedGradient([task])
+
+
+register(
+    Case("simulate(allow_start_outside_limits=True) from q2 5 deg below its limit, 180 deg/s "
+         "bounds, relax_bounds off", AREA, infeasible_start, InfeasibleQPError, "step 0, t=0 s"),
+    Case("simulate from q2 5 deg below its limit", AREA, start_outside, StartOutsideLimitsError,
+         "q2=-2.87979 not in [-2.79253, 2.79253]"),
+    api("simulate(dt=0)", run(_pg, dt=0.0), fragment="dt must be positive"),
+    api("simulate(dt=-0.01)", run(_pg, dt=-0.01), fragment="dt must be positive"),
+    api("simulate(dt=nan)", run(_pg, dt=np.nan), fragment="dt must be positive"),
+    api("simulate(duration=0)", run(_pg, duration=0.0), fragment="duration must be positive"),
+    api("simulate(duration=inf)", run(_pg, duration=np.inf),
+        fragment="duration must be positive"),
+    api("simulate(duration=nan)", run(_pg, duration=np.nan),
+        fragment="duration must be positive"),
+    api("simulate(max_memory_bytes=0)", run(_pg, max_memory_bytes=0),
+        fragment="max_memory_bytes must be > 0"),
+    api("simulate(max_joint_step=0)", run(_pg, max_joint_step=0.0),
+        fragment="max_joint_step must be > 0"),
+    api("simulate(max_joint_step=nan)", run(_pg, max_joint_step=np.nan),
+        fragment="max_joint_step must be > 0"),
+)
