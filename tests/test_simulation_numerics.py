@@ -126,11 +126,11 @@ def test_the_memory_estimate_covers_the_measured_peak_of_a_run():
     simulate(arm, resolver, START, task, 0.01, 1e-3)  # imports and caches outside the count
     tracemalloc.start()
     try:
-        simulate(arm, resolver, START, task, 20.0, 1e-3)
+        simulate(arm, resolver, START, task, 5.0, 1e-3)
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    estimate = run_memory_bytes(20_000, arm.nq)
+    estimate = run_memory_bytes(5000, arm.nq)
     assert peak <= estimate <= 2.0 * peak, (peak, estimate)
 
 

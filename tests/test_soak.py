@@ -169,3 +169,61 @@ def test_a_hundred_periods_stay_finite_within_bounds_and_settle(case, soaks):
         # The paper: free motion does not repeat. Over 100 periods it never starts to.
         assert np.min(drift[-10:]) > 1.0, drift[-10:]
 
+
+
+# ----------------------------------------------------------------------------------------------
+# Case A for many periods at the paper's dt = 1 ms, in one process: memory stays flat
+# ----------------------------------------------------------------------------------------------
+
+# CLIKQP_SOAK_PERIODS=1000 runs the issue's 1000 periods (2000 s, 2e6 steps, about a minute);
+# CI runs 50 (100 000 steps, a few seconds).
+LONG_PERIODS = int(os.environ.get("CLIKQP_SOAK_PERIODS", "50"))
+CHUNK_PERIODS = 5  # periods per simulate call: 10 000 steps, 5.4 MB of arrays
+WARM_UP_CHUNKS = 2  # the allocator's and the solver's own caches settle within these
+# Measured: 0.02 MiB of growth over 1000 periods (RSS 164.3 MiB at the start and the end).
+# A leak of 10 bytes per step adds 0.1 MiB per chunk: past this bound within CI's 10 chunks
+# (keeping each chunk's q alive through a view did: 0.23 MiB per chunk).
+RSS_GROWTH_BOUND = 2**20  # bytes
+
+
+def resident_bytes() -> int:
+    """Return this process's resident set size (bytes) from /proc/self/statm."""
+    with open("/proc/self/statm") as statm:
+        return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/statm").exists(), reason="needs Linux /proc")
+def test_case_a_for_many_periods_keeps_memory_flat_and_the_orbit_closed():
+    """The weighted QP with OM A and hard bounds (daqp, one solver object kept alive across
+    steps) on case A, LONG_PERIODS periods at dt = 1 ms, run as simulate calls of
+    CHUNK_PERIODS periods each continuing from the last q: the curve has period T = 2 s, so a
+    chunk that starts at t = 0 sees the same targets as the continuous run at t = kT. After
+    each chunk the resident memory is read; past the warm-up it may not grow."""
+    scenario = load_scenario(TASKS / "paper_planar3.toml")
+    spec = next(m for m in scenario.methods if m.name == "WQP OM A + bounds")
+    period = scenario.trajectory.period
+    assert period is not None and scenario.dt == 1e-3
+    scenario.duration = CHUNK_PERIODS * period
+    chunks = max(LONG_PERIODS // CHUNK_PERIODS, WARM_UP_CHUNKS + 2)
+    q_periods, rss = [scenario.q0[None].copy()], []
+    lower, upper = scenario.model.lower, scenario.model.upper
+    for _ in range(chunks):
+        run, _ = run_method(scenario, spec, method_solvers(scenario, spec)[0])
+        assert np.all(np.isfinite(run.q))
+        assert np.all(run.q >= lower - BOUND_TOLERANCE) and np.all(run.q <= upper + BOUND_TOLERANCE)
+        per = round(period / scenario.dt)
+        q_periods.append(run.q[per::per].copy())  # a view would keep the chunk's q alive
+        scenario.q0 = run.q[-1].copy()
+        del run
+        rss.append(resident_bytes())
+    drift = np.rad2deg(np.linalg.norm(np.diff(np.vstack(q_periods), axis=0), axis=1))
+    assert drift.shape == (chunks * CHUNK_PERIODS,)
+    # The paper's method with OM A repeats from the second period on (README: 0.004 deg).
+    assert np.max(drift[SETTLE_PERIODS:]) < DRIFT_BOUND_DEG, drift[SETTLE_PERIODS:].max()
+    settled = np.array(rss[WARM_UP_CHUNKS - 1:])
+    growth = int(settled.max() - settled[0])
+    print(f"\nsoak: {chunks * CHUNK_PERIODS} periods, RSS start {rss[0] / 2**20:.1f} MiB, "
+          f"after warm-up {settled[0] / 2**20:.1f} MiB, end {rss[-1] / 2**20:.1f} MiB, "
+          f"max growth {growth / 2**20:.2f} MiB")
+    assert growth < RSS_GROWTH_BOUND, [round(r / 2**20, 1) for r in rss]
