@@ -237,6 +237,13 @@ def _check_joint_motion(
         ).at(k, k * dt)
 
 
+def _stderr_is_terminal() -> bool:
+    try:
+        return bool(sys.stderr.isatty())
+    except (AttributeError, ValueError):  # stderr is None (no console) or closed
+        return False
+
+
 def _bar(steps: int) -> tqdm:
     return tqdm(total=steps, unit="step", file=sys.stderr, leave=False,
                 mininterval=PROGRESS_REFRESH_S)
@@ -254,7 +261,7 @@ class _Progress:
         # The loop calls tick() once it has done next_tick + 1 steps; -1 never matches.
         if self.bar is not None:
             self.next_tick = min(self.stride, steps) - 1
-        elif enabled is None and steps > PROGRESS_PROBE and sys.stderr.isatty():
+        elif enabled is None and steps > PROGRESS_PROBE and _stderr_is_terminal():
             self.next_tick = PROGRESS_PROBE - 1
         else:
             self.next_tick = -1
