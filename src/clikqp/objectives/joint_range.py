@@ -88,34 +88,37 @@ class PNormObjective(_NormalisedDistance):
         self.p = float(p)
         n = self.range.size
         self._others = np.ones((n, n)) - np.eye(n)
+        self._inverse_range2 = 1.0 / np.outer(self.range, self.range)
 
-    def _scaled(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
-        """Return (u, w = r^p, S = sum w, |u| / ||u||_p), or None at u = 0."""
-        u = self.normalised(q)
-        magnitude = np.abs(u)
-        largest = float(magnitude.max())
+    def _scaled(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float] | None:
+        """Return (u, r = |u| / max|u|, S = sum r^p, max|u|), or None at u = 0."""
+        u = (q - self.middle) / self.range
+        r = np.abs(u)
+        largest = float(r.max())
         if largest == 0.0:
             return None
-        w = (magnitude / largest) ** self.p
-        total = float(w.sum())
-        ratio = magnitude / (largest * total ** (1.0 / self.p))
-        return u, w, total, ratio
+        r /= largest
+        return u, r, float((r**self.p).sum()), largest
 
     def value(self, q: np.ndarray) -> float:
         """Return Phi(q) = ||u||_p (dimensionless)."""
         scaled = self._scaled(q)
         if scaled is None:
             return 0.0
-        u, _, total, _ = scaled
-        return float(np.abs(u).max() * total ** (1.0 / self.p))
+        _, _, total, largest = scaled
+        return largest * total ** (1.0 / self.p)
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
         """Return grad Phi = sign(u) (|u| / ||u||_p)^(p-1) / range, shape (n,); 0 at u = 0."""
         scaled = self._scaled(q)
         if scaled is None:
             return np.zeros(self.range.size)
-        u, _, _, ratio = scaled
-        return np.sign(u) * ratio ** (self.p - 1.0) / self.range
+        u, r, total, _ = scaled
+        # (|u| / ||u||_p)^(p-1) = r^(p-1) S^((1-p)/p), with r <= 1 and S in [1, n].
+        gradient = np.copysign(r ** (self.p - 1.0), u)
+        gradient *= total ** ((1.0 - self.p) / self.p)
+        gradient /= self.range
+        return gradient
 
     def hessian(self, q: np.ndarray) -> np.ndarray:
         """Return the Hessian of ||u||_p in q, shape (n, n); positive semidefinite."""
@@ -123,12 +126,15 @@ class PNormObjective(_NormalisedDistance):
         if scaled is None:
             # The norm has a kink at the middle; the smallest curvature there is zero.
             return np.zeros((self.range.size, self.range.size))
-        u, w, total, ratio = scaled
-        norm = float(np.abs(u).max() * total ** (1.0 / self.p))
-        g = np.sign(u) * ratio ** (self.p - 1.0)
-        h_u = -np.outer(g, g)
-        # ratio^(p-2) - g_i^2 = ratio^(p-2) (S - w_i) / S; S - w_i is summed from the other
-        # joints' w, not subtracted, since it cancels to nothing when one joint dominates.
-        np.fill_diagonal(h_u, ratio ** (self.p - 2.0) * (self._others @ w) / total)
-        h_u *= (self.p - 1.0) / norm
-        return h_u / np.outer(self.range, self.range)
+        u, r, total, largest = scaled
+        p = self.p
+        shrink = total ** (-1.0 / p)  # ratio = |u| / ||u||_p = r S^(-1/p)
+        ratio_p2 = (r * shrink) ** (p - 2.0)
+        g = np.copysign(ratio_p2 * r * shrink, u)
+        h = np.outer(g, -g)
+        # ratio^(p-2) - g_i^2 = ratio^(p-2) (S - r_i^p) / S; S - r_i^p is summed from the other
+        # joints' r^p, not subtracted, since it cancels to nothing when one joint dominates.
+        np.fill_diagonal(h, ratio_p2 * (self._others @ r**p) / total)
+        h *= (p - 1.0) / (largest / shrink)
+        h *= self._inverse_range2
+        return h
