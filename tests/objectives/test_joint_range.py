@@ -168,8 +168,9 @@ def test_om_b_for_huge_and_tiny_u_neither_overflows_nor_underflows():
 @pytest.mark.parametrize("p", [1000.0, 1e4])
 def test_om_b_with_a_large_p_still_keeps_case_a_in_range(p):
     """Case A (the paper's planar arm and ellipse, 4 s): free motion takes q2, q3 below
-    -160 deg; OM B with p = 1000 or 1e4 (which underflowed to a zero gradient before it was
-    scaled) keeps every joint in range (measured: q2 >= -129.6, q3 >= -113.8 deg)."""
+    -160 deg; OM B with p = 1000 or 1e4 keeps every joint in range (measured: q2 >= -129.6,
+    q3 >= -113.8 deg). Unscaled, its gradient underflowed to zero while every |u| < 0.47: q2
+    and q3 then reached -182 and -187 deg (p = 1000), and p = 1e4 was the free motion."""
     arm = paper_planar_arm()
     curve = ClosedCurve(2.0, [0.0, 0.4, 0.0], cos=[[-0.2, 0, 0]], sin=[[0, 0.3, 0]])
     task = PositionTask(curve, axes=("x", "y"), gain=100.0)
