@@ -306,9 +306,8 @@ register(
     api("PositionTask(weight=-1)", lambda: PositionTask(ELLIPSE, weight=-1.0)),
     api("PoseTask(orientation_weight=-1)",
         lambda: PoseTask(ELLIPSE, orientation_weight=-1.0),
-        gap="tasks/pose.py: a negative orientation weight is accepted and NaN follows "
-        "(sqrt of a negative weight); refuse orientation_weight < 0 or NaN with "
-        "ModelInputError"),
+        gap="tasks/pose.py: a negative orientation weight is accepted (issue #12: NaN "
+        "follows in a run); refuse orientation_weight < 0 or NaN with ModelInputError"),
     api('PoseTask(error="quaternion")', lambda: PoseTask(ELLIPSE, error="quaternion")),
     api("PostureTask(reference=[0, 0]) stepped on a 3-joint arm",
         step(lambda task: WeightedQP([task, PostureTask(np.zeros(2), gain=1.0)])),
@@ -338,8 +337,8 @@ register(
         SolverNotAvailableError, "'nope'"),
     api("WeightedQP(solver=None)",
         lambda: WeightedQP([ellipse_task()], solver=None),  # type: ignore[arg-type]
-        gap="qp/__init__.py make_backend: None reaches a dict lookup or .lower() (an "
-        "untyped error); check `isinstance(solver, str)` and raise ModelInputError naming "
+        gap="qp/backend.py make_backend: None reaches `solver.strip()` (an AttributeError "
+        "traceback); check `isinstance(solver, str)` and raise ModelInputError naming "
         "solver and the installed solvers"),
     api("HierarchicalQP([]) (no level)", lambda: HierarchicalQP([])),
     api("HierarchicalQP([[]]) (an empty level)", lambda: HierarchicalQP([[]])),

@@ -260,8 +260,9 @@ register(
               (_method("WQP OM A", "regularization = 1e200"),), None, fragment="loads and runs",
               gap="the weighted QP's data check sums squares (1e400 overflows) and reports "
               "'QP data not finite' (SolverFailureError) for finite data; fix in "
-              "qp/backend.py check_data: when the sum is not finite, raise only if "
-              "np.isfinite finds a NaN or inf entry"),
+              "qp/backend.py check_inputs: when the sum is not finite, raise only if "
+              "np.isfinite finds a NaN or inf entry (then see the numerics area: daqp fails "
+              "from lambda = 1e50)"),
     file_case("negative k0 = -1 in [defaults]", (("k0 = 250.0", "k0 = -1.0"),),
               field="methods[0].k0"),
     file_case("task gain = 0 (no feedback)", (("gain = 100.0", "gain = 0.0"),),
