@@ -47,3 +47,23 @@ def finite_difference_gradient(f, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
         step[i] = h
         grad[i] = (f(q + step) - f(q - step)) / (2 * h)
     return grad
+
+
+def following(trajectory, **options):
+    """Return a PositionTask whose `tracking` feeds it `trajectory`'s target (tests' shorthand).
+
+    Library users write `task = PositionTask(...)` and pass `Tracking(task, trajectory)` to
+    simulate; tests that also step a resolver directly set the target with `at(task, t)`.
+    """
+    from clikqp.tasks.position import PositionTask
+    from clikqp.tracking import Tracking
+
+    task = PositionTask(**options)
+    task.tracking = Tracking(task, trajectory)
+    return task
+
+
+def at(task, t: float):
+    """Set a `following` task's target to its trajectory's at time t (s); return the task."""
+    task.tracking.update(t)
+    return task
