@@ -21,7 +21,7 @@ from clikqp.errors import ClikqpError, ModelInputError, ScenarioError, SolverNot
 from clikqp.models.base import RobotModel
 from clikqp.qp import available_solvers
 from clikqp.registry import Entry, Parameter
-from clikqp.simulation import MAX_STEPS, check_start
+from clikqp.simulation import MAX_STEPS, check_start, step_count
 from clikqp.tasks.base import Task
 from clikqp.tracking import Tracking
 from clikqp.trajectories import ClosedCurve, Trajectory
@@ -253,6 +253,10 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
         raise sim.fail("duration", f"must be at least one step (dt = {dt} s)", duration)
     if duration / dt > MAX_STEPS:
         raise sim.fail("duration", f"more than {MAX_STEPS:.0e} steps of dt = {dt} s", duration)
+    try:
+        step_count(duration, dt)
+    except ModelInputError as exc:
+        raise sim.fail("duration", str(exc), duration) from exc
     sim.check_unknown()
 
     try:

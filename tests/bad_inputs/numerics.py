@@ -74,13 +74,6 @@ def regularized_step(regularization: float) -> str:
     return f"a finite step {np.round(qdot, 4).tolist()} rad/s"
 
 
-REGULARIZATION_FIX = (
-    "resolvers/weighted_qp.py: every cost term is multiplied by lambda, so daqp sees P of "
-    "order lambda and reports 'exitflag -5 (non-convex)' from about lambda = 1e50 (1e30 "
-    "works); divide the QP's P and q by max(1, lambda), which leaves the minimiser unchanged, "
-    "or refuse lambda above 1e30 with ModelInputError naming regularization"
-)
-
 register(
     case("OM B p = 1000: gradient at u = (0.1, -0.3, 0.25) (once underflowed to 0)",
          partial(p_norm_gradient, 1000.0, [0.1, -0.3, 0.25]), fragment="finite"),
@@ -131,13 +124,9 @@ register(
     case("weighted QP step with regularization = 1e30", partial(regularized_step, 1e30),
          fragment="a finite step"),
     case("weighted QP step with regularization = 1e50", partial(regularized_step, 1e50),
-         fragment="a finite step", gap=REGULARIZATION_FIX),
+         fragment="a finite step"),
     case("weighted QP step with regularization = 1e200 (finite, large)",
-         partial(regularized_step, 1e200), fragment="a finite step",
-         gap="qp/backend.py check_inputs sums the squares of P and q (1e200^2 overflows to "
-         "inf) and reports 'QP data not finite ( contain NaN or inf)' for finite data: when "
-         "the sum is not finite, raise that only if np.isfinite finds a NaN or inf entry; "
-         "then " + REGULARIZATION_FIX),
+         partial(regularized_step, 1e200), fragment="a finite step"),
 )
 
 def case_a_gain(gain: float) -> str:

@@ -227,20 +227,12 @@ register(
 # Numerics in a file: steps, periods and large parameters
 # ----------------------------------------------------------------------------------------------
 
-DURATION_FIX = (
-    "scenario.py: check `simulation.step_count(duration, dt)` while loading and raise "
-    "ScenarioError(field 'simulation.duration') with its message, so the file and field are "
-    "named and no method runs first"
-)
-
 register(
     file_case("duration = 0.0505 s, not a whole number of 1 ms steps",
               (("duration = 0.05", "duration = 0.0505"),), ScenarioError,
-              field="simulation.duration", gap="simulate refuses it (ModelInputError, exit 3, "
-              "'use duration = 0.05 s or 0.051 s'), but without the file and field; "
-              + DURATION_FIX),
-    file_case("duration = 0.0505 s: what simulate says (any caller)",
-              (("duration = 0.05", "duration = 0.0505"),), ModelInputError,
+              field="simulation.duration"),
+    file_case("duration = 0.0505 s: the message names the nearest whole durations",
+              (("duration = 0.05", "duration = 0.0505"),), ScenarioError,
               fragment="not a whole number of steps of dt = 0.001 s (50.5 steps); use "
               "duration = 0.05 s or 0.051 s"),
     file_case("trajectory period = 0.0005 s, shorter than one step",
@@ -257,12 +249,7 @@ register(
               fragment="loads and runs"),
     file_case("OM B with p = inf", (("p = 6", "p = inf"),), field="methods[4].p"),
     file_case("regularization = 1e200 (finite, large)",
-              (_method("WQP OM A", "regularization = 1e200"),), None, fragment="loads and runs",
-              gap="the weighted QP's data check sums squares (1e400 overflows) and reports "
-              "'QP data not finite' (SolverFailureError) for finite data; fix in "
-              "qp/backend.py check_inputs: when the sum is not finite, raise only if "
-              "np.isfinite finds a NaN or inf entry (then see the numerics area: daqp fails "
-              "from lambda = 1e50)"),
+              (_method("WQP OM A", "regularization = 1e200"),), None, fragment="loads and runs"),
     file_case("negative k0 = -1 in [defaults]", (("k0 = 250.0", "k0 = -1.0"),),
               field="methods[0].k0"),
     file_case("task gain = 0 (no feedback)", (("gain = 100.0", "gain = 0.0"),),

@@ -59,6 +59,9 @@ class WeightedQP(Resolver):
         self.limits = tuple(limits)
         self.solver = check_solver_name(self.name, solver)
         self.regularization = float(regularization)
+        # The QP's cost divided by lambda > 1 has the same minimiser, with data of order 1
+        # (daqp fails from lambda ~ 1e50 on the unscaled data, sums of squares overflow).
+        self._cost_scale = 1.0 / self.regularization if self.regularization > 1.0 else None
         self.backend = make_backend(solver, fast=fast)
         self.relax_bounds = relax_bounds
         self.events: list[dict] = []
@@ -95,6 +98,9 @@ class WeightedQP(Resolver):
         if not accumulate:
             hessian.fill(0.0)
         self._objective.add_hessian(config, dt, hessian)
+        if self._cost_scale is not None:  # a large lambda: the same minimiser at unit scale
+            hessian *= self._cost_scale
+            linear *= self._cost_scale
         if not self._constrained:
             return self.backend.solve(hessian, linear)
         lower, upper = self._bounds.box(config, dt, t)
