@@ -71,12 +71,19 @@ class Configuration:
         self._refresh()
 
     def integrate(self, qdot: np.ndarray, dt: float) -> None:
-        """Advance q by qdot (nv,) rad/s over dt s (explicit Euler) and update the kinematics."""
+        """Advance q by qdot (nv,) rad/s over dt s (explicit Euler) and update the kinematics.
+
+        With nq != nv (continuous joints) the step is the model's `integrate` (Pinocchio's).
+        """
         if not (isinstance(qdot, np.ndarray) and qdot.shape == (self.nv,)):
             raise ModelInputError(
                 f"joint velocity qdot must have shape ({self.nv},), got {np.shape(qdot)}"
             )
-        if not kernels.euler_step(self._q, qdot, dt):  # q += qdot dt unless not finite
+        if self._q.size != qdot.size:
+            if not np.isfinite(qdot).all():
+                raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
+            self._q[:] = self.model.integrate(self._q, qdot, dt)
+        elif not kernels.euler_step(self._q, qdot, dt):  # q += qdot dt unless not finite
             raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
         self._refresh()
 

@@ -222,11 +222,12 @@ def test_unknown_example_robot_lists_the_known_robots() -> None:
     assert "panda" in str(info.value)
 
 
-def test_continuous_joints_are_rejected_by_name() -> None:
-    # The Kinova Jaco j2s6s200 in example-robot-data has three continuous joints (nq=2, nv=1).
-    with pytest.raises(ModelInputError, match="only 1-DoF") as info:
-        PinocchioArm.from_example_robot("kinova")
-    assert "j2s6s200_joint_1" in str(info.value) and "nq=2" in str(info.value)
+def test_joints_of_more_than_one_dof_are_rejected_by_name(tmp_path: Path) -> None:
+    # A URDF "planar" joint is Pinocchio's JointModelPlanar (nq=4, nv=3).
+    path = tmp_path / "two_link.urdf"
+    path.write_text(TWO_LINK_URDF.format(velocity=1, j2_type="planar"))
+    with pytest.raises(ModelInputError, match=r"only 1-DoF.*j2 \(JointModelPlanar, nq=4, nv=3\)"):
+        PinocchioArm.from_urdf(path, "tip")
 
 
 def test_floating_base_is_rejected() -> None:
@@ -271,8 +272,6 @@ def test_urdf_velocity_limit_of_zero_means_unlimited(tmp_path: Path) -> None:
 def test_continuous_joint_can_be_locked_at_an_angle(tmp_path: Path) -> None:
     path = tmp_path / "two_link.urdf"
     path.write_text(TWO_LINK_URDF.format(velocity=1, j2_type="continuous"))
-    with pytest.raises(ModelInputError, match="j2"):
-        PinocchioArm.from_urdf(path, "tip")
     arm = PinocchioArm.from_urdf(path, "tip", ["j2"], {"j2": math.pi / 2})
     position, _, _ = evaluate(arm, np.array([0.0]))
     np.testing.assert_allclose(position, [1.0, 0.5, 0.0], atol=1e-12)

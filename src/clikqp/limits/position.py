@@ -14,7 +14,10 @@ class PositionLimit(Limit):
     """gain (q_min + margin - q) / dt <= qdot <= gain (q_max - margin - q) / dt.
 
     gain in (0, 1] is the fraction of the remaining distance a step may cover (1 lets the
-    joint reach the limit in one step); margin (rad) keeps the joint that far inside.
+    joint reach the limit in one step); margin (rad) keeps the joint that far inside. An
+    infinite limit (a continuous or unbounded joint) gives an infinite bound: none that side.
+    Limits and bounds are per velocity coordinate (nv,): with continuous joints (nq != nv)
+    the bounds are taken from the model's joint positions.
     """
 
     name = "position"
@@ -25,6 +28,11 @@ class PositionLimit(Limit):
         if not (0.0 < gain <= 1.0):
             raise ModelInputError(f"position-limit gain must be in (0, 1], got {gain}")
         lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        if np.isnan(lower).any() or np.isnan(upper).any():
+            raise ModelInputError(
+                f"position limits lower and upper must not be NaN: {lower.tolist()}, "
+                f"{upper.tolist()}"
+            )
         if margin < 0.0 or np.any(upper - lower <= 2.0 * margin):
             raise ModelInputError(f"position-limit margin must be >= 0 and leave a range: {margin}")
         self.lower = lower + margin
@@ -34,4 +42,5 @@ class PositionLimit(Limit):
 
     def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
         """Set bounds (2, n) to gain ([q_min; q_max] - q) / dt, rad/s."""
-        kernels.position_bounds(bounds, self._limits, config.q, self.gain / dt)
+        q = config.q if config.nq == config.nv else config.model.joint_positions(config.q)
+        kernels.position_bounds(bounds, self._limits, q, self.gain / dt)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -15,6 +16,10 @@ Vector = Sequence[float] | np.ndarray
 
 class RobotModel(ABC):
     """A serial arm with n joints, named frames and one default end frame.
+
+    q has nq coordinates, qdot nv; they differ only for Pinocchio arms with continuous joints
+    (stored as (cos, sin)). Names and limits are per velocity coordinate (nv,); a limit may
+    be infinite (no limit on that side).
 
     Subclasses fill preallocated arrays in :meth:`kinematics` (the end frame, the hot path)
     and :meth:`frame_kinematics` (any frame). Jacobians are expressed in the world frame at
@@ -38,8 +43,9 @@ class RobotModel(ABC):
     ) -> None:
         self.joint_names = tuple(names)
         n = len(self.joint_names)
-        self.lower = _finite_vector(lower, n, "lower limits", allow_inf=False)
-        self.upper = _finite_vector(upper, n, "upper limits", allow_inf=False)
+        # An infinite limit means "no limit on that side" (continuous or unbounded joints).
+        self.lower = _finite_vector(lower, n, "lower limits", allow_inf=True)
+        self.upper = _finite_vector(upper, n, "upper limits", allow_inf=True)
         if np.any(self.lower >= self.upper):
             bad = [nm for nm, lo, hi in zip(names, self.lower, self.upper, strict=True) if lo >= hi]
             raise ModelInputError(f"empty joint range (lower >= upper) for joints {bad}")
@@ -52,13 +58,39 @@ class RobotModel(ABC):
 
     @property
     def nq(self) -> int:
-        """Return the number of joints n."""
+        """Return the number of joint coordinates (the size of q)."""
         return len(self.joint_names)
 
     @property
     def nv(self) -> int:
-        """Return the number of velocity coordinates (n for arms of 1-DoF joints)."""
+        """Return the number of velocity coordinates (the size of qdot; nq unless overridden)."""
         return self.nq
+
+    def integrate(self, q: np.ndarray, qdot: np.ndarray, dt: float) -> np.ndarray:
+        """Return q (nq,) moved by qdot (nv,) rad/s over dt s: q + qdot dt for vector spaces."""
+        return q + qdot * dt
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """Return each velocity coordinate's joint position (nv,) rad or m: q itself here."""
+        return q
+
+    def from_joint_positions(self, positions: Vector) -> np.ndarray:
+        """Return the configuration q (nq,) with these joint positions (nv,) rad or m."""
+        return _finite_vector(positions, self.nv, "joint positions", allow_inf=False)
+
+    def frame_kinematic_hessian(
+        self, q: np.ndarray, frame: str | None = None, jacobian: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Return dJ/dq (nv, 6, nv) of the frame's world-aligned Jacobian: [i] = dJ/dq_i.
+
+        Closed form for a serial chain of 1-DoF joints (see :func:`serial_kinematic_hessian`).
+        `jacobian` (6, nv) is the frame's Jacobian at q if the caller has it already.
+        """
+        if jacobian is None:
+            name = self.check_frame(frame)
+            jacobian = np.empty((6, self.nv))
+            self.frame_kinematics(q, name, np.empty(3), np.empty((3, 3)), jacobian)
+        return serial_kinematic_hessian(jacobian)
 
     @property
     @abstractmethod
@@ -90,7 +122,7 @@ class RobotModel(ABC):
 
     @property
     def middle(self) -> np.ndarray:
-        """Return the middle of each joint range, shape (n,), rad."""
+        """Return the middle of each joint range, shape (nv,), rad (NaN or inf if unbounded)."""
         return 0.5 * (self.lower + self.upper)
 
     @abstractmethod
@@ -100,8 +132,44 @@ class RobotModel(ABC):
         """Fill the end-frame position (3,) m, rotation (3, 3) and Jacobian (6, n) at q."""
 
     def check_configuration(self, q: np.ndarray) -> np.ndarray:
-        """Return q as a float array of shape (n,) or raise ModelInputError."""
+        """Return q as a float array of shape (nq,) or raise ModelInputError."""
         return _finite_vector(q, self.nq, "configuration q", allow_inf=False)
+
+
+def serial_kinematic_hessian(jacobian: np.ndarray) -> np.ndarray:
+    """Return dJ/dq (nv, 6, nv), [i][:, j] = dJ_j/dq_i, from a world-aligned Jacobian (6, nv).
+
+    For a serial chain of 1-DoF joints numbered from the base (columns of joints that do not
+    move the frame are zero), with w_i the angular column (0 for a prismatic joint) and v_j
+    the linear one: dv_j/dq_i = w_i x v_j and dw_j/dq_i = w_i x w_j for i < j (joint i
+    carries joint j's axis and the frame), dv_j/dq_i = w_j x v_i and dw_j/dq_i = 0 for
+    i >= j (joint i moves only the frame point, by v_i).
+    """
+    nv = jacobian.shape[1]
+    w = jacobian[3:]
+    skew = (w.T @ _SKEW).reshape(nv, 3, 3)  # skew[i] @ x = w_i x x (np.cross is slow here)
+    # crossed[i, :, j] = w_i x v_j and crossed[i, :, nv + j] = w_i x w_j
+    crossed = skew @ np.hstack((jacobian[:3], w))
+    linear, angular = crossed[:, :, :nv], crossed[:, :, nv:]
+    before = _before(nv)
+    hessian = np.empty((nv, 6, nv))
+    hessian[:, :3] = np.where(before, linear, linear.transpose(2, 1, 0))
+    hessian[:, 3:] = np.where(before, angular, 0.0)
+    return hessian
+
+
+# _SKEW[a, 3 c + b] = epsilon_cab, so (w @ _SKEW).reshape(3, 3) is the matrix of w x (.).
+_SKEW = np.zeros((3, 9))
+for _c, _a, _b in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _SKEW[_a, 3 * _c + _b], _SKEW[_b, 3 * _c + _a] = 1.0, -1.0
+
+
+@lru_cache(maxsize=16)
+def _before(nv: int) -> np.ndarray:
+    """Return the mask [i, 0, j] = i < j, shape (nv, 1, nv), read-only."""
+    mask = np.triu(np.ones((nv, nv), dtype=bool), k=1)[:, None, :]
+    mask.flags.writeable = False
+    return mask
 
 
 def _finite_vector(values: object, n: int, what: str, allow_inf: bool) -> np.ndarray:

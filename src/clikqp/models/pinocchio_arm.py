@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from os import PathLike
 from pathlib import Path
 
@@ -12,18 +13,23 @@ import numpy as np
 import pinocchio as pin
 
 from clikqp.errors import ModelInputError
-from clikqp.models.base import RobotModel
+from clikqp.models.base import RobotModel, Vector
 from clikqp.models.robot_data import example_robot_urdf
 
 _LOCAL_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _compute_frame_jacobian = pin.computeFrameJacobian
+#: How far from 1 the (cos, sin) pair of a continuous joint in q may be.
+UNIT_NORM_TOLERANCE = 1e-6
 
 
 class PinocchioArm(RobotModel):
-    """An arm whose joints are all 1-DoF (revolute or prismatic), end frame chosen by name.
+    """An arm of 1-DoF joints (revolute, prismatic, continuous), end frame chosen by name.
 
     Limits come from the model (URDF): position limits in rad (m for prismatic joints), velocity
     limits in rad/s (m/s); a non-positive URDF velocity limit means "not given" and becomes inf.
+    A continuous joint (URDF "continuous", Pinocchio's unbounded revolute) has two coordinates
+    (cos, sin) in q and one velocity: nq > nv, its position limits are -inf and inf, and q
+    moves through :meth:`integrate` (Pinocchio's) so that the angle can pass +-pi.
     Joints that do not move the end frame (another branch of a tree) get zero Jacobian columns.
     """
 
@@ -34,17 +40,20 @@ class PinocchioArm(RobotModel):
         self.end_frame = end_frame
         self.frame_id = _frame_id(model, end_frame)
         self.name = name or model.name or "pinocchio_arm"
+        joints = list(model.joints)[1:]
         names = [str(n) for n in list(model.names)[1:]]
-        lower = np.array(model.lowerPositionLimit, dtype=float)
-        upper = np.array(model.upperPositionLimit, dtype=float)
-        unbounded = [n for n, lo, hi in zip(names, lower, upper, strict=True)
-                     if not (math.isfinite(lo) and math.isfinite(hi))]
-        if unbounded:
-            raise ModelInputError(f"joints without finite position limits: {unbounded}")
+        # q index of each velocity coordinate's joint (its cos for a continuous joint).
+        self._q_index = np.array([joint.idx_q for joint in joints])
+        continuous = np.array([joint.nq == 2 for joint in joints])
+        self._cos_index = self._q_index[continuous]
+        self._continuous = np.flatnonzero(continuous)
+        lower = np.array(model.lowerPositionLimit, dtype=float)[self._q_index]
+        upper = np.array(model.upperPositionLimit, dtype=float)[self._q_index]
+        lower[continuous], upper[continuous] = -np.inf, np.inf
         velocity = np.array(model.velocityLimit, dtype=float)
         velocity[velocity <= 0.0] = np.inf
         self._set_limits(names, lower.tolist(), upper.tolist(), velocity.tolist())
-        self._single_joint = self.nq == 1
+        self._single_joint = self.nv == 1
         self._frame_ids = {
             str(f.name): _frame_id(model, str(f.name)) for f in model.frames
         }
@@ -78,6 +87,73 @@ class PinocchioArm(RobotModel):
         live = self._views_follow_kinematics(translation, rotation)
         self._translation = translation if live else None
         self._rotation = rotation if live else None
+
+    @property
+    def nq(self) -> int:
+        """Return the number of joint coordinates (nv plus one per continuous joint)."""
+        return int(self._model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Return the number of velocity coordinates, one per joint."""
+        return int(self._model.nv)
+
+    def integrate(self, q: np.ndarray, qdot: np.ndarray, dt: float) -> np.ndarray:
+        """Return q (nq,) moved by qdot (nv,) rad/s over dt s on the model's configuration space."""
+        return np.asarray(pin.integrate(self._model, q, qdot * dt))
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """Return each joint's position (nv,): q's entry, atan2(sin, cos) in (-pi, pi] rad for
+        a continuous joint."""
+        if self._continuous.size == 0:
+            return q
+        positions = q[self._q_index]
+        cos = q[self._cos_index]
+        positions[self._continuous] = np.arctan2(q[self._cos_index + 1], cos)
+        return positions
+
+    def from_joint_positions(self, positions: Vector) -> np.ndarray:
+        """Return q (nq,) with these joint positions (nv,) rad or m; (cos, sin) if continuous."""
+        values = super().from_joint_positions(positions)
+        q = np.empty(self.nq)
+        q[self._q_index] = values
+        angles = values[self._continuous]
+        q[self._cos_index], q[self._cos_index + 1] = np.cos(angles), np.sin(angles)
+        return q
+
+    def check_configuration(self, q: np.ndarray) -> np.ndarray:
+        """Return q as a float array (nq,) or raise ModelInputError; (cos, sin) pairs of unit
+        norm (to 1e-6) for continuous joints."""
+        q = super().check_configuration(q)
+        norms = np.hypot(q[self._cos_index], q[self._cos_index + 1])
+        bad = np.flatnonzero(np.abs(norms - 1.0) > UNIT_NORM_TOLERANCE)
+        if bad.size:
+            joints = [
+                f"{self.joint_names[self._continuous[k]]} (q[{self._cos_index[k]}], "
+                f"q[{self._cos_index[k] + 1}]) has norm {norms[k]:.6g}"
+                for k in bad
+            ]
+            raise ModelInputError(
+                "configuration q: a continuous joint takes (cos, sin) of unit norm: "
+                + "; ".join(joints)
+            )
+        return q
+
+    def frame_kinematic_hessian(
+        self, q: np.ndarray, frame: str | None = None, jacobian: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Return dJ/dq (nv, 6, nv) of the frame's world-aligned Jacobian from Pinocchio's
+        kinematic Hessians: [i] = dJ/dq_i (`jacobian` is not needed)."""
+        name = self.check_frame(frame)
+        # Always recomputed: kinematics() at another q overwrites part of the data.
+        pin.computeJointJacobians(self._model, self._data, q)
+        pin.computeJointKinematicHessians(self._model, self._data)
+        pin.updateFramePlacements(self._model, self._data)
+        self._frames_q[:] = q  # the joint Jacobians and placements are those of q now
+        raw = pin.getFrameKinematicHessian(
+            self._model, self._data, self._frame_ids[name], _LOCAL_WORLD_ALIGNED
+        )
+        return _hessian_from_pinocchio(np.asarray(raw), self.nv)
 
     @property
     def model(self) -> pin.Model:
@@ -143,7 +219,10 @@ class PinocchioArm(RobotModel):
 
     def _views_follow_kinematics(self, translation: np.ndarray, rotation: np.ndarray) -> bool:
         """Return whether the cached placement views track computeFrameJacobian (bindings)."""
-        q = self.middle + 0.25 * (self.upper - self.lower)
+        bounded = np.isfinite(self.lower) & np.isfinite(self.upper)
+        inside = np.where(bounded, 0.625, 0.0) * np.where(bounded, self.upper - self.lower, 0.0)
+        probe = np.where(bounded, np.where(bounded, self.lower, 0.0) + inside, 0.3)
+        q = self.from_joint_positions(np.clip(probe, self.lower, self.upper))
         _compute_frame_jacobian(self._model, self._data, q, self.frame_id, _LOCAL_WORLD_ALIGNED)
         reference = self._model.createData()
         pin.framesForwardKinematics(self._model, reference, q)
@@ -306,13 +385,52 @@ def _check_one_dof_joints(model: pin.Model) -> None:
         f"{model.names[j]} ({model.joints[j].shortname()}, nq={model.joints[j].nq}, "
         f"nv={model.joints[j].nv})"
         for j in range(1, model.njoints)
-        if model.joints[j].nq != 1 or model.joints[j].nv != 1
+        if model.joints[j].nv != 1 or model.joints[j].nq not in (1, 2)
     ]
     if bad:
         raise ModelInputError(
-            "only 1-DoF revolute/prismatic joints are supported (nq == nv == 1 per joint; "
-            "continuous joints have nq=2); lock or remove: " + ", ".join(bad)
+            "only 1-DoF joints are supported (revolute, prismatic: nq = nv = 1; continuous: "
+            "nq = 2, nv = 1); lock or remove: " + ", ".join(bad)
         )
+
+
+def _hessian_from_pinocchio(raw: np.ndarray, nv: int) -> np.ndarray:
+    """Return Pinocchio's kinematic Hessian (6, nv, nv) as (nv, 6, nv), [i][:, j] = dJ_j/dq_i.
+
+    Pinocchio's tensor is column-major with [:, j, i] = dJ_j/dq_i; pin 4.1's bindings hand
+    its buffer over as a C-ordered array of that shape. Which reading applies is found once.
+    """
+    raw = np.ascontiguousarray(raw).reshape(6, nv, nv)
+    if _hessian_buffer_is_column_major():
+        return raw.reshape(nv, nv, 6).transpose(0, 2, 1)
+    return raw.transpose(2, 0, 1)
+
+
+@lru_cache(maxsize=1)
+def _hessian_buffer_is_column_major() -> bool:
+    """Return whether getJointKinematicHessian's array holds the column-major buffer as is.
+
+    Found on Pinocchio's sample manipulator (non-parallel axes), where only the right
+    reading has dw_j/dq_i = 0 for i >= j (a joint turns neither its own axis nor those
+    before it) while w_i x w_j != 0 for some i < j.
+    """
+    model = pin.buildSampleModelManipulator()
+    data = model.createData()
+    q = np.linspace(0.3, 1.1, model.nq)
+    pin.computeJointJacobians(model, data, q)
+    pin.computeJointKinematicHessians(model, data)
+    raw = np.ascontiguousarray(
+        pin.getJointKinematicHessian(model, data, model.njoints - 1, pin.ReferenceFrame.WORLD)
+    )
+    nv = model.nv
+    later = np.tril(np.ones((nv, nv), dtype=bool))  # [i, j]: i >= j
+    fits = []
+    for reading in (raw.reshape(nv, nv, 6), raw.transpose(2, 1, 0)):  # [i, j, :] = dJ_j/dq_i
+        angular = reading[..., 3:]
+        fits.append(bool(np.abs(angular[later]).max() < 1e-12 < np.abs(angular).max()))
+    if fits.count(True) != 1:
+        raise ModelInputError("cannot tell the layout of Pinocchio's kinematic Hessian")
+    return fits[0]
 
 
 def _frame_id(model: pin.Model, frame: str) -> int:

@@ -9,15 +9,23 @@ from clikqp.objectives.base import Objective
 
 
 class _NormalisedDistance(Objective):
-    """Shared part: u = (q - qbar) / (q_max - q_min), the normalised distance from the middle."""
+    """Shared part: u = (q - qbar) / (q_max - q_min), the normalised distance from the middle.
+
+    A joint without a finite limit on both sides is ignored (u_i = 0, zero gradient and
+    Hessian entries): it is stored with middle 0 and an infinite range. OM A's n still
+    counts every joint.
+    """
 
     def __init__(self, lower: np.ndarray, upper: np.ndarray) -> None:
         self.lower = np.array(lower, dtype=float)
         self.upper = np.array(upper, dtype=float)
-        self.middle = 0.5 * (self.lower + self.upper)
-        self.range = self.upper - self.lower
-        if np.any(~np.isfinite(self.range)) or np.any(self.range <= 0.0):
-            raise ModelInputError("joint-limit objectives need finite, non-empty joint ranges")
+        bounded = np.isfinite(self.lower) & np.isfinite(self.upper)
+        if (np.isnan(self.lower).any() or np.isnan(self.upper).any()
+                or np.any(self.upper[bounded] <= self.lower[bounded])):
+            raise ModelInputError("joint-limit objectives need non-empty joint ranges (no NaN)")
+        lower_b, upper_b = np.where(bounded, self.lower, 0.0), np.where(bounded, self.upper, 0.0)
+        self.middle = 0.5 * (lower_b + upper_b)
+        self.range = np.where(bounded, upper_b - lower_b, np.inf)
 
     def normalised(self, q: np.ndarray) -> np.ndarray:
         """Return u = (q - qbar) / (q_max - q_min), shape (n,)."""
