@@ -64,8 +64,9 @@ class Configuration:
 
     def update(self, q: np.ndarray) -> None:
         """Set q (rad, shape (nq,)) and recompute the cached kinematics."""
+        # With nq != nv the model checks more than the shape (unit (cos, sin) pairs).
         if not (isinstance(q, np.ndarray) and q.shape == self._q.shape and q.dtype.kind == "f"
-                and np.isfinite(q).all()):
+                and np.isfinite(q).all() and q.size == self.nv):
             q = self.model.check_configuration(q)  # raises ModelInputError naming the problem
         self._q[:] = q
         self._refresh()

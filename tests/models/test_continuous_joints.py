@@ -176,7 +176,9 @@ def test_weighted_qp_tracks_a_circle_while_a_continuous_joint_crosses_pi():
     assert run.q.shape == (4001, 9)
     assert run.position_error.max() < 1e-5  # m
     raw = np.array([arm.joint_positions(q) for q in run.q])
-    path = np.unwrap(raw, axis=0)
+    path = arm.joint_position_series(run.q)
+    np.testing.assert_allclose(path, np.unwrap(raw, axis=0), rtol=0, atol=1e-12)
+    np.testing.assert_allclose([arm.from_joint_positions(p) for p in path], run.q, atol=1e-12)
     assert path[0, 0] < np.pi < path[:, 0].max()  # joint 1 passes +pi ...
     assert np.abs(np.diff(raw[:, 0])).max() > 6.0  # ... so atan2 wraps to -pi,
     # but the joint never jumps: each step stays within its velocity bound.

@@ -22,7 +22,12 @@ from clikqp.objectives.manipulability import (
     manipulability_gradient,
     manipulability_series,
 )
+from clikqp.resolvers.base import ObjectiveTerm
+from clikqp.resolvers.hierarchical_qp import HierarchicalQP
+from clikqp.resolvers.projected_gradient import ProjectedGradient
+from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.rotations import log3
+from clikqp.tasks.position import PositionTask
 from tests.helpers import paper_planar_arm, paper_spatial_arm
 from tests.objectives.derivative_check import check_objective_derivatives, tangent_differences
 
@@ -245,3 +250,37 @@ def test_series_is_the_measure_at_each_sample_and_checks_its_shape():
     )
     with pytest.raises(ModelInputError, match="q_series"):
         manipulability_series(arm, qs[:, :3], "link4", ("x", "z"))
+
+
+@pytest.mark.parametrize(("name", "rows"), [("planar", ("x", "y")), ("dh", ("x", "z"))])
+def test_the_qp_resolvers_give_the_projected_gradient_step_without_active_bounds(name, rows):
+    # As a QP cost (weighted QP, order 1) and as a level (hierarchical QP [task], [objective])
+    # the term is the paper's null-space step -k0 grad Phi, as OM A is; the weighted QP up to
+    # its regularisation's leak lambda / sigma^2, hence lambda = 1e-9 and sigma_min > 0.1.
+    arm, rng = model(name), np.random.default_rng(9)
+    found = 0
+    while found < 5:
+        config = Configuration(arm, random_q(arm, rng))
+        if np.linalg.svd(config.jacobian[jacobian_rows(rows)], compute_uv=False).min() < 0.1:
+            continue
+        found += 1
+        task = PositionTask(axes=rows, gain=1.0)
+        task.set_target(config.position + rng.normal(0.0, 0.1, 3), rng.normal(0.0, 0.1, 3))
+        terms = [ObjectiveTerm(ManipulabilityObjective(rows=rows), 5.0),
+                 ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 10.0)]
+        expected = ProjectedGradient([task], terms).velocity(config, 0.0, 1e-3)
+        for resolver in (WeightedQP([task], terms, regularization=1e-9),
+                         HierarchicalQP([[task], terms])):
+            np.testing.assert_allclose(resolver.velocity(config, 0.0, 1e-3), expected, rtol=0,
+                                       atol=1e-6 * max(1.0, np.abs(expected).max()))
+
+
+def test_order_2_is_refused_at_the_first_step_with_a_typed_error():
+    arm = paper_planar_arm()
+    task = PositionTask(axes=("x", "y"))
+    config = Configuration(arm, np.ones(3))
+    task.set_target_from_configuration(config)
+    resolver = WeightedQP([task], [ObjectiveTerm(ManipulabilityObjective(rows=("x", "y")),
+                                                 2.0, order=2)])
+    with pytest.raises(ModelInputError, match=r"no Hessian.*order = 1"):
+        resolver.velocity(config, 0.0, 1e-3)

@@ -78,6 +78,11 @@ class RobotModel(ABC):
         """Return the configuration q (nq,) with these joint positions (nv,) rad or m."""
         return _finite_vector(positions, self.nv, "joint positions", allow_inf=False)
 
+    def joint_position_series(self, q_series: np.ndarray) -> np.ndarray:
+        """Return the joint positions (N, nv) along configurations (N, nq) of a run, each
+        continuous joint's angle unwrapped over the series (no 2 pi jumps)."""
+        return np.asarray(q_series, dtype=float)
+
     def frame_kinematic_hessian(
         self, q: np.ndarray, frame: str | None = None, jacobian: np.ndarray | None = None
     ) -> np.ndarray:

@@ -121,6 +121,16 @@ class PinocchioArm(RobotModel):
         q[self._cos_index], q[self._cos_index + 1] = np.cos(angles), np.sin(angles)
         return q
 
+    def joint_position_series(self, q_series: np.ndarray) -> np.ndarray:
+        """Return the joint positions (N, nv) along configurations (N, nq) of a run, each
+        continuous joint's angle unwrapped over the series (no 2 pi jumps)."""
+        q_series = np.asarray(q_series, dtype=float)
+        positions = q_series[:, self._q_index]
+        if self._continuous.size:
+            angles = np.arctan2(q_series[:, self._cos_index + 1], q_series[:, self._cos_index])
+            positions[:, self._continuous] = np.unwrap(angles, axis=0)
+        return positions
+
     def check_configuration(self, q: np.ndarray) -> np.ndarray:
         """Return q as a float array (nq,) or raise ModelInputError; (cos, sin) pairs of unit
         norm (to 1e-6) for continuous joints."""
