@@ -103,13 +103,12 @@ class PinocchioArm(RobotModel):
         return np.asarray(pin.integrate(self._model, q, qdot * dt))
 
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
-        """Return each joint's position (nv,): q's entry, atan2(sin, cos) in (-pi, pi] rad for
-        a continuous joint."""
+        """Return each joint's position (nv,): q's entry, atan2(sin, cos) in [-pi, pi] rad for
+        a continuous joint (q itself when there is none)."""
         if self._continuous.size == 0:
             return q
         positions = q[self._q_index]
-        cos = q[self._cos_index]
-        positions[self._continuous] = np.arctan2(q[self._cos_index + 1], cos)
+        positions[self._continuous] = np.arctan2(q[self._cos_index + 1], q[self._cos_index])
         return positions
 
     def from_joint_positions(self, positions: Vector) -> np.ndarray:
@@ -230,8 +229,8 @@ class PinocchioArm(RobotModel):
     def _views_follow_kinematics(self, translation: np.ndarray, rotation: np.ndarray) -> bool:
         """Return whether the cached placement views track computeFrameJacobian (bindings)."""
         bounded = np.isfinite(self.lower) & np.isfinite(self.upper)
-        inside = np.where(bounded, 0.625, 0.0) * np.where(bounded, self.upper - self.lower, 0.0)
-        probe = np.where(bounded, np.where(bounded, self.lower, 0.0) + inside, 0.3)
+        probe = np.full(self.nv, 0.3)  # any generic configuration inside the limits
+        probe[bounded] = self.lower[bounded] + 0.625 * (self.upper - self.lower)[bounded]
         q = self.from_joint_positions(np.clip(probe, self.lower, self.upper))
         _compute_frame_jacobian(self._model, self._data, q, self.frame_id, _LOCAL_WORLD_ALIGNED)
         reference = self._model.createData()
