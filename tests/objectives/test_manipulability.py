@@ -21,13 +21,17 @@ from clikqp.objectives.manipulability import (
     manipulability,
     manipulability_gradient,
     manipulability_series,
+    task_rows,
 )
 from clikqp.resolvers.base import ObjectiveTerm
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.rotations import log3
+from clikqp.tasks.orientation import OrientationTask
+from clikqp.tasks.pose import PoseTask
 from clikqp.tasks.position import PositionTask
+from clikqp.tasks.posture import PostureTask
 from tests.helpers import paper_planar_arm, paper_spatial_arm
 from tests.objectives.derivative_check import check_objective_derivatives, tangent_differences
 
@@ -284,3 +288,11 @@ def test_order_2_is_refused_at_the_first_step_with_a_typed_error():
                                                  2.0, order=2)])
     with pytest.raises(ModelInputError, match=r"no Hessian.*order = 1"):
         resolver.velocity(config, 0.0, 1e-3)
+
+
+def test_task_rows_are_the_rows_each_tracking_task_controls():
+    assert task_rows(PositionTask(axes=("x", "z"))) == ("x", "z")
+    assert task_rows(OrientationTask()) == ("rx", "ry", "rz")
+    assert task_rows(PoseTask()) == ("x", "y", "z", "rx", "ry", "rz")
+    with pytest.raises(ModelInputError, match="PostureTask"):
+        task_rows(PostureTask(np.zeros(3)))

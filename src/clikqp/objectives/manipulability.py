@@ -36,6 +36,10 @@ from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError, NonFiniteError
 from clikqp.models.base import RobotModel
 from clikqp.objectives.base import Objective
+from clikqp.tasks.base import Task
+from clikqp.tasks.orientation import OrientationTask
+from clikqp.tasks.pose import PoseTask
+from clikqp.tasks.position import PositionTask
 
 #: Row of the (6, nv) frame Jacobian for each name: linear x, y, z then angular rx, ry, rz.
 ROW_INDEX = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
@@ -60,6 +64,17 @@ def jacobian_rows(rows: Rows) -> np.ndarray:
     if not indices or len(set(indices)) != len(indices):
         raise ModelInputError(f"rows must be a non-empty list without repeats, got {rows!r}")
     return np.array(indices)
+
+
+def task_rows(task: Task) -> tuple[str, ...]:
+    """Return the Jacobian rows a tracking task controls: its axes, rx ry rz, or all six."""
+    if isinstance(task, PositionTask):
+        return task.axes
+    if isinstance(task, OrientationTask):
+        return ("rx", "ry", "rz")
+    if isinstance(task, PoseTask):
+        return tuple(ROW_INDEX)
+    raise ModelInputError(f"task {type(task).__name__} has no frame rows for manipulability")
 
 
 def manipulability(jacobian: np.ndarray) -> float:
