@@ -38,6 +38,9 @@ class Configuration:
     :meth:`integrate`. It is a view of the configuration's own copy, so a caller's array is
     never written and a `q` read earlier follows the configuration; take `q.copy()` to keep
     a snapshot. `position`, `rotation` and `jacobian` are the end frame's.
+    `joint_positions` (nv,), read-only too, is each velocity coordinate's joint position, the
+    vector that joint limits and joint-space objectives compare: `q` itself unless the
+    model has continuous joints (then their angles atan2(sin, cos)).
     """
 
     def __init__(self, model: RobotModel, q: np.ndarray) -> None:
@@ -45,6 +48,9 @@ class Configuration:
         self._q = np.empty(model.nq)
         self.q = self._q.view()
         self.q.flags.writeable = False
+        self._positions = self._q if model.nq == model.nv else np.empty(model.nv)
+        self.joint_positions = self._positions.view()
+        self.joint_positions.flags.writeable = False
         self.position = np.empty(3)
         self.rotation = np.empty((3, 3))
         self.jacobian = np.empty((6, model.nv))
@@ -90,6 +96,8 @@ class Configuration:
 
     def _refresh(self) -> None:
         self._version += 1
+        if self._positions is not self._q:
+            self._positions[:] = self.model.joint_positions(self._q)
         self.model.kinematics(self._q, self.position, self.rotation, self.jacobian)
 
     def _frame(self, frame: str | None) -> _Frame | None:

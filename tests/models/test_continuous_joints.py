@@ -217,3 +217,16 @@ def test_a_planar_arm_without_limits_on_a_joint_runs_with_infinite_position_boun
         run = simulate(arm, resolver, q0, Tracking(task, curve), 2.0, 1e-3)
         assert np.isfinite(run.q).all() and run.position_error.max() < 1e-4, solver
         assert np.all(run.q[:, 1:] >= lower[1:]) and np.all(run.q[:, 1:] <= upper[1:])
+
+
+def test_the_configuration_keeps_read_only_joint_positions_per_velocity_coordinate():
+    arm = kinova()
+    config = Configuration(arm, arm.from_joint_positions([3.1, 2.9, 1.3, -2.0, 1.4, 0.5]))
+    config.integrate(np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]), 0.1)  # joint 1 past pi
+    np.testing.assert_allclose(config.joint_positions, arm.joint_positions(config.q))
+    assert config.joint_positions[0] == pytest.approx(3.2 - 2 * np.pi, abs=1e-12)
+    with pytest.raises(ValueError, match="read-only"):
+        config.joint_positions[0] = 0.0
+    planar = PlanarArm([1.0, 1.0], [-1.0, -1.0], [1.0, 1.0])
+    two = Configuration(planar, np.array([0.1, 0.2]))
+    assert np.shares_memory(two.joint_positions, two.q)  # no copy when nq == nv

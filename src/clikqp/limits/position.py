@@ -16,8 +16,8 @@ class PositionLimit(Limit):
     gain in (0, 1] is the fraction of the remaining distance a step may cover (1 lets the
     joint reach the limit in one step); margin (rad) keeps the joint that far inside. An
     infinite limit (a continuous or unbounded joint) gives an infinite bound: none that side.
-    Limits and bounds are per velocity coordinate (nv,): with continuous joints (nq != nv)
-    the bounds are taken from the model's joint positions.
+    Limits and bounds are per velocity coordinate (nv,), against the configuration's
+    joint positions (q itself unless the model has continuous joints).
     """
 
     name = "position"
@@ -42,5 +42,4 @@ class PositionLimit(Limit):
 
     def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
         """Set bounds (2, n) to gain ([q_min; q_max] - q) / dt, rad/s."""
-        q = config.q if config.nq == config.nv else config.model.joint_positions(config.q)
-        kernels.position_bounds(bounds, self._limits, q, self.gain / dt)
+        kernels.position_bounds(bounds, self._limits, config.joint_positions, self.gain / dt)
