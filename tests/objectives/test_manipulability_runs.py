@@ -6,10 +6,12 @@ noted; w on the task rows, case A x-y in m^2, case B x-z in m^2):
 | case | method | min w | max error (mm) |
 |---|---|---|---|
 | A | free | 0.10855 | 0.016 |
+| A | manipulability (10) alone | 0.12576 | 0.042 |
 | A | OM A | 0.11727 | 0.049 |
 | A | OM A + manipulability (2) | 0.11889 | 0.050 |
 | A | WQP OM A + manipulability (2) + bounds | 0.11889 | 0.052 |
 | B | free | 0.05012 | 0.021 |
+| B | manipulability (2) alone | 0.08367, q2 31.1 deg beyond its limit | 0.021 |
 | B | OM A | 0.00882 | 0.021 |
 | B | OM A + manipulability (2) | 0.07583 | 0.021 |
 | B | OM B p=2 | 0.00000 (t = 4.000 s) | 4.423 (t = 4.035 s) |
@@ -17,6 +19,7 @@ noted; w on the task rows, case A x-y in m^2, case B x-z in m^2):
 
 The 0.12 mm of OM B p = 2 at t = 0.015 s is its own start transient (0.122 mm without
 manipulability too): the p = 2 gradient does not shrink near the middle of the ranges.
+Manipulability alone is no joint-limit method: in case B it takes q2 past its limit.
 """
 
 from __future__ import annotations
@@ -46,7 +49,8 @@ K0 = 250.0
 @cache
 def run_case(case: str, method: str) -> tuple[RunResult, np.ndarray]:
     """Return the run and its manipulability series (N+1,) for a method named
-    "free", "om_a", "om_b2", each optionally "+manip<k0>", and "wqp:" for the weighted QP."""
+    "free", "om_a", "om_b2" or "manip<k0>", joined by "+", prefixed "wqp:" for the weighted
+    QP."""
     file, rows = CASES[case]
     scenario = load_scenario(TASKS / file)
     model = scenario.model
@@ -91,6 +95,16 @@ def test_manipulability_series_is_the_product_of_singular_values_of_the_task_jac
         selected = ["xyz".index(axis) for axis in rows]
         singular_values = np.linalg.svd(linear[selected], compute_uv=False)
         assert w[k] == pytest.approx(np.prod(singular_values), rel=1e-7)
+
+
+def test_manipulability_alone_raises_the_smallest_w_and_leaves_the_joint_limits_to_others():
+    assert min_w("A", "manip10") == pytest.approx(0.12576, abs=1e-5)
+    assert min_w("A", "manip10") > min_w("A", "free") and within_limits("A", "manip10")
+    assert min_w("B", "manip2") == pytest.approx(0.08367, abs=1e-5)
+    assert min_w("B", "manip2") > min_w("B", "free") and not within_limits("B", "manip2")
+    run = run_case("B", "manip2")[0]
+    beyond = max(run.lower[1] - run.q[:, 1].min(), run.q[:, 1].max() - run.upper[1])
+    assert np.rad2deg(beyond) == pytest.approx(31.1, abs=0.1)
 
 
 def test_case_a_manipulability_keeps_w_above_free_motion_and_the_joint_limits():
