@@ -1,6 +1,6 @@
 """Continuous (unbounded revolute) joints, nq != nv, and joints without limits.
 
-The Kinova arm of example-robot-data (a Jaco 2, j2s6s200: example-robot-data 4.x ships no
+The Kinova arm of example-robot-data (a Jaco 2, j2s6s200: example-robot-data 6.0 ships no
 Gen3) has three URDF "continuous" joints, which Pinocchio stores as (cos, sin): nq = 9,
 nv = 6. Its kinematics are compared with the same URDF whose continuous joints are made
 revolute (nq = nv = 6), an independent model of the same arm.
