@@ -5,7 +5,7 @@ its name and parameters from the block, `methods.py` builds it through the block
 
 Builders take:
   tasks       (frame, params) -> Task
-  objectives  (model, params) -> Objective
+  objectives  (model, params, primary) -> Objective, `primary` the first task (or None)
   limits      (model, params) -> Limit
   resolvers   (stack, params) -> Resolver, `stack` a `methods.Stack`
 where `params` maps each declared parameter's name to its value (radians for angles).
@@ -18,6 +18,7 @@ from typing import Any
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
+from clikqp.objectives.manipulability import ManipulabilityObjective, task_rows
 from clikqp.registry import Parameter, Registry
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.projected_gradient import ProjectedGradient
@@ -78,14 +79,27 @@ TASKS.register(
 # ----------------------------------------------------------------------------- objectives
 OBJECTIVES.register(
     "om_a",
-    lambda model, p: LiegeoisObjective(model.lower, model.upper),
+    lambda model, p, primary: LiegeoisObjective(model.lower, model.upper),
     summary="Liegeois: mean squared normalised distance from the joint-range middles",
 )
 OBJECTIVES.register(
     "om_b",
-    lambda model, p: PNormObjective(model.lower, model.upper, p["p"]),
+    lambda model, p, primary: PNormObjective(model.lower, model.upper, p["p"]),
     (Parameter("p", 6.0, minimum=2.0, summary="the norm's order, >= 2"),),
     summary="Klein: p-norm of the normalised distances",
+)
+OBJECTIVES.register(
+    "manipulability",
+    lambda model, p, primary: ManipulabilityObjective(
+        p["frame"] if p["frame"] is not None else getattr(primary, "frame", None),
+        task_rows(primary) if primary is not None else ("x", "y", "z"),
+        p["singular_damping"],
+    ),
+    (Parameter("frame", None, kind="string",
+               summary="the frame whose Jacobian rows count (default: the first task's)"),
+     Parameter("singular_damping", 0.0, minimum=0.0,
+               summary="w = sqrt(det(J J^T + d^2 I)): finite at singularities")),
+    summary="Yoshikawa's measure of the first task's rows, maximised as -log w (order 1)",
 )
 
 # --------------------------------------------------------------------------------- limits

@@ -38,6 +38,9 @@ class Configuration:
     :meth:`integrate`. It is a view of the configuration's own copy, so a caller's array is
     never written and a `q` read earlier follows the configuration; take `q.copy()` to keep
     a snapshot. `position`, `rotation` and `jacobian` are the end frame's.
+    `joint_positions` (nv,), read-only too, is each velocity coordinate's joint position, the
+    vector that joint limits and joint-space objectives compare: `q` itself unless the
+    model has continuous joints (then their angles atan2(sin, cos)).
     """
 
     def __init__(self, model: RobotModel, q: np.ndarray) -> None:
@@ -47,6 +50,9 @@ class Configuration:
         self._q = np.empty(model.nq)
         self.q = self._q.view()
         self.q.flags.writeable = False
+        self._positions = self._q if model.nq == model.nv else np.empty(model.nv)
+        self.joint_positions = self._positions.view()
+        self.joint_positions.flags.writeable = False
         self.position = np.empty(3)
         self.rotation = np.empty((3, 3))
         self.jacobian = np.empty((6, model.nv))
@@ -64,12 +70,21 @@ class Configuration:
         self._refresh()
 
     def integrate(self, qdot: np.ndarray, dt: float) -> None:
-        """Advance q by qdot (nv,) rad/s over dt s (explicit Euler) and update the kinematics."""
+        """Advance q by qdot (nv,) rad/s over dt s (explicit Euler) and update the kinematics.
+
+        With nq != nv (continuous joints) the step is the model's `integrate` (Pinocchio's).
+        """
         if qdot.__class__ is not np.ndarray or qdot.shape != self._qdot_shape:
             raise ModelInputError(
                 f"joint velocity qdot must be an array of shape {self._qdot_shape}, got "
                 f"{type(qdot).__name__} of shape {np.shape(qdot)}"
             )
+        if self._positions is not self._q:  # nq != nv: continuous joints
+            if not np.isfinite(qdot).all():
+                raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
+            self._q[:] = self.model.integrate(self._q, qdot, dt)
+            self._refresh()
+            return
         if not kernels.euler_step(self._q, qdot, dt):  # q += qdot dt unless not finite
             raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
         self._version += 1
@@ -77,6 +92,8 @@ class Configuration:
 
     def _refresh(self) -> None:
         self._version += 1
+        if self._positions is not self._q:
+            self._positions[:] = self.model.joint_positions(self._q)
         self._kinematics(self._q, self.position, self.rotation, self.jacobian)
 
     def is_end_frame(self, frame: str | None) -> bool:

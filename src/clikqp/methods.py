@@ -30,11 +30,16 @@ def method_solvers(scenario: Scenario, spec: MethodSpec) -> tuple[str, ...]:
     return (spec.solver,) if spec.solver else scenario.solvers
 
 
-def objective_terms(scenario: Scenario, spec: MethodSpec) -> list[ObjectiveTerm]:
-    """Return the method's objective terms, each built through its catalog entry."""
+def objective_terms(
+    scenario: Scenario, spec: MethodSpec, primary: Task | None = None
+) -> list[ObjectiveTerm]:
+    """Return the method's objective terms, each built through its catalog entry.
+
+    `primary` (the first task) gives frame criteria such as manipulability their defaults.
+    """
     return [
         ObjectiveTerm(
-            OBJECTIVES.entry(objective.kind).build(scenario.model, objective.params),
+            OBJECTIVES.entry(objective.kind).build(scenario.model, objective.params, primary),
             objective.k0, objective.order,
         )
         for objective in spec.objectives
@@ -116,7 +121,7 @@ def build_resolver(
 def _build_core(
     scenario: Scenario, spec: MethodSpec, solver: str, tasks: Sequence[Task], fast: bool
 ) -> Resolver:
-    objectives = objective_terms(scenario, spec)
+    objectives = objective_terms(scenario, spec, tasks[0] if tasks else None)
     stack = Stack(
         tasks=tasks, task_names=scenario.task_names, objectives=objectives,
         posture=posture_terms(scenario, spec, objectives), limits=hard_limits(scenario, spec),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from clikqp.errors import ModelInputError
+from clikqp.objectives.manipulability import manipulability_series
 from clikqp.simulation import STEP_TOLERANCE, RunResult
 
 METRIC_KEYS = (
@@ -21,6 +22,7 @@ METRIC_KEYS = (
     "chatter_count",
     "step_time_median_us",
     "step_time_p95_us",
+    "min_manipulability",
 )
 
 # A reversal counts as chatter when the joint speed on both sides of it exceeds this (deg/s)
@@ -30,15 +32,22 @@ CHATTER_SPEED_DEG_S = 1.0
 
 
 def compute_metrics(run: RunResult) -> dict:
-    """Return the metrics dict (keys METRIC_KEYS) of one run; angles in degrees, per joint."""
-    q = run.q
+    """Return the metrics dict (keys METRIC_KEYS) of one run; angles in degrees, per joint.
+
+    Joint metrics use the run's joint positions (continuous joints unwrapped); margins count
+    the joints with a finite range only (None when none has one); min_manipulability is the
+    smallest Yoshikawa measure of the primary task's frame rows (None without them).
+    """
+    q = run.joint_positions
     error = run.position_error
     orientation = run.orientation_error
     q_min, q_max = q.min(axis=0), q.max(axis=0)
     below = np.maximum(run.lower - q_min, 0.0)
     above = np.maximum(q_max - run.upper, 0.0)
     joint_range = run.upper - run.lower
-    margin = np.minimum(q - run.lower, run.upper - q).min(axis=0) / joint_range
+    bounded = np.isfinite(joint_range)  # a margin relative to an infinite range means nothing
+    distance = np.minimum(q - run.lower, run.upper - q).min(axis=0)
+    margin = distance[bounded] / joint_range[bounded]
     steps = np.diff(q, axis=0)
     return {
         "max_error_m": _nan_to_none(np.max(error)),
@@ -47,14 +56,22 @@ def compute_metrics(run: RunResult) -> dict:
         "q_min_deg": np.rad2deg(q_min).tolist(),
         "q_max_deg": np.rad2deg(q_max).tolist(),
         "violation_deg": np.rad2deg(np.maximum(below, above)).tolist(),
-        "min_margin": float(margin.min()),
+        "min_margin": float(margin.min()) if margin.size else None,
         "drift_deg": drift_per_period(run),
         "path_length_deg": float(np.rad2deg(np.abs(steps).sum())),
         "max_step_deg": float(np.rad2deg(np.abs(steps).max())) if steps.size else 0.0,
         "chatter_count": chatter_count(steps, run.dt),
         "step_time_median_us": float(np.median(run.step_time) * 1e6),
         "step_time_p95_us": float(np.percentile(run.step_time, 95) * 1e6),
+        "min_manipulability": min_manipulability(run),
     }
+
+
+def min_manipulability(run: RunResult) -> float | None:
+    """Return the smallest w = sqrt(det(J J^T)) of the primary task's frame rows over the run."""
+    if run.model is None or not run.task_rows:
+        return None
+    return float(manipulability_series(run.model, run.q, run.frame, run.task_rows).min())
 
 
 def drift_per_period(run: RunResult) -> list[float]:
@@ -84,9 +101,9 @@ def period_samples(run: RunResult) -> np.ndarray:
     ratio = period / dt
     per = round(ratio)
     if per >= 1 and abs(ratio - per) <= STEP_TOLERANCE:
-        return run.q[: periods * per + 1 : per]
+        return run.joint_positions[: periods * per + 1 : per]
     times = np.minimum(np.arange(periods + 1) * period, duration)
-    return np.column_stack([np.interp(times, run.t, joint) for joint in run.q.T])
+    return np.column_stack([np.interp(times, run.t, joint) for joint in run.joint_positions.T])
 
 
 def chatter_count(steps: np.ndarray, dt: float) -> int:

@@ -39,17 +39,17 @@ def _draw_limits(ax: plt.Axes, run: RunResult, joint: int) -> None:
     lo, hi = np.rad2deg(run.lower[joint]), np.rad2deg(run.upper[joint])
     ax.axhline(lo, **LIMIT_STYLE)
     ax.axhline(hi, **LIMIT_STYLE)
-    q = np.rad2deg(run.q[:, joint])
+    q = np.rad2deg(run.joint_positions[:, joint])
     ax.fill_between(run.t, q, lo, where=q < lo, color="#e74c3c", alpha=0.3, linewidth=0)
     ax.fill_between(run.t, q, hi, where=q > hi, color="#e74c3c", alpha=0.3, linewidth=0)
 
 
 def plot_method_joints(run: RunResult, method: str, path: Path) -> Path:
     """Write one method's joints over time with their limits (the paper's Fig. 2 / 4)."""
-    n = run.q.shape[1]
+    n = run.joint_positions.shape[1]
     fig, axes = _joint_axes(n, f"{method}: joint variables (dashed: limits, red: beyond them)")
     for j, ax in enumerate(axes):
-        ax.plot(run.t, np.rad2deg(run.q[:, j]), color="#2c3e50", linewidth=1.4)
+        ax.plot(run.t, np.rad2deg(run.joint_positions[:, j]), color="#2c3e50", linewidth=1.4)
         _draw_limits(ax, run, j)
         _mark_periods(ax, run)
         ax.set_ylabel(f"{run.joint_names[j]} (deg)")
@@ -65,7 +65,7 @@ def plot_joint_comparison(runs: dict[str, RunResult], path: Path) -> Path:
     fig, axes = _joint_axes(n, "Each joint across methods (dashed: limits)")
     for j, ax in enumerate(axes):
         for name, run in runs.items():
-            ax.plot(run.t, np.rad2deg(run.q[:, j]), linewidth=1.2, label=name)
+            ax.plot(run.t, np.rad2deg(run.joint_positions[:, j]), linewidth=1.2, label=name)
         ax.axhline(np.rad2deg(first.lower[j]), **LIMIT_STYLE)
         ax.axhline(np.rad2deg(first.upper[j]), **LIMIT_STYLE)
         _mark_periods(ax, first)

@@ -547,8 +547,9 @@ def _read_parameters(reader: _Reader, entries: Sequence[Entry]) -> dict[str, Any
 
 
 def _read_objectives(m: _Reader, scale: float) -> tuple[ObjectiveSpec, ...]:
-    """Return the method's objectives: `objectives = [{type, k0, order, ...}]` or the single
-    `objective` with the method's `k0`, `order` and the objective's parameters."""
+    """Return the method's objectives: `objectives = [{type, k0, order, ...}]` (k0 and order
+    default to the method's) or the single `objective` with the method's `k0`, `order` and
+    the objective's parameters."""
     order = m.get("order", int, 1, "1 or 2")
     if order not in (1, 2):
         raise m.fail("order", "expected 1 (gradient) or 2 (gradient and Hessian)", order)
@@ -564,7 +565,7 @@ def _read_objectives(m: _Reader, scale: float) -> tuple[ObjectiveSpec, ...]:
                 raise m.fail(f"objectives[{i}]", "expected a table {type, k0, ...}", row)
             table = _Reader(m.path, row, f"{m.field('objectives')}[{i}].", scale)
             kind = table.choice("type", OBJECTIVES.names())
-            gain = table.number("k0", positive=True)
+            gain = table.number("k0", k0 if k0 > 0.0 else ..., positive=True)
             row_order = table.get("order", int, order, "1 or 2")
             if row_order not in (1, 2):
                 raise table.fail("order", "expected 1 or 2", row_order)

@@ -51,21 +51,34 @@ class RunResult:
     position_error: np.ndarray  # (N+1,) m, on the primary task's axes (NaN if it has none)
     orientation_error: np.ndarray  # (N+1,) rad (NaN if the task has no orientation)
     step_time: np.ndarray  # (N,) s, wall time of each full step
-    lower: np.ndarray  # (n,) rad
-    upper: np.ndarray  # (n,) rad
+    lower: np.ndarray  # (nv,) rad
+    upper: np.ndarray  # (nv,) rad
     joint_names: tuple[str, ...]
     dt: float
     period: float | None
     events: list[dict] = field(default_factory=list)
+    # (N+1, nv) continuous joints' angles unwrapped; None when q itself is the joint positions.
+    unwrapped: np.ndarray | None = None
+    # The model and the primary task's frame and Jacobian rows, for criteria of the run
+    # evaluated afterwards (min_manipulability); None/() when unknown.
+    model: RobotModel | None = None
+    frame: str | None = None
+    task_rows: tuple[str, ...] = ()
+
+    @property
+    def joint_positions(self) -> np.ndarray:
+        """Return the joint positions (N+1, nv): q, or its continuous joints' angles unwrapped."""
+        return self.q if self.unwrapped is None else self.unwrapped
 
 
 def check_start(model: RobotModel, q0: np.ndarray, where: str = "") -> None:
     """Raise StartOutsideLimitsError if q0 (n,) rad lies outside the model's joint limits."""
-    outside = (q0 < model.lower) | (q0 > model.upper)
+    positions = model.joint_positions(q0)
+    outside = (positions < model.lower) | (positions > model.upper)
     if outside.any():
         idx = [int(i) for i in outside.nonzero()[0]]
         raise StartOutsideLimitsError(
-            [model.joint_names[i] for i in idx], q0[idx].tolist(),
+            [model.joint_names[i] for i in idx], positions[idx].tolist(),
             model.lower[idx].tolist(), model.upper[idx].tolist(), where=where,
         )
 
@@ -178,6 +191,10 @@ def simulate(
         dt=dt,
         period=trajectory.period,
         events=[{"step": round(e["time"] / dt), **e} for e in resolver.events],
+        unwrapped=None if model.nq == model.nv else model.joint_position_series(q),
+        model=model,
+        frame=frame,
+        task_rows=primary.task.frame_rows,
     )
 
 

@@ -291,5 +291,5 @@ register(
     file_case("the whole file is empty", text="", field="robot"),
     file_case("a method table that is empty ([[methods]] with no key)",
               prepend="", text=PLANAR_TEXT.replace("duration = 4.0", "duration = 0.05")
-              + "\n[[methods]]\n", field="methods[12]"),
+              + "\n[[methods]]\n", field=f"methods[{PLANAR_TEXT.count('[[methods]]')}]"),
 )

@@ -25,7 +25,10 @@ class PositionLimit(Limit):
     """gain (q_min + margin - q) / dt <= qdot <= gain (q_max - margin - q) / dt.
 
     gain in (0, 1] is the fraction of the remaining distance a step may cover (1 lets the
-    joint reach the limit in one step); margin (rad) keeps the joint that far inside.
+    joint reach the limit in one step); margin (rad) keeps the joint that far inside. An
+    infinite limit (a continuous or unbounded joint) gives an infinite bound: none that side.
+    Limits and bounds are per velocity coordinate (nv,), against the configuration's
+    joint positions (q itself unless the model has continuous joints).
     """
 
     name = "position"
@@ -60,4 +63,4 @@ class PositionLimit(Limit):
 
     def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
         """Set bounds (2, n) to gain ([q_min; q_max] - q) / dt, rad/s."""
-        kernels.position_bounds(bounds, self._limits, config.q, self.gain / dt)
+        kernels.position_bounds(bounds, self._limits, config.joint_positions, self.gain / dt)

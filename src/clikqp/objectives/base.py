@@ -19,6 +19,8 @@ class Objective:
     name: str = "objective"
     # True when the Hessian does not depend on q, so resolvers may compute it once.
     constant_hessian: bool = False
+    # False when the objective gives no Hessian (it can then only be used with order 1).
+    has_hessian: bool = True
 
     def diagonal_affine_gradient(self) -> tuple[np.ndarray, np.ndarray] | None:
         """Return (d, c) with grad Phi(q) = d * (q - c) for every q, or None if not of that form."""
@@ -26,15 +28,15 @@ class Objective:
 
     def compute_value(self, config: Configuration) -> float:
         """Return Phi at the configuration."""
-        return self.value(config.q)
+        return self.value(config.joint_positions)
 
     def compute_gradient(self, config: Configuration) -> np.ndarray:
         """Return grad Phi at the configuration, shape (nv,), per rad."""
-        return self.gradient(config.q)
+        return self.gradient(config.joint_positions)
 
     def compute_hessian(self, config: Configuration) -> np.ndarray:
         """Return the Hessian of Phi at the configuration, shape (nv, nv), per rad^2."""
-        return self.hessian(config.q)
+        return self.hessian(config.joint_positions)
 
     def value(self, q: np.ndarray) -> float:
         """Return Phi(q) for a criterion of the joints alone."""

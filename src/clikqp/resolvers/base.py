@@ -37,6 +37,10 @@ class ObjectiveTerm:
             raise ModelInputError(f"objective gain k0 must be finite and >= 0, got {self.gain}")
         if self.order not in (1, 2):
             raise ModelInputError(f"objective model order must be 1 or 2, got {self.order}")
+        if self.order == 2 and not self.objective.has_hessian:
+            raise ModelInputError(
+                f"objective {self.objective.name!r} has no Hessian: use order = 1"
+            )
 
     def descent_velocity(self, config: Configuration) -> np.ndarray:
         """Return qdot_0 = -k0 grad Phi at the configuration, shape (nv,), rad/s."""
@@ -108,7 +112,7 @@ class ObjectiveCost:
         slope' q - offset' with slope' = -slope / diag and offset' = -offset / diag, computed
         once per dt: one kernel call per step.
         """
-        q = config.q
+        q = config.joint_positions
         if self.diagonal_hessian:
             if self._versions and self._objective_versions() != self._versions:
                 self._update_affine_form()
@@ -153,7 +157,7 @@ class ObjectiveCost:
         if self._affine:
             if self._versions and self._objective_versions() != self._versions:
                 self._update_affine_form()
-            kernels.affine(linear, self._slope, config.q, self._offset)
+            kernels.affine(linear, self._slope, config.joint_positions, self._offset)
             return
         linear.fill(0.0)
         for term in self.terms:

@@ -80,7 +80,7 @@ class FallbackResolver(Resolver):
             raise primary_error
         event["kind"] = "hold"
         self.events.append(event)
-        return np.zeros(config.nq)
+        return np.zeros(config.nv)
 
     def _attempt(
         self, resolver: Resolver, config: Configuration, t: float, dt: float

@@ -30,6 +30,9 @@ class Task(ABC):
 
     dim: int
     frame: str | None = None
+    # The rows of the frame's Jacobian the task controls ("x", "y", "z", "rx", "ry", "rz"),
+    # empty for a task on the joints: what frame criteria (manipulability) look at.
+    frame_rows: tuple[str, ...] = ()
 
     def __init__(
         self,

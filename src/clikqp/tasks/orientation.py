@@ -64,6 +64,7 @@ class OrientationTask(Task):
     """Bring a frame's orientation to a target rotation, 3 task rows (rad)."""
 
     dim = 3
+    frame_rows = ("rx", "ry", "rz")
 
     def __init__(
         self,

@@ -28,6 +28,7 @@ class PoseTask(Task):
     """
 
     dim = 6
+    frame_rows = ("x", "y", "z", "rx", "ry", "rz")
 
     def __init__(
         self,

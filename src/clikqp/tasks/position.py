@@ -47,6 +47,7 @@ class PositionTask(Task):
         self.frame = frame
         self.rows = axis_indices(axes)
         self.axes = tuple(axes)
+        self.frame_rows = self.axes
         self.dim = len(self.rows)
         super().__init__(gain, weight, cost)
         self.target = np.full(3, np.nan)
