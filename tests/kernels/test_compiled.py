@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 
 from clikqp import kernels
 from clikqp.kernels import _compiled, reference  # an unbuilt extension fails here, loudly
+from clikqp.kernels.active_set import polish_rounds
 from clikqp.methods import run_method
-from clikqp.qp.kkt import polish_rounds
 from clikqp.rotations import exp3, log3
 from clikqp.scenario import load_scenario
 from tests.qp.test_reference_solver import random_qp, reference_solve
@@ -23,7 +23,7 @@ from tests.qp.test_reference_solver import random_qp, reference_solve
 TASKS = Path(__file__).resolve().parents[2] / "tasks"
 KERNEL_NAMES = [
     "log3", "pose_velocity", "axis_velocity", "normal_equations", "affine", "position_bounds",
-    "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_box",
+    "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_box", "qp_check",
 ]
 
 
@@ -377,3 +377,79 @@ print("ok")
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "ok"
+
+
+# --- argument safety: both implementations refuse the same calls with the same types --------
+
+IMPLEMENTATIONS = pytest.mark.parametrize("kernel", [_compiled, reference],
+                                          ids=["compiled", "reference"])
+AXIS_ARGS = (np.zeros(3), np.zeros(3), np.zeros(3))
+
+
+@IMPLEMENTATIONS
+@pytest.mark.parametrize("step", [2**62, -(2**62), 2**31, sys.maxsize, -sys.maxsize - 1])
+def test_axis_velocity_refuses_huge_steps_without_overflowing(kernel, step):
+    with pytest.raises(ValueError, match="do not index a 3-vector"):
+        kernel.axis_velocity(np.empty(2), *AXIS_ARGS, np.ones(2), 0, step)
+
+
+@IMPLEMENTATIONS
+@pytest.mark.parametrize("value", [sys.maxsize + 1, 2**64, -(2**70)])
+def test_integers_beyond_ssize_t_raise_overflow_error(kernel, value):
+    with pytest.raises(OverflowError, match="start"):
+        kernel.axis_velocity(np.empty(1), *AXIS_ARGS, np.ones(1), value, 1)
+    with pytest.raises(OverflowError, match="n"):
+        kernel.qp_check((value, 0, 0, 0, 0), np.eye(1), np.zeros(1), *[None] * 6)
+
+
+@IMPLEMENTATIONS
+@pytest.mark.parametrize("value", [1.0, "1", None, [1]])
+def test_integer_arguments_must_be_integers(kernel, value):
+    with pytest.raises(TypeError, match="step must be an integer"):
+        kernel.axis_velocity(np.empty(1), *AXIS_ARGS, np.ones(1), 0, value)
+
+
+@IMPLEMENTATIONS
+def test_reals_too_large_for_a_float64_raise_overflow_error(kernel):
+    with pytest.raises(OverflowError, match="dt"):
+        kernel.euler_step(np.zeros(2), np.ones(2), 2**1100)
+
+
+@IMPLEMENTATIONS
+def test_a_zero_size_matrix_is_not_taken_for_a_vector(kernel):
+    empty = np.empty(0)
+    with pytest.raises(ValueError, match="P must have shape"):
+        kernel.polish_box(empty.copy(), empty, empty, empty, np.empty((0, 0)), empty, empty,
+                          empty, 1e-4, 1e-9, 1e-9)
+    assert kernel.polish_box(empty.copy(), empty, np.empty((0, 0)), empty, np.empty((0, 0)),
+                             empty, empty, empty, 1e-4, 1e-9, 1e-9) is True
+
+
+@IMPLEMENTATIONS
+def test_outputs_overlapping_their_inputs_are_refused(kernel):
+    buffer = np.arange(8.0)
+    with pytest.raises(ValueError, match="out must not overlap x"):
+        kernel.affine(buffer[1:5], np.ones(4), buffer[:4], np.zeros(4))
+    with pytest.raises(ValueError, match="linear must not overlap velocity"):
+        kernel.normal_equations(np.zeros((2, 2)), buffer[:2], np.ones((2, 2)), buffer[1:3], 1.0,
+                                False)
+    np.testing.assert_array_equal(buffer, np.arange(8.0))
+
+
+@IMPLEMENTATIONS
+def test_misaligned_arrays_are_refused(kernel):
+    misaligned = np.zeros(8 * 3 + 1, dtype=np.uint8)[1:].view(np.float64)
+    assert not misaligned.flags.aligned
+    with pytest.raises(ValueError, match="aligned"):
+        kernel.clip_finite(misaligned, -np.ones(3), np.ones(3))
+
+
+@IMPLEMENTATIONS
+def test_negative_strides_and_transposes_are_read_correctly(kernel):
+    rng = np.random.default_rng(4)
+    jacobian = rng.normal(size=(5, 3))[::-2].T.copy().T  # (3, 3) from a reversed stride view
+    velocity = rng.normal(size=6)[::-2]
+    hessian, linear = np.zeros((3, 3)), np.zeros(3)
+    kernel.normal_equations(hessian, linear, jacobian, velocity, 2.0, False)
+    np.testing.assert_allclose(hessian, 2.0 * jacobian.T @ jacobian, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(linear, -2.0 * jacobian.T @ velocity, rtol=1e-13, atol=1e-13)

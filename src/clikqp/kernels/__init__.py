@@ -52,6 +52,7 @@ clip_finite = _implementation.clip_finite
 euler_step = _implementation.euler_step
 dh_kinematics = _implementation.dh_kinematics
 polish_box = _implementation.polish_box
+qp_check = _implementation.qp_check
 
 
 def describe() -> str:
@@ -77,5 +78,6 @@ __all__ = [
     "polish_box",
     "pose_velocity",
     "position_bounds",
+    "qp_check",
     "reference",
 ]

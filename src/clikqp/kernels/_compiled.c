@@ -7,13 +7,19 @@
  * numpy reference of every kernel is clikqp/kernels/reference.py: it defines what the
  * kernel computes, and the tests compare the two.
  *
- * Arguments are checked (dtype float64, shape, writability) and a mismatch raises
- * TypeError or ValueError naming the argument: a wrong call never reads or writes out of
- * bounds.
+ * Every argument is checked before any element is touched, and a mismatch raises an
+ * exception naming the argument: TypeError for a wrong type or dtype (or a read-only output),
+ * ValueError for a wrong shape, a misaligned array, an output overlapping another argument's
+ * memory, or an integer out of range, OverflowError for an integer (or real) too large for a C
+ * integer (double). Sizes come from the arrays' own buffers and index arithmetic is bounded
+ * before it is done, so no argument makes a kernel read or write outside its arrays, whatever
+ * its strides (negative, zero, transposed). reference.py raises the same exception types for
+ * the same inputs.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 /* A float64 array seen through the buffer protocol: element (i, j) at p[i * rs + j * cs]. */
@@ -29,7 +35,20 @@ static int is_float64(const char *format) {
     return format[0] == 'd' && format[1] == '\0';
 }
 
-/* Acquire `object` as a float64 array of shape (rows, cols) (cols == 0: a vector of rows). */
+/* numpy's rule: an empty array is aligned; else the address and the strides of the axes longer
+ * than 1 are multiples of 8 (the strides of length-1 axes are never used). */
+static int is_aligned(const Py_buffer *v) {
+    uintptr_t bits = (uintptr_t)v->buf;
+    for (int k = 0; k < v->ndim; k++) {
+        if (v->shape[k] == 0) return 1;
+        if (v->shape[k] > 1) bits |= (uintptr_t)v->strides[k];
+    }
+    return (bits % 8) == 0;
+}
+
+#define VEC (-1) /* the cols of a vector argument: shape (rows,) */
+
+/* Acquire `object` as a float64 array of shape (rows, cols) (cols == VEC: a vector of rows). */
 static int get_array(PyObject *object, Array *a, Py_ssize_t rows, Py_ssize_t cols,
                      int writable, const char *name) {
     int flags = PyBUF_STRIDES | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
@@ -40,27 +59,27 @@ static int get_array(PyObject *object, Array *a, Py_ssize_t rows, Py_ssize_t col
         return -1;
     }
     Py_buffer *v = &a->view;
-    int ndim = cols ? 2 : 1;
+    int ndim = cols == VEC ? 1 : 2;
     if (v->itemsize != 8 || !is_float64(v->format)) {
         PyErr_Format(PyExc_TypeError, "%s must have dtype float64", name);
         goto fail;
     }
-    if (v->ndim != ndim || v->shape[0] != rows || (cols && v->shape[1] != cols)) {
-        if (cols)
+    if (v->ndim != ndim || v->shape[0] != rows || (cols != VEC && v->shape[1] != cols)) {
+        if (cols != VEC)
             PyErr_Format(PyExc_ValueError, "%s must have shape (%zd, %zd)", name, rows, cols);
         else
             PyErr_Format(PyExc_ValueError, "%s must have shape (%zd,)", name, rows);
         goto fail;
     }
-    if ((v->strides[0] % 8) || (cols && (v->strides[1] % 8))) {
+    if (!is_aligned(v)) {
         PyErr_Format(PyExc_ValueError, "%s must be aligned to float64 elements", name);
         goto fail;
     }
     a->p = (double *)v->buf;
     a->rows = rows;
-    a->cols = cols ? cols : 1;
+    a->cols = cols == VEC ? 1 : cols;
     a->rs = v->strides[0] / 8;
-    a->cs = cols ? v->strides[1] / 8 : 0;
+    a->cs = cols == VEC ? 0 : v->strides[1] / 8;
     return 0;
 fail:
     PyBuffer_Release(v);
@@ -90,12 +109,40 @@ static void release(Array *arrays, int count) {
     for (int i = 0; i < count; i++) PyBuffer_Release(&arrays[i].view);
 }
 
-/* What one array argument must be: a vector of `rows` (cols == 0) or a (rows, cols) matrix. */
+/* What one array argument must be: a vector of `rows` (cols == VEC) or a (rows, cols) matrix. */
 typedef struct {
     const char *name;
     Py_ssize_t rows, cols;
-    int writable;
+    int writable; /* 1: an output that must not overlap any other argument; 2: an output the
+                     kernel writes only after reading every input, which may alias them */
 } Spec;
+
+/* The byte range [*low, *high) an array's elements occupy; empty for a zero-size array. */
+static void extent(const Py_buffer *v, uintptr_t *low, uintptr_t *high) {
+    uintptr_t lo = (uintptr_t)v->buf, hi = lo + (uintptr_t)v->itemsize;
+    for (int k = 0; k < v->ndim; k++) {
+        if (v->shape[k] == 0) {
+            *low = *high = lo;
+            return;
+        }
+        /* (shape - 1) * |stride| spans memory the exporter owns: it cannot overflow. */
+        uintptr_t span = (uintptr_t)(v->shape[k] - 1) *
+                         (uintptr_t)(v->strides[k] < 0 ? -v->strides[k] : v->strides[k]);
+        if (v->strides[k] < 0)
+            lo -= span;
+        else
+            hi += span;
+    }
+    *low = lo;
+    *high = hi;
+}
+
+static int overlap(const Py_buffer *a, const Py_buffer *b) {
+    uintptr_t alo, ahi, blo, bhi;
+    extent(a, &alo, &ahi);
+    extent(b, &blo, &bhi);
+    return alo < ahi && blo < bhi && alo < bhi && blo < ahi;
+}
 
 /* Acquire args[0 .. count - 1] as described by specs; on failure release what was taken. */
 static int get_arrays(PyObject *const *args, Array *a, const Spec *specs, int count) {
@@ -104,6 +151,17 @@ static int get_arrays(PyObject *const *args, Array *a, const Spec *specs, int co
                       specs[k].name) < 0) {
             release(a, k);
             return -1;
+        }
+    }
+    for (int k = 0; k < count; k++) {
+        if (specs[k].writable != 1) continue;
+        for (int j = 0; j < count; j++) {
+            if (j != k && overlap(&a[k].view, &a[j].view)) {
+                PyErr_Format(PyExc_ValueError, "%s must not overlap %s in memory", specs[k].name,
+                             specs[j].name);
+                release(a, count);
+                return -1;
+            }
         }
     }
     return 0;
@@ -124,8 +182,32 @@ static int check_nargs(Py_ssize_t nargs, Py_ssize_t expected, const char *functi
 static int get_double(PyObject *object, double *value, const char *name) {
     *value = PyFloat_AsDouble(object);
     if (*value == -1.0 && PyErr_Occurred()) {
+        if (PyErr_ExceptionMatches(PyExc_OverflowError)) {
+            PyErr_Clear();
+            PyErr_Format(PyExc_OverflowError, "%s is too large for a float64", name);
+        } else {
+            PyErr_Clear();
+            PyErr_Format(PyExc_TypeError, "%s must be a real number", name);
+        }
+        return -1;
+    }
+    return 0;
+}
+
+/* An integer argument (an int or any object with __index__) as a Py_ssize_t: TypeError if it
+ * is not an integer, OverflowError if it does not fit. */
+static int get_index(PyObject *object, Py_ssize_t *value, const char *name) {
+    PyObject *index = PyNumber_Index(object);
+    if (index == NULL) {
         PyErr_Clear();
-        PyErr_Format(PyExc_TypeError, "%s must be a real number", name);
+        PyErr_Format(PyExc_TypeError, "%s must be an integer", name);
+        return -1;
+    }
+    *value = PyLong_AsSsize_t(index);
+    Py_DECREF(index);
+    if (*value == -1 && PyErr_Occurred()) {
+        PyErr_Clear();
+        PyErr_Format(PyExc_OverflowError, "%s does not fit in a C ssize_t", name);
         return -1;
     }
     return 0;
@@ -180,7 +262,7 @@ PyDoc_STRVAR(log3_doc,
 
 static PyObject *k_log3(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     Array a[2];
-    const Spec specs[2] = {{"out", 3, 0, 1}, {"rotation", 3, 3, 0}};
+    const Spec specs[2] = {{"out", 3, VEC, 2}, {"rotation", 3, 3, 0}};
     double r[9], w[3];
     if (check_nargs(nargs, 2, "log3") < 0 || get_arrays(args, a, specs, 2) < 0) return NULL;
     read3x3(&a[1], r);
@@ -198,9 +280,9 @@ PyDoc_STRVAR(pose_velocity_doc,
 
 static PyObject *k_pose_velocity(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     Array a[6];
-    const Spec specs[6] = {{"out", 6, 0, 1}, {"position", 3, 0, 0}, {"rotation", 3, 3, 0},
-                           {"target_position", 3, 0, 0}, {"target_rotation", 3, 3, 0},
-                           {"target_twist", 6, 0, 0}};
+    const Spec specs[6] = {{"out", 6, VEC, 2}, {"position", 3, VEC, 0}, {"rotation", 3, 3, 0},
+                           {"target_position", 3, VEC, 0}, {"target_rotation", 3, 3, 0},
+                           {"target_twist", 6, VEC, 0}};
     double kp, ko, rot[9], target[9], rel[9], w[3], out[6];
     if (check_nargs(nargs, 8, "pose_velocity") < 0 ||
         get_double(args[6], &kp, "position_gain") < 0 ||
@@ -229,19 +311,22 @@ PyDoc_STRVAR(axis_velocity_doc,
 
 static PyObject *k_axis_velocity(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     Array a[5];
-    if (check_nargs(nargs, 7, "axis_velocity") < 0) return NULL;
-    Py_ssize_t start = PyLong_AsSsize_t(args[5]), step = PyLong_AsSsize_t(args[6]);
-    if ((start == -1 || step == -1) && PyErr_Occurred()) return NULL;
+    Py_ssize_t start, step;
+    if (check_nargs(nargs, 7, "axis_velocity") < 0 || get_index(args[5], &start, "start") < 0 ||
+        get_index(args[6], &step, "step") < 0)
+        return NULL;
     Py_ssize_t m = vector_length(args[0], "out");
     if (m < 0) return NULL;
-    if (m < 1 || start < 0 || step < 1 || start + (m - 1) * step > 2) {
+    /* Bounded one by one before the product, which then cannot overflow. */
+    if (m < 1 || m > 3 || start < 0 || start > 2 || step < 1 || step > 2 ||
+        start + (m - 1) * step > 2) {
         PyErr_Format(PyExc_ValueError,
                      "axes start=%zd, step=%zd for %zd rows do not index a 3-vector", start, step,
                      m);
         return NULL;
     }
-    const Spec specs[5] = {{"out", m, 0, 1}, {"target_velocity", 3, 0, 0}, {"target", 3, 0, 0},
-                           {"actual", 3, 0, 0}, {"gains", m, 0, 0}};
+    const Spec specs[5] = {{"out", m, VEC, 2}, {"target_velocity", 3, VEC, 0}, {"target", 3, VEC, 0},
+                           {"actual", 3, VEC, 0}, {"gains", m, VEC, 0}};
     if (get_arrays(args, a, specs, 5) < 0) return NULL;
     double out[3];
     for (Py_ssize_t i = 0; i < m; i++) {
@@ -265,10 +350,13 @@ static PyObject *k_normal_equations(PyObject *self, PyObject *const *args, Py_ss
         get_double(args[4], &weight, "weight") < 0)
         return NULL;
     int accumulate = PyObject_IsTrue(args[5]);
-    Py_ssize_t n = vector_length(args[1], "linear"), m = vector_length(args[3], "velocity");
-    if (accumulate < 0 || n < 0 || m < 0) return NULL;
-    const Spec specs[4] = {{"hessian", n, n, 1}, {"linear", n, 0, 1}, {"jacobian", m, n, 0},
-                           {"velocity", m, 0, 0}};
+    if (accumulate < 0) return NULL;
+    Py_ssize_t n = vector_length(args[1], "linear");
+    if (n < 0) return NULL;
+    Py_ssize_t m = vector_length(args[3], "velocity");
+    if (m < 0) return NULL;
+    const Spec specs[4] = {{"hessian", n, n, 1}, {"linear", n, VEC, 1}, {"jacobian", m, n, 0},
+                           {"velocity", m, VEC, 0}};
     if (get_arrays(args, a, specs, 4) < 0) return NULL;
     Array H = a[0], c = a[1], J = a[2], v = a[3];
     for (Py_ssize_t i = 0; i < n; i++) {
@@ -301,8 +389,8 @@ static PyObject *k_affine(PyObject *self, PyObject *const *args, Py_ssize_t narg
     if (check_nargs(nargs, 4, "affine") < 0) return NULL;
     Py_ssize_t n = vector_length(args[0], "out");
     if (n < 0) return NULL;
-    const Spec specs[4] = {{"out", n, 0, 1}, {"slope", n, 0, 0}, {"x", n, 0, 0},
-                           {"offset", n, 0, 0}};
+    const Spec specs[4] = {{"out", n, VEC, 1}, {"slope", n, VEC, 0}, {"x", n, VEC, 0},
+                           {"offset", n, VEC, 0}};
     if (get_arrays(args, a, specs, 4) < 0) return NULL;
     for (Py_ssize_t i = 0; i < n; i++) EL(a[0], i) = EL(a[1], i) * EL(a[2], i) - EL(a[3], i);
     release(a, 4);
@@ -320,7 +408,7 @@ static PyObject *k_position_bounds(PyObject *self, PyObject *const *args, Py_ssi
         return NULL;
     Py_ssize_t n = vector_length(args[2], "q");
     if (n < 0) return NULL;
-    const Spec specs[3] = {{"bounds", 2, n, 1}, {"limits", 2, n, 0}, {"q", n, 0, 0}};
+    const Spec specs[3] = {{"bounds", 2, n, 1}, {"limits", 2, n, 0}, {"q", n, VEC, 0}};
     if (get_arrays(args, a, specs, 3) < 0) return NULL;
     for (Py_ssize_t j = 0; j < n; j++) {
         double qj = EL(a[2], j);
@@ -379,7 +467,7 @@ static PyObject *k_clip_finite(PyObject *self, PyObject *const *args, Py_ssize_t
     if (check_nargs(nargs, 3, "clip_finite") < 0) return NULL;
     Py_ssize_t n = vector_length(args[0], "x");
     if (n < 0) return NULL;
-    const Spec specs[3] = {{"x", n, 0, 1}, {"lower", n, 0, 0}, {"upper", n, 0, 0}};
+    const Spec specs[3] = {{"x", n, VEC, 1}, {"lower", n, VEC, 0}, {"upper", n, VEC, 0}};
     if (get_arrays(args, a, specs, 3) < 0) return NULL;
     int finite = all_finite(&a[0]);
     if (finite) {
@@ -404,7 +492,7 @@ static PyObject *k_euler_step(PyObject *self, PyObject *const *args, Py_ssize_t 
         return NULL;
     Py_ssize_t n = vector_length(args[0], "q");
     if (n < 0) return NULL;
-    const Spec specs[2] = {{"q", n, 0, 1}, {"qdot", n, 0, 0}};
+    const Spec specs[2] = {{"q", n, VEC, 1}, {"qdot", n, VEC, 0}};
     if (get_arrays(args, a, specs, 2) < 0) return NULL;
     int finite = all_finite(&a[1]);
     if (finite)
@@ -425,8 +513,8 @@ static PyObject *k_dh_kinematics(PyObject *self, PyObject *const *args, Py_ssize
     if (check_nargs(nargs, 6, "dh_kinematics") < 0) return NULL;
     Py_ssize_t n = vector_length(args[3], "q");
     if (n < 0) return NULL;
-    const Spec specs[6] = {{"position", 3, 0, 1}, {"rotation", 3, 3, 1}, {"jacobian", 6, n, 1},
-                           {"q", n, 0, 0},        {"table", n, 5, 0},    {"tool", 3, 0, 0}};
+    const Spec specs[6] = {{"position", 3, VEC, 1}, {"rotation", 3, 3, 1}, {"jacobian", 6, n, 1},
+                           {"q", n, VEC, 0},        {"table", n, 5, 0},    {"tool", 3, VEC, 0}};
     if (get_arrays(args, a, specs, 6) < 0) return NULL;
     Array J = a[2], table = a[4];
     double R[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, p[3] = {0, 0, 0}, L[9], t[3], next[9];
@@ -677,13 +765,22 @@ static PyObject *k_polish_box(PyObject *self, PyObject *const *args, Py_ssize_t 
         get_double(args[9], &feas_tol, "feas_tol") < 0 ||
         get_double(args[10], &dual_tol, "dual_tol") < 0)
         return NULL;
-    Py_ssize_t n = vector_length(args[1], "x"), me = vector_length(args[5], "b");
-    if (n < 0 || me < 0) return NULL;
-    const Spec specs[8] = {{"out", n, 0, 1}, {"x", n, 0, 0}, {"P", n, n, 0},
-                           {"q", n, 0, 0},   {"A", me, n, 0}, {"b", me, 0, 0},
-                           {"lower", n, 0, 0}, {"upper", n, 0, 0}};
+    Py_ssize_t n = vector_length(args[1], "x");
+    if (n < 0) return NULL;
+    Py_ssize_t me = vector_length(args[5], "b");
+    if (me < 0) return NULL;
+    const Spec specs[8] = {{"out", n, VEC, 2}, {"x", n, VEC, 0}, {"P", n, n, 0},
+                           {"q", n, VEC, 0},   {"A", me, n, 0}, {"b", me, VEC, 0},
+                           {"lower", n, VEC, 0}, {"upper", n, VEC, 0}};
     if (get_arrays(args, a, specs, 8) < 0) return NULL;
-    Py_ssize_t size = n + me;
+    /* The scratch holds n + size^2 + 2 size + 1 doubles; refuse sizes whose count would
+     * overflow (b may be a zero-stride view of any length while A (me, 0) holds nothing). */
+    Py_ssize_t size = n + me, limit = PY_SSIZE_T_MAX / (Py_ssize_t)sizeof(double) / 4;
+    if (me > limit - n || (size > 0 && size > (limit - 1) / size)) {
+        release(a, 8);
+        PyErr_Format(PyExc_OverflowError, "polish_box: n + me = %zd + %zd is too large", n, me);
+        return NULL;
+    }
     double *work = PyMem_Malloc((size_t)(n + size * size + 2 * size + 1) * sizeof(double));
     int *side = PyMem_Malloc((size_t)(n + 1) * sizeof(int));
     Py_ssize_t *free_idx = PyMem_Malloc((size_t)(n + 1) * sizeof(Py_ssize_t));
@@ -707,6 +804,92 @@ static PyObject *k_polish_box(PyObject *self, PyObject *const *args, Py_ssize_t 
     return PyBool_FromLong(certified);
 }
 
+/* Acquire one QP data argument if it is an aligned float64 array of shape (rows, cols) (a
+ * vector: cols == VEC), C-contiguous if asked; 0 (no exception set) if it is anything else. */
+static int qp_argument(PyObject *object, Py_buffer *v, Py_ssize_t rows, Py_ssize_t cols,
+                       int contiguous) {
+    if (PyObject_GetBuffer(object, v, PyBUF_STRIDES | PyBUF_FORMAT) < 0) {
+        PyErr_Clear();
+        return 0;
+    }
+    int ok = v->itemsize == 8 && is_float64(v->format) && v->ndim == (cols == VEC ? 1 : 2) &&
+             v->shape[0] == rows && (cols == VEC || v->shape[1] == cols) && is_aligned(v) &&
+             (!contiguous || PyBuffer_IsContiguous(v, 'C'));
+    if (!ok) PyBuffer_Release(v);
+    return ok;
+}
+
+/* 1 if every element of the (rows, cols) array (cols == VEC: a vector) is finite. */
+static int finite_matrix(const Py_buffer *v, Py_ssize_t rows, Py_ssize_t cols) {
+    const char *base = (const char *)v->buf;
+    Py_ssize_t rs = v->strides[0], cs = cols == VEC ? 0 : v->strides[1];
+    int finite = 1;
+    for (Py_ssize_t i = 0; i < rows; i++)
+        for (Py_ssize_t j = 0; j < (cols == VEC ? 1 : cols); j++)
+            finite &= isfinite(*(const double *)(base + i * rs + j * cs)) != 0;
+    return finite;
+}
+
+PyDoc_STRVAR(qp_check_doc,
+"qp_check(layout, P, q, G, h, A, b, lower, upper) -> bool\n\n"
+"Return True if the data of min 1/2 x'Px + q'x s.t. G x <= h, A x = b, lower <= x <= upper\n"
+"has the layout (n, m_in, m_eq, has_lower, has_upper) (ints; G, h are None iff m_in == 0, A, b\n"
+"iff m_eq == 0, a bound iff its flag is 0) and is usable as it is: aligned float64 arrays, P\n"
+"(n, n), q, h, b and the bounds C-contiguous, G (m_in, n) and A (m_eq, n) of any strides, P, q,\n"
+"G, h, A, b finite, the bounds without NaN, lower < +inf, upper > -inf and lower <= upper.\n"
+"False otherwise (never an exception for the data): the caller's full check then says why.\n"
+"A layout that is not a tuple of 5 ints raises TypeError, negative sizes or flags other than\n"
+"0 and 1 ValueError, an int beyond ssize_t OverflowError.");
+
+static PyObject *k_qp_check(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    static const char *const names[5] = {"n", "m_in", "m_eq", "has_lower", "has_upper"};
+    Py_ssize_t dims[5];
+    if (check_nargs(nargs, 9, "qp_check") < 0) return NULL;
+    if (!PyTuple_Check(args[0]) || PyTuple_GET_SIZE(args[0]) != 5) {
+        PyErr_SetString(PyExc_TypeError, "layout must be a tuple of 5 integers");
+        return NULL;
+    }
+    for (int k = 0; k < 5; k++) {
+        if (get_index(PyTuple_GET_ITEM(args[0], k), &dims[k], names[k]) < 0) return NULL;
+        if (dims[k] < 0 || (k >= 3 && dims[k] > 1)) {
+            PyErr_Format(PyExc_ValueError, "layout %s must be %s, got %zd", names[k],
+                         k >= 3 ? "0 or 1" : ">= 0", dims[k]);
+            return NULL;
+        }
+    }
+    Py_ssize_t n = dims[0], m_in = dims[1], m_eq = dims[2];
+    /* shape, contiguity and presence of P, q, G, h, A, b, lower, upper */
+    const Py_ssize_t shape[8][2] = {{n, n}, {n, VEC}, {m_in, n}, {m_in, VEC},
+                                    {m_eq, n}, {m_eq, VEC}, {n, VEC}, {n, VEC}};
+    const int contiguous[8] = {1, 1, 0, 1, 0, 1, 1, 1};
+    const int present[8] = {1, 1, m_in > 0, m_in > 0, m_eq > 0, m_eq > 0, dims[3] == 1,
+                            dims[4] == 1};
+    Py_buffer views[8];
+    int taken = 0, ok = 1;
+    for (int k = 0; k < 8 && ok; k++) {
+        if ((args[1 + k] != Py_None) != present[k]) {
+            ok = 0;
+        } else if (present[k]) {
+            ok = qp_argument(args[1 + k], &views[taken], shape[k][0], shape[k][1], contiguous[k]);
+            if (ok) taken++;
+        } else {
+            continue;
+        }
+        if (ok && k < 6) ok = finite_matrix(&views[taken - 1], shape[k][0], shape[k][1]);
+    }
+    if (ok && (dims[3] || dims[4])) {
+        const double *lo = dims[3] ? (const double *)views[taken - 1 - dims[4]].buf : NULL;
+        const double *hi = dims[4] ? (const double *)views[taken - 1].buf : NULL;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double l = lo ? lo[i] : -INFINITY, u = hi ? hi[i] : INFINITY;
+            /* false for NaN: every comparison with NaN is */
+            ok &= l <= u && l < INFINITY && u > -INFINITY;
+        }
+    }
+    for (int k = 0; k < taken; k++) PyBuffer_Release(&views[k]);
+    return PyBool_FromLong(ok);
+}
+
 static PyMethodDef methods[] = {
     {"log3", (PyCFunction)(void (*)(void))k_log3, METH_FASTCALL, log3_doc},
     {"pose_velocity", (PyCFunction)(void (*)(void))k_pose_velocity, METH_FASTCALL,
@@ -725,6 +908,7 @@ static PyMethodDef methods[] = {
     {"polish_box", (PyCFunction)(void (*)(void))k_polish_box, METH_FASTCALL, polish_box_doc},
     {"dh_kinematics", (PyCFunction)(void (*)(void))k_dh_kinematics, METH_FASTCALL,
      dh_kinematics_doc},
+    {"qp_check", (PyCFunction)(void (*)(void))k_qp_check, METH_FASTCALL, qp_check_doc},
     {NULL, NULL, 0, NULL},
 };
 

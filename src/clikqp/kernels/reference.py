@@ -1,18 +1,121 @@
 """The numpy definition of every step kernel: what the compiled module computes.
 
-Each function has the signature and effect of its compiled twin in `_compiled.c`. They run
-when the C module is not built (or with CLIKQP_PURE_PYTHON=1), and the tests hold the
-compiled kernels to them.
+Each function has the signature and effect of its compiled twin in `_compiled.c`, and rejects
+the same arguments with the same exception types, in the same order: TypeError for a wrong
+type or dtype or a read-only output, ValueError for a wrong shape, a misaligned array, an
+output overlapping another argument or an integer out of range, OverflowError for an integer
+(or real) beyond a C ssize_t (float64). They run when the C module is not built (or with
+CLIKQP_PURE_PYTHON=1), and the tests hold the compiled kernels to them.
 """
 
 from __future__ import annotations
 
+import operator
+import sys
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 
+from clikqp.kernels.active_set import polish_rounds
 
-def log3(out: np.ndarray, rotation: np.ndarray) -> None:
+_FLOAT64 = np.dtype(np.float64)
+# The buffer formats the C kernels read as float64 (one optional byte-order prefix, then "d").
+_FLOAT64_FORMATS = frozenset({"d", "<d", "=d", "@d"})
+
+
+# ----------------------------------------------------------------------------------------------
+# Argument checks: the numpy mirror of get_array, vector_length, get_double and get_index
+# ----------------------------------------------------------------------------------------------
+
+
+def _export(obj: Any, name: str, writable: bool) -> np.ndarray | memoryview:
+    """Return obj as the C kernels see it through the buffer protocol; TypeError if it has none
+    (or is read-only when `writable`)."""
+    if isinstance(obj, np.ndarray) and obj.dtype == _FLOAT64:
+        if writable and not obj.flags.writeable:
+            raise TypeError(f"{name} must be a writable float64 array, got a read-only one")
+        return obj
+    what = "writable float64 array" if writable else "float64 array"
+    try:
+        view = memoryview(obj)
+    except Exception as exc:  # any failure to export is the C TypeError
+        raise TypeError(f"{name} must be a {what}, got {type(obj).__name__}") from exc
+    if writable and view.readonly:
+        raise TypeError(f"{name} must be a {what}, got a read-only buffer")
+    return view
+
+
+def _array(obj: Any, name: str, shape: tuple[int, ...], writable: bool = False) -> np.ndarray:
+    """Return obj as a float64 ndarray (sharing its memory) of exactly `shape`, aligned."""
+    view = _export(obj, name, writable)
+    if isinstance(view, memoryview):
+        if view.itemsize != 8 or view.format not in _FLOAT64_FORMATS:
+            raise TypeError(f"{name} must have dtype float64")
+        array = np.asarray(view)
+    else:
+        array = view
+    if array.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
+    if not array.flags.aligned:
+        raise ValueError(f"{name} must be aligned to float64 elements")
+    return array
+
+
+def _length(obj: Any, name: str) -> int:
+    """Return the length of a one-dimensional buffer (TypeError: none; ValueError: not 1-D)."""
+    view = _export(obj, name, False)
+    if view.ndim != 1:
+        raise ValueError(f"{name} must be one-dimensional")
+    return int(view.shape[0])  # type: ignore[index]
+
+
+def _real(value: Any, name: str) -> float:
+    """Return value as a float the way PyFloat_AsDouble reads it (__float__, else __index__)."""
+    if type(value) is float:
+        return value
+    kind = type(value)
+    try:
+        if getattr(kind, "__float__", None) is None:
+            if getattr(kind, "__index__", None) is None:
+                raise TypeError(f"{kind.__name__} has neither __float__ nor __index__")
+            return float(operator.index(value))
+        return float(value)
+    except OverflowError as exc:
+        raise OverflowError(f"{name} is too large for a float64") from exc
+    except Exception as exc:  # the C kernels report any other failure so
+        raise TypeError(f"{name} must be a real number") from exc
+
+
+def _index(value: Any, name: str) -> int:
+    """Return value as an int within a C ssize_t (TypeError: not an integer; OverflowError)."""
+    try:
+        index = operator.index(value)
+    except Exception as exc:  # as PyNumber_Index fails in the C kernels
+        raise TypeError(f"{name} must be an integer") from exc
+    if not -sys.maxsize - 1 <= index <= sys.maxsize:
+        raise OverflowError(f"{name} does not fit in a C ssize_t")
+    return index
+
+
+def _exclusive(outputs: dict[str, np.ndarray], others: dict[str, np.ndarray]) -> None:
+    """Raise ValueError if an output's memory overlaps any other argument's (bounds test)."""
+    every = {**outputs, **others}
+    for name, out in outputs.items():
+        for other, array in every.items():
+            if other != name and np.may_share_memory(out, array):
+                raise ValueError(f"{name} must not overlap {other} in memory")
+
+
+# ----------------------------------------------------------------------------------------------
+# Kernels
+# ----------------------------------------------------------------------------------------------
+
+
+def log3(out: np.ndarray, rotation: np.ndarray, /) -> None:
     """Write the rotation vector (3,) rad of rotation (3, 3), angle in [0, pi], into out."""
+    out = _array(out, "out", (3,), writable=True)
+    rotation = _array(rotation, "rotation", (3, 3))
     out[...] = pin.log3(np.ascontiguousarray(rotation))
 
 
@@ -25,12 +128,23 @@ def pose_velocity(
     target_twist: np.ndarray,
     position_gain: float,
     orientation_gain: float,
+    /,
 ) -> None:
     """Write target_twist + [Kp (p_d - p); Ko log(R_d R^T)] (6,) into out."""
+    position_gain = _real(position_gain, "position_gain")
+    orientation_gain = _real(orientation_gain, "orientation_gain")
+    out = _array(out, "out", (6,), writable=True)
+    position = _array(position, "position", (3,))
+    rotation = _array(rotation, "rotation", (3, 3))
+    target_position = _array(target_position, "target_position", (3,))
+    target_rotation = _array(target_rotation, "target_rotation", (3, 3))
+    target_twist = _array(target_twist, "target_twist", (6,))
     angular = pin.log3(target_rotation @ rotation.T)
     linear = position_gain * (target_position - position)
-    out[:3] = target_twist[:3] + linear
-    out[3:] = target_twist[3:] + orientation_gain * angular
+    value = np.concatenate(
+        (target_twist[:3] + linear, target_twist[3:] + orientation_gain * angular)
+    )
+    out[...] = value  # out may alias an input: written last
 
 
 def axis_velocity(
@@ -41,14 +155,21 @@ def axis_velocity(
     gains: np.ndarray,
     start: int,
     step: int,
+    /,
 ) -> None:
     """Write target_velocity[k] + gains (target[k] - actual[k]) (m,) into out, for the axes
     k = start, start + step, ... of the (3,) vectors."""
-    m = out.shape[0]
-    if m < 1 or start < 0 or step < 1 or start + (m - 1) * step > 2:
+    start, step = _index(start, "start"), _index(step, "step")
+    m = _length(out, "out")
+    if not (1 <= m <= 3 and 0 <= start <= 2 and 1 <= step <= 2 and start + (m - 1) * step <= 2):
         raise ValueError(
             f"axes start={start}, step={step} for {m} rows do not index a 3-vector"
         )
+    out = _array(out, "out", (m,), writable=True)
+    target_velocity = _array(target_velocity, "target_velocity", (3,))
+    target = _array(target, "target", (3,))
+    actual = _array(actual, "actual", (3,))
+    gains = _array(gains, "gains", (m,))
     axes = slice(start, start + (m - 1) * step + 1, step)
     out[...] = target_velocity[axes] + gains * (target[axes] - actual[axes])
 
@@ -60,8 +181,19 @@ def normal_equations(
     velocity: np.ndarray,
     weight: float,
     accumulate: bool,
+    /,
 ) -> None:
     """hessian (n, n) = [hessian +] w J^T J; linear (n,) -= w J^T v, for J (m, n), v (m,)."""
+    weight = _real(weight, "weight")
+    accumulate = bool(accumulate)
+    n = _length(linear, "linear")
+    m = _length(velocity, "velocity")
+    hessian = _array(hessian, "hessian", (n, n), writable=True)
+    linear = _array(linear, "linear", (n,), writable=True)
+    jacobian = _array(jacobian, "jacobian", (m, n))
+    velocity = _array(velocity, "velocity", (m,))
+    _exclusive({"hessian": hessian, "linear": linear},
+               {"jacobian": jacobian, "velocity": velocity})
     gram = weight * (jacobian.T @ jacobian)
     if accumulate:
         hessian += gram
@@ -70,40 +202,71 @@ def normal_equations(
     linear -= weight * (jacobian.T @ velocity)
 
 
-def affine(out: np.ndarray, slope: np.ndarray, x: np.ndarray, offset: np.ndarray) -> None:
+def affine(out: np.ndarray, slope: np.ndarray, x: np.ndarray, offset: np.ndarray, /) -> None:
     """Write slope * x - offset (n,) into out."""
+    n = _length(out, "out")
+    out = _array(out, "out", (n,), writable=True)
+    slope = _array(slope, "slope", (n,))
+    x = _array(x, "x", (n,))
+    offset = _array(offset, "offset", (n,))
+    _exclusive({"out": out}, {"slope": slope, "x": x, "offset": offset})
     out[...] = slope * x - offset
 
 
-def position_bounds(bounds: np.ndarray, limits: np.ndarray, q: np.ndarray, scale: float) -> None:
+def position_bounds(
+    bounds: np.ndarray, limits: np.ndarray, q: np.ndarray, scale: float, /
+) -> None:
     """Write scale * (limits - q) into bounds (2, n); limits (2, n), q (n,)."""
+    scale = _real(scale, "scale")
+    n = _length(q, "q")
+    bounds = _array(bounds, "bounds", (2, n), writable=True)
+    limits = _array(limits, "limits", (2, n))
+    q = _array(q, "q", (n,))
+    _exclusive({"bounds": bounds}, {"limits": limits, "q": q})
     bounds[...] = scale * (limits - q)
 
 
-def clamp_bounds(bounds: np.ndarray, limits: np.ndarray) -> None:
+def clamp_bounds(bounds: np.ndarray, limits: np.ndarray, /) -> None:
     """Raise bounds[0] to at least limits[0] and lower bounds[1] to at most limits[1], (2, n).
 
     A NaN bound stays NaN (for the solver's input check to report); limits are finite or
     infinite, never NaN.
     """
+    view = _export(bounds, "bounds", False)
+    if view.ndim != 2:
+        raise ValueError("bounds must have shape (2, n)")
+    n = int(view.shape[1])  # type: ignore[index]
+    bounds = _array(bounds, "bounds", (2, n), writable=True)
+    limits = _array(limits, "limits", (2, n))
+    _exclusive({"bounds": bounds}, {"limits": limits})
     low, high = bounds[0], bounds[1]
     np.copyto(low, limits[0], where=low < limits[0])
     np.copyto(high, limits[1], where=high > limits[1])
 
 
-def clip_finite(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
+def clip_finite(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, /) -> bool:
     """Clip x (n,) into [lower, upper] in place and return True; False (x untouched) if x
     has a NaN or infinite entry."""
+    n = _length(x, "x")
+    x = _array(x, "x", (n,), writable=True)
+    lower = _array(lower, "lower", (n,))
+    upper = _array(upper, "upper", (n,))
+    _exclusive({"x": x}, {"lower": lower, "upper": upper})
     if not np.isfinite(x).all():
         return False
-    np.minimum(x, upper, out=x)
-    np.maximum(x, lower, out=x)
+    # Elementwise as the C loop: the lower bound wins where lower > upper.
+    np.copyto(x, np.where(x < lower, lower, np.where(x > upper, upper, x)))
     return True
 
 
-def euler_step(q: np.ndarray, qdot: np.ndarray, dt: float) -> bool:
+def euler_step(q: np.ndarray, qdot: np.ndarray, dt: float, /) -> bool:
     """Advance q (n,) by qdot (n,) dt in place and return True; False (q untouched) if qdot
     has a NaN or infinite entry."""
+    dt = _real(dt, "dt")
+    n = _length(q, "q")
+    q = _array(q, "q", (n,), writable=True)
+    qdot = _array(qdot, "qdot", (n,))
+    _exclusive({"q": q}, {"qdot": qdot})
     if not np.isfinite(qdot).all():
         return False
     q += qdot * dt
@@ -117,19 +280,29 @@ def dh_kinematics(
     q: np.ndarray,
     table: np.ndarray,
     tool: np.ndarray,
+    /,
 ) -> None:
     """Write the tool position (3,) m, rotation (3, 3) and Jacobian (6, n) of a modified-DH arm.
 
     Row i of table (n, 5) is [alpha_{i-1}, a_{i-1}, d_i, theta_offset_i, prismatic_i]; link i
     is RotX(alpha) TransX(a) RotZ(theta) TransZ(d), then the tool offset (3,) in the last frame.
     """
+    n = _length(q, "q")
+    position = _array(position, "position", (3,), writable=True)
+    rotation = _array(rotation, "rotation", (3, 3), writable=True)
+    jacobian = _array(jacobian, "jacobian", (6, n), writable=True)
+    q = _array(q, "q", (n,))
+    table = _array(table, "table", (n, 5))
+    tool = _array(tool, "tool", (3,))
+    _exclusive({"position": position, "rotation": rotation, "jacobian": jacobian},
+               {"q": q, "table": table, "tool": tool})
     alpha, length, d, theta = (table[:, k].copy() for k in range(4))
     prismatic = table[:, 4] != 0.0
     d[prismatic] += q[prismatic]
     theta[~prismatic] += q[~prismatic]
     frame = np.eye(4)
-    axes, origins = np.empty((q.size, 3)), np.empty((q.size, 3))
-    for i in range(q.size):
+    axes, origins = np.empty((n, 3)), np.empty((n, 3))
+    for i in range(n):
         c, s, ca, sa = np.cos(theta[i]), np.sin(theta[i]), np.cos(alpha[i]), np.sin(alpha[i])
         link = np.array((
             (c, -s, 0.0, length[i]),
@@ -147,6 +320,10 @@ def dh_kinematics(
     rotation[...] = frame[:3, :3]
 
 
+# The C kernel's scratch limit: n + size^2 + 2 size + 1 doubles, size = n + me, must fit.
+_SCRATCH_LIMIT = sys.maxsize // 8 // 4
+
+
 def polish_box(
     out: np.ndarray,
     x: np.ndarray,
@@ -159,15 +336,78 @@ def polish_box(
     guess_tol: float,
     feas_tol: float,
     dual_tol: float,
+    /,
 ) -> bool:
     """Write the KKT-certified optimum near x of the QP with equality rows A x = b (A (me, n))
-    and lower <= x <= upper into out (n,) and return True, or return False: clikqp.qp.kkt's
-    general polishing rounds."""
-    from clikqp.qp.kkt import polish_rounds  # kkt calls this module: import at call time
-
-    box = (None, None, A if A.shape[0] else None, b if b.shape[0] else None, lower, upper)
+    and lower <= x <= upper into out (n,) and return True, or return False: the general
+    polishing rounds of `active_set.polish_rounds`."""
+    guess_tol = _real(guess_tol, "guess_tol")
+    feas_tol = _real(feas_tol, "feas_tol")
+    dual_tol = _real(dual_tol, "dual_tol")
+    n = _length(x, "x")
+    me = _length(b, "b")
+    out = _array(out, "out", (n,), writable=True)
+    x = _array(x, "x", (n,))
+    P = _array(P, "P", (n, n))
+    q = _array(q, "q", (n,))
+    A = _array(A, "A", (me, n))
+    b = _array(b, "b", (me,))
+    lower = _array(lower, "lower", (n,))
+    upper = _array(upper, "upper", (n,))
+    size = n + me
+    if me > _SCRATCH_LIMIT - n or (size > 0 and size > (_SCRATCH_LIMIT - 1) // size):
+        raise OverflowError(f"polish_box: n + me = {n} + {me} is too large")
+    box = (None, None, A if me else None, b if me else None, lower, upper)
     polished = polish_rounds(x, P, q, box, guess_tol, feas_tol, dual_tol)
     if polished is None:
         return False
     out[...] = polished
     return True
+
+
+def _qp_argument(obj: Any, shape: tuple[int, ...], contiguous: bool) -> np.ndarray | None:
+    """Return obj as an aligned float64 array of `shape` (C-contiguous if asked), else None."""
+    try:
+        array = _array(obj, "", shape)
+    except (TypeError, ValueError):
+        return None
+    return array if not contiguous or array.flags.c_contiguous else None
+
+
+_LAYOUT_NAMES = ("n", "m_in", "m_eq", "has_lower", "has_upper")
+
+
+def qp_check(
+    layout: tuple[int, int, int, int, int],
+    P: Any, q: Any, G: Any, h: Any, A: Any, b: Any, lower: Any, upper: Any, /,
+) -> bool:
+    """Return True if the QP data has `layout` (n, m_in, m_eq, has_lower, has_upper) and is
+    usable as it is (see the compiled qp_check's docstring); False otherwise."""
+    if not isinstance(layout, tuple) or len(layout) != 5:
+        raise TypeError("layout must be a tuple of 5 integers")
+    dims = []
+    for k, (value, name) in enumerate(zip(layout, _LAYOUT_NAMES, strict=True)):
+        dim = _index(value, name)
+        if dim < 0 or (k >= 3 and dim > 1):
+            raise ValueError(f"layout {name} must be {'0 or 1' if k >= 3 else '>= 0'}, got {dim}")
+        dims.append(dim)
+    n, m_in, m_eq, has_lower, has_upper = dims
+    arguments = (
+        (P, (n, n), True, True), (q, (n,), True, True),
+        (G, (m_in, n), False, m_in > 0), (h, (m_in,), True, m_in > 0),
+        (A, (m_eq, n), False, m_eq > 0), (b, (m_eq,), True, m_eq > 0),
+        (lower, (n,), True, has_lower == 1), (upper, (n,), True, has_upper == 1),
+    )
+    arrays: list[np.ndarray] = []
+    for k, (value, shape, contiguous, present) in enumerate(arguments):
+        if (value is not None) != present:
+            return False
+        if not present:
+            continue
+        array = _qp_argument(value, shape, contiguous)
+        if array is None or (k < 6 and not np.isfinite(array).all()):
+            return False
+        arrays.append(array)
+    lo = arrays[-1 - has_upper] if has_lower else np.full(n, -np.inf)
+    hi = arrays[-1] if has_upper else np.full(n, np.inf)
+    return bool(np.all((lo <= hi) & (lo < np.inf) & (hi > -np.inf)))
