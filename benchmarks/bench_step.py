@@ -67,7 +67,7 @@ from clikqp.models.pinocchio_arm import PinocchioArm
 from clikqp.qp import available_solvers
 from clikqp.qp.csc import StackedCSC, UpperTriangleCSC
 from clikqp.qp.qpsolvers_backend import QpsolversBackend
-from clikqp.qp.settings import PROXQP_NATIVE_SETTINGS, SOLVER_SETTINGS
+from clikqp.qp.registry import NATIVE_SETTINGS, SOLVER_SETTINGS
 from clikqp.resolvers.base import Resolver
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.weighted_qp import WeightedQP
@@ -587,7 +587,7 @@ class ProxqpNative:
         if self._structure != (n, m):
             self._structure = (n, m)
             qp = proxqp.dense.QP(n, m, 0, True)
-            for key, value in PROXQP_NATIVE_SETTINGS.items():
+            for key, value in NATIVE_SETTINGS["proxqp"].items():
                 setattr(qp.settings, key, value)
             qp.settings.verbose = False
             qp.settings.compute_timings = False

@@ -57,6 +57,7 @@ def test_kernel_returns_or_raises_a_typed_error_and_matches_the_reference(runs, 
         f"\n{run.stderr[-6000:]}"
     )
     summary = json.loads(run.stdout.strip().splitlines()[-1])
+    print(json.dumps(summary))  # shown with pytest -rP: the example counts of this run
     assert summary["kernel"] == kernel and summary["profile"] == PROFILE
     assert summary["examples"] >= PROFILE_EXAMPLES[PROFILE], summary
     # Both sides of the contract were exercised: calls that computed, and calls refused.

@@ -6,16 +6,16 @@ import numpy as np
 import pytest
 
 from clikqp.errors import SolverFailureError
+from clikqp.qp import SOLVERS as SOLVERS_INFO
 from clikqp.qp import available_solvers, kkt_residuals, make_backend
 from clikqp.qp.qpsolvers_backend import QpsolversBackend
 
 from .test_reference_solver import QP, ik_like_qp, random_qp, reference_solve
 
-SOLVERS = ["osqp", "proxqp", "daqp", "quadprog", "clarabel", "piqp"]
-FAST_SOLVERS = ["daqp", "proxqp", "osqp", "clarabel", "piqp"]  # those with a native backend
-# (solver, fast): the default path of every solver, plus the qpsolvers path of the fast ones.
-PATHS = [(s, True) for s in SOLVERS] + [(s, False) for s in FAST_SOLVERS]
-PATH_IDS = [f"{s}-{'native' if fast and s in FAST_SOLVERS else 'qpsolvers'}" for s, fast in PATHS]
+SOLVERS = list(SOLVERS_INFO)
+# (solver, fast): every solver's native path and its qpsolvers path.
+PATHS = [(s, True) for s in SOLVERS] + [(s, False) for s in SOLVERS]
+PATH_IDS = [f"{s}-{'native' if fast else 'qpsolvers'}" for s, fast in PATHS]
 
 TOL_X = 1e-6
 TOL_KKT = 1e-6
@@ -52,7 +52,8 @@ def solve_all(backend, problems):
         try:
             solutions.append(backend.solve(**qp.args()))
         except SolverFailureError as exc:
-            known = backend.name == "proxqp" and "an LP finds a point" in str(exc)
+            known = SOLVERS_INFO[backend.name].unreliable_infeasibility and (
+                "an LP finds a point" in str(exc))
             if not (known and isinstance(backend, QpsolversBackend)):
                 raise
             solutions.append(None)
@@ -60,8 +61,8 @@ def solve_all(backend, problems):
     return solutions
 
 
-def test_all_six_solvers_are_installed() -> None:
-    assert sorted(available_solvers()) == sorted(SOLVERS)
+def test_every_registered_solver_is_installed() -> None:
+    assert available_solvers() == SOLVERS
 
 
 def test_the_problems_have_active_box_bounds_and_rows(problems) -> None:

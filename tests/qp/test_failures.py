@@ -5,21 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import clikqp.qp.clarabel_backend as clarabel_backend
-import clikqp.qp.daqp_backend as daqp_backend
-import clikqp.qp.osqp_backend as osqp_backend
-import clikqp.qp.piqp_backend as piqp_backend
-import clikqp.qp.proxqp_backend as proxqp_backend
 import clikqp.qp.qpsolvers_backend as qpsolvers_backend
 from clikqp.errors import InfeasibleQPError, SolverFailureError, SolverNotAvailableError
-from clikqp.qp import available_solvers, make_backend
+from clikqp.qp import SOLVERS, available_solvers, make_backend
 
 from .test_reference_solver import QP, random_qp, reference_solve
 
-SOLVERS = ["osqp", "proxqp", "daqp", "quadprog", "clarabel", "piqp"]
-NATIVE_SOLVERS = SOLVERS  # every solver has a native backend; fast=False is qpsolvers
-PATHS = [(s, True) for s in SOLVERS] + [(s, False) for s in NATIVE_SOLVERS]
-PATH_IDS = [f"{s}-{'native' if f and s in NATIVE_SOLVERS else 'qpsolvers'}" for s, f in PATHS]
+REGISTERED = list(SOLVERS)
+PATHS = [(s, True) for s in REGISTERED] + [(s, False) for s in REGISTERED]
+PATH_IDS = [f"{s}-{'native' if f else 'qpsolvers'}" for s, f in PATHS]
 
 P3 = np.array([[2.0, 0.5, 0.0], [0.5, 1.0, 0.1], [0.0, 0.1, 1.5]])
 Q3 = np.array([-4.0, 1.0, 0.5])
@@ -111,7 +105,7 @@ def test_unknown_solver_raises_listing_the_installed_ones() -> None:
     with pytest.raises(SolverNotAvailableError) as info:
         make_backend("gurobi-deluxe")
     assert info.value.available == available_solvers()
-    for name in SOLVERS:
+    for name in REGISTERED:
         assert name in str(info.value)
     assert "gurobi-deluxe" in str(info.value)
 
@@ -144,53 +138,36 @@ def test_quadprogs_own_errors_become_typed_errors() -> None:
         make_backend("quadprog").solve(np.eye(2), np.ones(2), lb=np.ones(2), ub=-np.ones(2))
 
 
-def test_an_exception_inside_daqp_becomes_a_solver_failure(monkeypatch) -> None:
-    class Model:
-        def __init__(self) -> None:
-            self.settings: dict[str, float] = {}
-
-        def setup(self, *args):
-            raise _Boom("bad workspace")
-
-    monkeypatch.setattr(daqp_backend.daqp, "Model", Model)
-    with pytest.raises(SolverFailureError, match="daqp raised _Boom") as info:
-        make_backend("daqp").solve(P3, Q3, **BOX)
-    assert isinstance(info.value.__cause__, _Boom)
-
-
-def test_an_exception_inside_proxqp_becomes_a_solver_failure(monkeypatch) -> None:
-    def explode(*args, **kwargs):
-        raise _Boom("bad dims")
-
-    monkeypatch.setattr(proxqp_backend.proxqp.dense, "QP", explode)
-    with pytest.raises(SolverFailureError, match="proxqp raised _Boom") as info:
-        make_backend("proxqp").solve(P3, Q3, **BOX)
-    assert isinstance(info.value.__cause__, _Boom)
-
-
-# The solver class each persistent native backend constructs, by module.
-SOLVER_CLASSES = {
-    "osqp": (osqp_backend.osqp, "OSQP"),
-    "clarabel": (clarabel_backend.clarabel, "DefaultSolver"),
-    "piqp": (piqp_backend.piqp, "DenseSolver"),
+# What each native backend calls into, by solver: replaced by something that raises.
+SOLVER_ENTRY_POINTS = {
+    "daqp": "daqp.Model",
+    "proxqp": "proxsuite.proxqp.dense.QP",
+    "osqp": "osqp.OSQP",
+    "clarabel": "clarabel.DefaultSolver",
+    "piqp": "piqp.DenseSolver",
+    "quadprog": "quadprog.solve_qp",
 }
 
 
-@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
-def test_an_exception_inside_a_native_iterative_solver_becomes_a_solver_failure(
+def test_every_registered_solver_has_an_entry_point_to_break() -> None:
+    assert set(SOLVER_ENTRY_POINTS) == set(REGISTERED)
+
+
+@pytest.mark.parametrize("solver", REGISTERED)
+def test_an_exception_inside_a_native_solver_becomes_a_solver_failure(
     monkeypatch, solver
 ) -> None:
     def explode(*args, **kwargs):
         raise _Boom("bad dims")
 
-    module, name = SOLVER_CLASSES[solver]
-    monkeypatch.setattr(module, name, explode)
+    monkeypatch.setattr(SOLVER_ENTRY_POINTS[solver], explode)
     with pytest.raises(SolverFailureError, match=f"{solver} raised _Boom") as info:
         make_backend(solver).solve(P3, Q3, **BOX)
     assert isinstance(info.value.__cause__, _Boom)
+    assert info.value.problem.n == 3  # the error carries the problem
 
 
-@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
+@pytest.mark.parametrize("solver", REGISTERED)
 def test_an_exception_in_a_warm_update_is_a_solver_failure_and_the_next_call_starts_afresh(
     solver,
 ) -> None:
@@ -198,6 +175,8 @@ def test_an_exception_in_a_warm_update_is_a_solver_failure_and_the_next_call_sta
     qp = QP(P3, Q3, G=np.array([[1.0, 1.0, 0.0]]), h=np.array([0.5]), **BOX)
     backend.solve(**qp.args())
     live = backend._solver
+    if live is None:
+        pytest.skip(f"{solver} keeps no solver object between calls")
 
     class Broken:
         def __getattr__(self, name):
@@ -238,7 +217,7 @@ def test_a_false_claim_of_infeasibility_is_reported_as_a_solver_failure(monkeypa
         make_backend("clarabel", fast=False).solve(P3, Q3, **BOX)
 
 
-@pytest.mark.parametrize("solver", ["osqp", "clarabel", "piqp", "proxqp"])
+@pytest.mark.parametrize("solver", [s for s in REGISTERED if SOLVERS[s].needs_polish])
 def test_an_unconverged_status_with_a_kkt_certified_point_returns_the_optimum(
     monkeypatch, solver
 ) -> None:
@@ -259,64 +238,86 @@ def test_an_unconverged_status_with_a_kkt_certified_point_returns_the_optimum(
     np.testing.assert_allclose(x, reference_solve(qp), atol=1e-12)
 
 
-# --- the same checks on the persistent native backends (osqp, clarabel, piqp) ----------------
-# Their ``_run(q, warm, settings)`` returns (status, x, solved, claims_infeasible); the tests
-# replace it on one backend instance by a solver that misbehaves.
+# --- the same checks on every native backend ----------------------------------------------------
+# Their ``_solve_once(qp, warm, settings)`` returns (status, x, solved, claims_infeasible); the
+# tests replace it on one backend instance by a solver that misbehaves.
 
 QP_ROW = QP(P3, Q3, G=np.array([[1.0, 1.0, 0.0]]), h=np.array([0.5]), **BOX)
 
 
-@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
+@pytest.mark.parametrize("solver", REGISTERED)
 @pytest.mark.parametrize("bad_x", [None, np.array([np.nan, 0.0, 0.0])], ids=["None", "NaN"])
 def test_a_native_success_without_a_finite_solution_is_a_failure(monkeypatch, solver, bad_x):
     backend = make_backend(solver)
-    monkeypatch.setattr(backend, "_run", lambda q, warm, settings: ("solved", bad_x, True, False))
+    monkeypatch.setattr(backend, "_solve_once", lambda qp, warm, s: ("solved", bad_x, True, False))
     with pytest.raises(SolverFailureError, match=solver):
         backend.solve(**QP_ROW.args())
 
 
-@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
+@pytest.mark.parametrize("solver", REGISTERED)
 def test_a_native_false_claim_of_infeasibility_is_a_solver_failure(monkeypatch, solver) -> None:
     backend = make_backend(solver)
     monkeypatch.setattr(
-        backend, "_run", lambda q, warm, settings: ("primal infeasible", None, False, True)
+        backend, "_solve_once", lambda qp, warm, s: ("primal infeasible", None, False, True)
     )
     with pytest.raises(SolverFailureError, match="an LP finds a point"):
         backend.solve(**QP_ROW.args())
 
 
-@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
+@pytest.mark.parametrize("solver", [s for s in REGISTERED if SOLVERS[s].needs_polish])
 def test_a_native_unconverged_status_with_a_kkt_certified_point_returns_the_optimum(
     monkeypatch, solver
 ) -> None:
     backend = make_backend(solver)
-    real = backend._run
+    real = backend._solve_once
 
-    def modest(q, warm, settings):
-        _, x, _, _ = real(q, warm, settings)
+    def modest(qp, warm, settings):
+        _, x, _, _ = real(qp, warm, settings)
         return "AlmostSolved", x + 1e-7, False, False  # close, but not converged
 
-    monkeypatch.setattr(backend, "_run", modest)
+    monkeypatch.setattr(backend, "_solve_once", modest)
     np.testing.assert_allclose(backend.solve(**QP_ROW.args()), reference_solve(QP_ROW), atol=1e-12)
 
 
-@pytest.mark.parametrize("solver", list(SOLVER_CLASSES))
+@pytest.mark.parametrize("solver", [s for s in REGISTERED if SOLVERS[s].warm_start])
 def test_a_failed_warm_solve_is_retried_from_a_fresh_solver(monkeypatch, solver) -> None:
     backend = make_backend(solver)
     backend.solve(**QP_ROW.args())
-    real, calls = backend._run, []
+    real, calls = backend._solve_once, []
 
-    def stale(q, warm, settings):
+    def stale(qp, warm, settings):
         calls.append(warm)
         if warm:
             return "max iterations", None, False, False
-        return real(q, warm, settings)
+        return real(qp, warm, settings)
 
-    monkeypatch.setattr(backend, "_run", stale)
+    monkeypatch.setattr(backend, "_solve_once", stale)
     shifted = QP(P3, Q3 + 0.3, G=QP_ROW.G, h=QP_ROW.h, **BOX)
     x = backend.solve(**shifted.args())
     np.testing.assert_allclose(x, reference_solve(shifted), atol=1e-12)
     assert calls == [True, False]
+
+
+@pytest.mark.parametrize("fast", [True, False], ids=["native", "qpsolvers"])
+@pytest.mark.parametrize("solver", [s for s in REGISTERED if SOLVERS[s].fallback])
+def test_a_failed_cold_solve_is_retried_once_with_the_fallback_settings(
+    monkeypatch, solver, fast
+) -> None:
+    backend = make_backend(solver, fast=fast)
+    if backend._fallback is None:
+        pytest.skip(f"the {solver} backend has no fallback settings on this path")
+    real, used = backend._solve_once, []
+
+    def picky(qp, warm, settings):
+        used.append(dict(settings))
+        if len(used) == 1:
+            return "max iterations", None, False, False
+        return real(qp, warm, settings)
+
+    monkeypatch.setattr(backend, "_solve_once", picky)
+    np.testing.assert_allclose(backend.solve(**QP_ROW.args()), reference_solve(QP_ROW), atol=1e-12)
+    assert len(used) == 2
+    assert used[1] == backend._fallback != used[0]
 
 
 def test_an_exception_in_daqps_warm_hot_path_is_a_solver_failure(monkeypatch) -> None:
@@ -324,9 +325,9 @@ def test_an_exception_in_daqps_warm_hot_path_is_a_solver_failure(monkeypatch) ->
     backend.solve(P3, Q3, **BOX)  # a live model: the next call takes the warm hot path
 
     class BrokenModel:
-        def update(self, **kwargs):
+        def update(self, *args, **kwargs):
             raise _Boom("update failed")
 
-    monkeypatch.setattr(backend, "_model", BrokenModel())
+    monkeypatch.setattr(backend, "_solver", BrokenModel())
     with pytest.raises(SolverFailureError, match="daqp raised _Boom"):
         backend.solve(P3, Q3, **BOX)

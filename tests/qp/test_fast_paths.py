@@ -9,26 +9,14 @@ import numpy as np
 import pytest
 
 import clikqp.qp.osqp_backend as osqp_backend
-from clikqp.qp import available_solvers, make_backend
-from clikqp.qp.clarabel_backend import ClarabelBackend
-from clikqp.qp.daqp_backend import DaqpBackend
+from clikqp.qp import SOLVERS, available_solvers, make_backend
+from clikqp.qp.backend import _backend_class
 from clikqp.qp.osqp_backend import OsqpBackend
-from clikqp.qp.piqp_backend import PiqpBackend
-from clikqp.qp.proxqp_backend import ProxqpBackend
 from clikqp.qp.qpsolvers_backend import QpsolversBackend
-from clikqp.qp.quadprog_backend import QuadprogBackend
 
 from .test_reference_solver import QP, drifting_sequence, random_qp, reference_solve
 
-FAST_SOLVERS = ["daqp", "proxqp", "osqp", "clarabel", "piqp", "quadprog"]
-NATIVE = {
-    "daqp": DaqpBackend,
-    "proxqp": ProxqpBackend,
-    "osqp": OsqpBackend,
-    "clarabel": ClarabelBackend,
-    "piqp": PiqpBackend,
-    "quadprog": QuadprogBackend,
-}
+FAST_SOLVERS = list(SOLVERS)  # every registered solver has a native backend
 TOL_SAME = 1e-8
 
 
@@ -37,7 +25,7 @@ def both_paths(solver: str):
     if solver not in available_solvers():
         pytest.fail(f"QP solver {solver!r} is not installed; installed: {available_solvers()}")
     fast, general = make_backend(solver, fast=True), make_backend(solver, fast=False)
-    assert isinstance(fast, NATIVE[solver])
+    assert isinstance(fast, _backend_class(SOLVERS[solver].backend))
     assert isinstance(general, QpsolversBackend)
     return fast, general
 
@@ -53,16 +41,14 @@ def active_set(qp: QP, x: np.ndarray, tol: float = 1e-9) -> frozenset[str]:
 def live_solver(backend):
     """Return the solver object a native backend keeps between calls (None before the first);
     quadprog has none: its kept constraint matrix."""
-    kept = {"daqp": "_model", "proxqp": "_qp", "quadprog": "_C"}
-    return getattr(backend, kept.get(backend.name, "_solver"))
+    return backend._C if backend.name == "quadprog" else backend._solver
 
 
 def test_make_backend_picks_the_native_path_unless_asked_for_qpsolvers() -> None:
     for solver in available_solvers():
         backend = make_backend(solver)
         assert backend.name == solver
-        expected = NATIVE.get(solver, QpsolversBackend)
-        assert isinstance(backend, expected), (solver, backend)
+        assert isinstance(backend, _backend_class(SOLVERS[solver].backend)), (solver, backend)
         assert isinstance(make_backend(solver, fast=False), QpsolversBackend)
 
 
@@ -78,8 +64,9 @@ def test_fast_path_equals_the_qpsolvers_path_on_random_problems(solver) -> None:
         general.reset()
         try:
             x_general = general.solve(**qp.args())
-        except Exception as exc:  # only ProxQP's known false infeasibility through qpsolvers
-            assert solver == "proxqp" and "an LP finds a point" in str(exc), exc
+        except Exception as exc:
+            known = SOLVERS[solver].unreliable_infeasibility  # through qpsolvers only
+            assert known and "an LP finds a point" in str(exc), exc
             continue
         np.testing.assert_allclose(x_fast, x_general, atol=TOL_SAME, rtol=0)
         compared += 1
@@ -201,7 +188,7 @@ def test_reset_gives_the_same_answer_as_a_fresh_backend(solver) -> None:
     )
 
 
-@pytest.mark.parametrize("solver", ["osqp", "proxqp", "daqp", "quadprog", "clarabel", "piqp"])
+@pytest.mark.parametrize("solver", FAST_SOLVERS)
 @pytest.mark.parametrize("fast", [True, False], ids=["default-path", "qpsolvers-path"])
 def test_a_returned_solution_is_not_overwritten_by_the_next_solve(solver, fast) -> None:
     if solver not in available_solvers():
@@ -215,7 +202,7 @@ def test_a_returned_solution_is_not_overwritten_by_the_next_solve(solver, fast) 
     assert not np.allclose(x1, x2)
 
 
-@pytest.mark.parametrize("solver", ["osqp", "proxqp", "daqp", "quadprog", "clarabel", "piqp"])
+@pytest.mark.parametrize("solver", FAST_SOLVERS)
 @pytest.mark.parametrize("fast", [True, False], ids=["default-path", "qpsolvers-path"])
 def test_the_caller_owns_the_returned_array_and_may_overwrite_it(solver, fast) -> None:
     if solver not in available_solvers():

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import qpsolvers
 
+from clikqp.qp import QP as Problem
 from clikqp.qp import kkt_residuals
 from clikqp.qp.kkt import polish
 
@@ -100,18 +101,18 @@ def test_polish_recovers_the_exact_optimum_from_an_approximate_solution() -> Non
     for qp in problems(100, seed=8):
         x = reference_solve(qp)
         rough = x + 1e-6 * rng.standard_normal(qp.n)  # what a 1e-6-accurate solver returns
-        np.testing.assert_allclose(polish(rough, **qp.args()), x, atol=1e-10, rtol=0)
+        np.testing.assert_allclose(polish(rough, Problem(**qp.args())), x, atol=1e-10, rtol=0)
 
 
 def test_polish_drops_a_wrongly_active_bound_and_adds_a_missed_one() -> None:
     P, q = np.diag([1.0, 1.0]), np.array([-0.5, -2.0])
     ub = np.array([1.0, 1.0])  # optimum (0.5, 1): only x1 <= 1 is active
     start = np.array([1.0, 0.9])  # claims x0 <= 1 active and misses x1 <= 1
-    np.testing.assert_allclose(polish(start, P, q, ub=ub, guess_tol=1e-12), [0.5, 1.0])
+    np.testing.assert_allclose(polish(start, Problem(P, q, ub=ub), guess_tol=1e-12), [0.5, 1.0])
 
 
 def test_polish_gives_up_rather_than_return_an_uncertified_point() -> None:
     # Contradictory equalities: no point satisfies the active set's KKT system.
     P, q = np.eye(2), np.zeros(2)
     A, b = np.array([[1.0, 0.0], [1.0, 0.0]]), np.array([0.0, 1.0])
-    assert polish(np.zeros(2), P, q, A=A, b=b) is None
+    assert polish(np.zeros(2), Problem(P, q, A=A, b=b)) is None

@@ -18,33 +18,16 @@ import pytest
 from numpy.typing import NDArray
 from scipy.optimize import linprog
 
+from clikqp.qp import QP as Problem
+
 Array = NDArray[np.float64]
 
 
 @dataclass
-class QP:
-    """One dense QP: min 1/2 x'Px + q'x  s.t.  Gx <= h, Ax = b, lb <= x <= ub."""
+class QP(Problem):
+    """One dense QP (clikqp's data type) with what the generator knows about it (`meta`)."""
 
-    P: Array
-    q: Array
-    G: Array | None = None
-    h: Array | None = None
-    A: Array | None = None
-    b: Array | None = None
-    lb: Array | None = None
-    ub: Array | None = None
     meta: dict[str, object] = field(default_factory=dict)
-
-    def args(self) -> dict[str, Array | None]:
-        """Return the keyword arguments of ``QPBackend.solve``."""
-        return {
-            "P": self.P, "q": self.q, "G": self.G, "h": self.h,
-            "A": self.A, "b": self.b, "lb": self.lb, "ub": self.ub,
-        }
-
-    @property
-    def n(self) -> int:
-        return self.q.shape[0]
 
 
 # ----------------------------------------------------------------------------------------------

@@ -9,9 +9,9 @@ import clarabel
 import numpy as np
 from numpy.typing import NDArray
 
-from clikqp.qp.backend import Array
+from clikqp.qp.backend import Outcome, QPBackend
 from clikqp.qp.csc import Mask, StackedCSC, UpperTriangleCSC
-from clikqp.qp.native import PersistentBackend, QPData, RunResult
+from clikqp.qp.problem import QP, Array
 
 # Clarabel's presolve drops rows with |b| >= this (then data updates are refused): bounds that
 # large are left out as if infinite.
@@ -37,7 +37,7 @@ def _kept(bound: Array | None, sign: float) -> Mask | None:
     return None if bound is None else sign * bound < CLARABEL_INF
 
 
-class ClarabelBackend(PersistentBackend):
+class ClarabelBackend(QPBackend):
     """Clarabel on [G; A; E_u; -E_l] x + s = [h; b; ub; -lb], s in R+^mi x {0}^me x R+^(rest).
 
     E_u and E_l are the identity rows of the finite upper and lower bounds: a cone takes no
@@ -47,7 +47,7 @@ class ClarabelBackend(PersistentBackend):
 
     name = "clarabel"
 
-    def __init__(self, settings: dict[str, Any] | None = None, polish: bool = True) -> None:
+    def __init__(self, settings: dict[str, Any] | None = None, polish: bool | None = None) -> None:
         super().__init__(settings, polish)
         self._p = UpperTriangleCSC(0)
         self._a = StackedCSC(0, 0)
@@ -59,11 +59,13 @@ class ClarabelBackend(PersistentBackend):
         self._n_upper = self._n_lower = 0
         self._updatable = False
 
-    def _structure_of(self, qp: QPData) -> Hashable:
-        return (*qp.dims, _kept_key(qp.ub, 1.0), _kept_key(qp.lb, -1.0))
+    keyed = True
 
-    def _allocate(self, qp: QPData) -> None:
-        n, self._m_in, self._m_eq = qp.dims
+    def _structure_key(self, qp: QP) -> Hashable:
+        return _kept_key(qp.ub, 1.0), _kept_key(qp.lb, -1.0)
+
+    def _allocate(self, qp: QP) -> None:
+        n, self._m_in, self._m_eq = qp.n, qp.m_in, qp.m_eq
         upper, lower = _kept(qp.ub, 1.0), _kept(qp.lb, -1.0)
         blocks: list[tuple[float, Mask | None]] = []
         for scale, mask in ((1.0, upper), (-1.0, lower)):
@@ -80,7 +82,7 @@ class ClarabelBackend(PersistentBackend):
                  (clarabel.NonnegativeConeT, self._n_upper + self._n_lower))
         self._cones = [cone(size) for cone, size in sizes if size]
 
-    def _load(self, qp: QPData) -> None:
+    def _load(self, qp: QP) -> None:
         self._p.values(qp.P)
         self._a.set_dense(qp.G, qp.A)
         rhs, start = self._rhs, self._m_in + self._m_eq
@@ -103,7 +105,8 @@ class ClarabelBackend(PersistentBackend):
                 np.take(qp.lb, self._lower_rows, out=part)
                 np.negative(part, out=part)
 
-    def _run(self, q: Array, warm: bool, settings: dict[str, Any]) -> RunResult:
+    def _solve_once(self, qp: QP, warm: bool, settings: dict[str, Any]) -> Outcome:
+        q = qp.q
         if warm and self._updatable:
             solver = self._solver
             if self._m_in + self._m_eq:

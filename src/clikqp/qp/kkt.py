@@ -15,7 +15,7 @@ from scipy.optimize import nnls
 
 from clikqp import kernels
 from clikqp.kernels.active_set import polish_rounds
-from clikqp.qp.backend import Array
+from clikqp.qp.problem import QP, Array
 
 
 def _primal(
@@ -172,43 +172,37 @@ UNCONVERGED_DUAL_TOL = 1e-12
 
 def polish(
     x: Array,
-    P: Array,
-    q: Array,
-    G: Array | None = None,
-    h: Array | None = None,
-    A: Array | None = None,
-    b: Array | None = None,
-    lb: Array | None = None,
-    ub: Array | None = None,
+    qp: QP,
     *,
     guess_tol: float = 1e-4,
     feas_tol: float = 1e-9,
     dual_tol: float = 1e-9,
 ) -> Array | None:
-    """Return the exact minimiser (n,) near x, certified by the KKT conditions, or None.
+    """Return the exact minimiser (n,) of `qp` near x, certified by the KKT conditions, or None.
 
     The constraints within ``guess_tol`` (relative to 1 + |bound|) of being tight at x, an
     approximate solution, are taken as the active set; the equality-constrained QP on it is
-    solved exactly; then a violated
-    constraint is added, or one with a negative multiplier dropped, until the point is primal
-    feasible with non-negative multipliers, which proves it optimal (P SPD); at most 2 (m + 1)
-    rounds for m inequalities.  None when that does not happen (singular system, no convergence).
+    solved exactly; then a violated constraint is added, or one with a negative multiplier
+    dropped, until the point is primal feasible with non-negative multipliers, which proves it
+    optimal (P SPD); at most 2 (m + 1) rounds for m inequalities.  None when that does not
+    happen (singular system, no convergence).
 
     Iterative solvers stop on small residuals, which leaves an error in x of about
     residual / lambda_min(P): with P = J'J + 1e-6 I that reached 1e-2.  This removes it.
     """
-    n = x.shape[0]
-    if G is None or G.shape[0] == 0:
-        # Box bounds and equality rows: the same rounds on the free variables, one compiled
-        # call.
+    if qp.G is None:
+        # Box bounds and equality rows: the rounds on the free variables, one compiled call.
+        n = qp.n
         out = np.empty(n)
-        rows, values = (np.empty((0, n)), np.empty(0)) if A is None or b is None else (A, b)
-        lower = np.full(n, -np.inf) if lb is None else lb
-        upper = np.full(n, np.inf) if ub is None else ub
+        rows, values = (np.empty((0, n)), np.empty(0)) if qp.A is None or qp.b is None else (
+            qp.A, qp.b)
         if kernels.polish_box(
-            out, x, P, q, rows, values, lower, upper, guess_tol, feas_tol, dual_tol
+            out, x, qp.P, qp.q, rows, values, qp.lower(), qp.upper(), guess_tol, feas_tol,
+            dual_tol,
         ):
             return out
         # Not certified (P's free block not positive definite, or no round converged): the
         # general rounds, with their LU solve, get their chance.
-    return polish_rounds(x, P, q, (G, h, A, b, lb, ub), guess_tol, feas_tol, dual_tol)
+    return polish_rounds(
+        x, qp.P, qp.q, (qp.G, qp.h, qp.A, qp.b, qp.lb, qp.ub), guess_tol, feas_tol, dual_tol
+    )

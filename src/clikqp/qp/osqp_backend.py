@@ -7,9 +7,9 @@ from typing import Any
 import numpy as np
 import osqp
 
-from clikqp.qp.backend import Array
+from clikqp.qp.backend import Outcome, QPBackend
 from clikqp.qp.csc import StackedCSC, UpperTriangleCSC
-from clikqp.qp.native import PersistentBackend, QPData, RunResult
+from clikqp.qp.problem import QP
 
 OSQP_INF = 1e30  # OSQP_INFTY: OSQP treats |bound| >= 1e30 as no bound
 _SOLVED = osqp.SolverStatus.OSQP_SOLVED
@@ -18,7 +18,7 @@ _PRIMAL_INFEASIBLE = frozenset({
 })
 
 
-class OsqpBackend(PersistentBackend):
+class OsqpBackend(QPBackend):
     """OSQP on l <= [G; A; I] x <= u (the identity rows only with box bounds).
 
     ``setup`` once per structure (n, rows, which bounds are present), then new values for the
@@ -27,15 +27,15 @@ class OsqpBackend(PersistentBackend):
 
     name = "osqp"
 
-    def __init__(self, settings: dict[str, Any] | None = None, polish: bool = True) -> None:
+    def __init__(self, settings: dict[str, Any] | None = None, polish: bool | None = None) -> None:
         super().__init__(settings, polish)
         self._p = UpperTriangleCSC(0)
         self._a = StackedCSC(0, 0)
         self._lower = self._upper = np.empty(0)
         self._m_in = self._m_eq = 0
 
-    def _allocate(self, qp: QPData) -> None:
-        n, self._m_in, self._m_eq = qp.dims
+    def _allocate(self, qp: QP) -> None:
+        n, self._m_in, self._m_eq = qp.n, qp.m_in, qp.m_eq
         box = qp.lb is not None or qp.ub is not None
         self._p = UpperTriangleCSC(n)
         self._a = StackedCSC(n, self._m_in + self._m_eq, [(1.0, None)] if box else [])
@@ -43,7 +43,7 @@ class OsqpBackend(PersistentBackend):
         # Sides without data stay at +-OSQP_INF: G's lower side, a missing lb or ub.
         self._lower, self._upper = np.full(rows, -OSQP_INF), np.full(rows, OSQP_INF)
 
-    def _load(self, qp: QPData) -> None:
+    def _load(self, qp: QP) -> None:
         self._p.values(qp.P)
         self._a.set_dense(qp.G, qp.A)
         m_in, box = self._m_in, self._m_in + self._m_eq
@@ -58,7 +58,8 @@ class OsqpBackend(PersistentBackend):
         if qp.ub is not None:
             np.minimum(qp.ub, OSQP_INF, out=upper[box:])
 
-    def _run(self, q: Array, warm: bool, settings: dict[str, Any]) -> RunResult:
+    def _solve_once(self, qp: QP, warm: bool, settings: dict[str, Any]) -> Outcome:
+        q = qp.q
         rows = self._lower.shape[0]
         dense_rows = self._m_in + self._m_eq
         if not warm:

@@ -7,14 +7,14 @@ from typing import Any
 import numpy as np
 import piqp
 
-from clikqp.qp.backend import Array
-from clikqp.qp.native import PersistentBackend, QPData, RunResult
+from clikqp.qp.backend import Outcome, QPBackend
+from clikqp.qp.problem import QP, Array
 
 _SOLVED = piqp.PIQP_SOLVED
 _PRIMAL_INFEASIBLE = piqp.PIQP_PRIMAL_INFEASIBLE
 
 
-class PiqpBackend(PersistentBackend):
+class PiqpBackend(QPBackend):
     """PIQP dense: G x <= h, A x = b and its own box bounds (infinite entries allowed).
 
     ``setup`` once per structure (n, rows, which bounds are present), then ``update``; PIQP
@@ -23,17 +23,17 @@ class PiqpBackend(PersistentBackend):
 
     name = "piqp"
 
-    def __init__(self, settings: dict[str, Any] | None = None, polish: bool = True) -> None:
+    def __init__(self, settings: dict[str, Any] | None = None, polish: bool | None = None) -> None:
         super().__init__(settings, polish)
         self._G: Array | None = None
         self._A: Array | None = None
         self._args: dict[str, Array | None] = {}
 
-    def _allocate(self, qp: QPData) -> None:
+    def _allocate(self, qp: QP) -> None:
         self._G = None if qp.G is None else np.empty(qp.G.shape, order="F")
         self._A = None if qp.A is None else np.empty(qp.A.shape, order="F")
 
-    def _load(self, qp: QPData) -> None:
+    def _load(self, qp: QP) -> None:
         if self._G is not None:
             self._G[...] = qp.G
         if self._A is not None:
@@ -44,7 +44,8 @@ class PiqpBackend(PersistentBackend):
             "x_l": qp.lb, "x_u": qp.ub,
         }
 
-    def _run(self, q: Array, warm: bool, settings: dict[str, Any]) -> RunResult:
+    def _solve_once(self, qp: QP, warm: bool, settings: dict[str, Any]) -> Outcome:
+        q = qp.q
         if warm:
             solver = self._solver
             solver.update(c=q, **self._args)

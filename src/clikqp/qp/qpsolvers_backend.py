@@ -1,38 +1,24 @@
-"""General backend: any installed solver through ``qpsolvers.solve_problem`` with tuned settings."""
+"""General backend: any registered solver through ``qpsolvers.solve_problem``, tuned settings.
+
+It runs the same solve loop as the native backends (backend.QPBackend); what is "warm" here is
+the previous solution, passed as ``initvals`` to the solvers that use it.
+"""
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import qpsolvers
 import scipy.sparse as spa
+from scipy.linalg.lapack import dposv
 
-from clikqp.errors import SolverFailureError
-from clikqp.qp.backend import (
-    Array,
-    QPBackend,
-    check_inputs,
-    check_solution,
-    enforce_box,
-    is_primal_infeasible_status,
-    raise_failure,
-    solve_unconstrained,
-)
-from clikqp.qp.kkt import UNCONVERGED_DUAL_TOL
-from clikqp.qp.kkt import polish as polish_solution
-from clikqp.qp.settings import SOLVER_FALLBACK_SETTINGS, SOLVER_SETTINGS
-
-# Solvers whose qpsolvers interface converts dense matrices to CSC itself (with a warning and a
-# fresh conversion each call): we hand them CSC matrices whose values are refreshed in place.
-_NEEDS_CSC = frozenset({"osqp", "clarabel"})
-# Iterative solvers: their answer is polished to the exact optimum of its active set (kkt.polish).
-_ITERATIVE = frozenset({"osqp", "proxqp", "clarabel", "piqp"})
-# Solvers whose claims of primal infeasibility are worth a retry (see settings.py).
-_UNRELIABLE_INFEASIBILITY = frozenset({"proxqp"})
-# Solvers whose qpsolvers interface uses ``initvals`` (the others ignore it).
-_WARM_STARTS = frozenset({"osqp", "proxqp", "daqp"})
+from clikqp.qp.backend import Outcome, QPBackend
+from clikqp.qp.diagnosis import is_primal_infeasible_status
+from clikqp.qp.problem import QP, Array
+from clikqp.qp.registry import SOLVERS
 
 
 class _DenseCSC:
@@ -69,128 +55,69 @@ def _status_of(solution: qpsolvers.Solution, caught: list[warnings.WarningMessag
 
 
 class QpsolversBackend(QPBackend):
-    """Backend calling ``qpsolvers.solve_problem`` with ``SOLVER_SETTINGS[name]``.
+    """Backend calling ``qpsolvers.solve_problem`` with the registry's settings for `name`.
 
-    The answer of an iterative solver (``polish``, on by default for osqp, proxqp, clarabel and
-    piqp) is replaced by the exact optimum of the active set it identifies when the KKT
-    conditions certify that point (kkt.polish); otherwise it is returned as the solver gave it.
+    The answer of an iterative solver (``polish``, on by default for those the registry does
+    not call exact) is replaced by the exact optimum of the active set it identifies when the
+    KKT conditions certify that point (kkt.polish); otherwise it is returned as the solver
+    gave it.
     """
 
     def __init__(
         self, name: str, settings: dict[str, Any] | None = None, polish: bool | None = None
     ) -> None:
-        if name not in qpsolvers.available_solvers:
-            raise ValueError(f"qpsolvers does not provide solver {name!r}")
-        self.name = name
-        self.polish = name in _ITERATIVE if polish is None else polish
-        self._settings = dict(SOLVER_SETTINGS.get(name, {}) if settings is None else settings)
-        fallback = SOLVER_FALLBACK_SETTINGS.get(name)
-        self._fallback = None if fallback is None else {**self._settings, **fallback}
-        self._sparse = name in _NEEDS_CSC
-        self._warm_starts = name in _WARM_STARTS
+        if name not in SOLVERS or name not in qpsolvers.available_solvers:
+            raise ValueError(f"qpsolvers does not provide registered solver {name!r}")
+        super().__init__(settings, polish, name=name)
         self._P_csc, self._G_csc, self._A_csc = _DenseCSC(), _DenseCSC(), _DenseCSC()
-        self._x_prev: Array | None = None
+        self._problem: qpsolvers.Problem | None = None
 
-    def reset(self) -> None:
-        """Forget the previous solution used as the warm start."""
-        self._x_prev = None
+    def _default_settings(self) -> Mapping[str, Any]:
+        return SOLVERS[self.name].settings
 
-    def solve(
-        self,
-        P: Array,
-        q: Array,
-        G: Array | None = None,
-        h: Array | None = None,
-        A: Array | None = None,
-        b: Array | None = None,
-        lb: Array | None = None,
-        ub: Array | None = None,
-    ) -> Array:
-        """Return the minimiser x (n,); raise InfeasibleQPError or SolverFailureError."""
-        check_inputs(self.name, P, q, G, h, A, b, lb, ub)
-        if self.name == "clarabel" and G is None and A is None and lb is None and ub is None:
-            return solve_unconstrained(self.name, P, q)  # qpsolvers would use LSQR instead
-        if self._sparse:
-            problem = qpsolvers.Problem(
-                self._P_csc(P), q,
-                None if G is None else self._G_csc(G), h,
-                None if A is None else self._A_csc(A), b,
-                lb, ub,
+    def _default_fallback(self) -> Mapping[str, Any]:
+        return SOLVERS[self.name].fallback
+
+    def _allocate(self, qp: QP) -> None:
+        """Nothing to size: qpsolvers sets the solver up anew at every call."""
+
+    def _load(self, qp: QP) -> None:
+        if self.info.sparse:  # qpsolvers would convert dense matrices, with a warning, per call
+            self._problem = qpsolvers.Problem(
+                self._P_csc(qp.P), qp.q,
+                None if qp.G is None else self._G_csc(qp.G), qp.h,
+                None if qp.A is None else self._A_csc(qp.A), qp.b,
+                qp.lb, qp.ub,
             )
         else:
-            problem = qpsolvers.Problem(P, q, G, h, A, b, lb, ub)
-        x_prev, self._x_prev = self._x_prev, None
-        warm = self._warm_starts and x_prev is not None and x_prev.shape == q.shape
-        initvals = x_prev if warm else None
+            self._problem = qpsolvers.Problem(qp.P, qp.q, qp.G, qp.h, qp.A, qp.b, qp.lb, qp.ub)
 
-        attempts = [(initvals, self._settings)]
-        if self._fallback is not None:
-            attempts.append((None, self._fallback))
-        for initial, settings in attempts:
-            found, x, status, proven = self._call(problem, initial, settings)
-            if found:
-                x = check_solution(self.name, x, status)
-                if self.polish:
-                    polished = polish_solution(x, P, q, G, h, A, b, lb, ub)
-                    if polished is not None:
-                        x = polished
-                break
-            # A point the KKT conditions certify is the optimum, whatever the status says
-            # (e.g. clarabel's AlmostSolved, OSQP's max_iter a hair short of its tolerance).
-            certified = self._certify(x, P, q, G, h, A, b, lb, ub)
-            if certified is not None:
-                x, found = certified, True
-                break
-            claims_infeasible = proven or is_primal_infeasible_status(status)
-            if claims_infeasible and self.name not in _UNRELIABLE_INFEASIBILITY:
-                break
-        if not found:
-            raise_failure(
-                self.name, status, q.shape[0], G, h, A, b, lb, ub,
-                infeasible=True if proven else None,
-            )
-        x = check_solution(self.name, x, status)
-        if not x.flags.writeable:  # piqp hands out a read-only view on its own memory
-            x = x.copy()
-        x = enforce_box(self.name, x, lb, ub)
-        self._x_prev = x
-        return x
-
-    def _certify(
-        self,
-        x: Array | None,
-        P: Array,
-        q: Array,
-        G: Array | None,
-        h: Array | None,
-        A: Array | None,
-        b: Array | None,
-        lb: Array | None,
-        ub: Array | None,
-    ) -> Array | None:
-        """Return the KKT-certified optimum (n,) near an unconverged x, or None."""
-        if not self.polish or x is None or x.shape != q.shape or not np.isfinite(x).all():
-            return None
-        return polish_solution(x, P, q, G, h, A, b, lb, ub, dual_tol=UNCONVERGED_DUAL_TOL)
-
-    def _call(
-        self, problem: qpsolvers.Problem, initvals: Array | None, settings: dict[str, Any]
-    ) -> tuple[bool, Array | None, object, bool]:
-        """Return (found, x, status, proven_infeasible) of one qpsolvers call."""
+    def _solve_once(self, qp: QP, warm: bool, settings: dict[str, Any]) -> Outcome:
+        if self.name == "clarabel" and qp.layout[1:] == (0, 0, 0, 0):
+            # qpsolvers hands unconstrained QPs to SciPy's LSQR instead, which calls an SPD
+            # problem with condition number 1e6 "unbounded below": Cholesky instead.
+            _, x, info = dposv(qp.P, -qp.q, lower=1)
+            return ("solved by Cholesky" if info == 0 else "P is not positive definite"), (
+                x if info == 0 else None), info == 0, False
+        problem = self._problem
+        assert problem is not None, "_load sets the problem before every solve"
+        initvals = self._solver if warm and self.info.warm_start else None
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 solution = qpsolvers.solve_problem(
                     problem, solver=self.name, initvals=initvals, **settings
                 )
-        except Exception as exc:
-            raise SolverFailureError(
-                f"QP solver {self.name} raised {type(exc).__name__}: {exc}"
-            ) from exc
+        finally:
+            self._solver = None
         status = _status_of(solution, caught)
         # quadprog (dual active set, exact) only fails without a warning when it has proven the
         # constraints inconsistent; qpsolvers swallows its "no solution" message.
         proven = not solution.found and self.name == "quadprog" and not caught
         if proven:
             status = "constraints are inconsistent"
-        return bool(solution.found), solution.x, status, proven
+        x = solution.x
+        if solution.found and x is not None and self.info.warm_start:
+            self._solver = x  # the next call's initvals (a copy: the caller owns x)
+            x = x.copy()
+        return status, x, bool(solution.found), proven or is_primal_infeasible_status(status)

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 import quadprog
 
-from clikqp.qp.backend import Array
-from clikqp.qp.native import PersistentBackend, QPData, RunResult
+from clikqp.qp.backend import Outcome, QPBackend
+from clikqp.qp.problem import QP, Array
 
 _INCONSISTENT = "constraints are inconsistent"  # quadprog's message for a proven infeasible QP
 
@@ -19,7 +19,7 @@ def _finite_key(bound: Array | None) -> bytes | None:
     return None if bound is None else np.isfinite(bound).tobytes()
 
 
-class QuadprogBackend(PersistentBackend):
+class QuadprogBackend(QPBackend):
     """quadprog (Goldfarb-Idnani dual active set, exact): min 1/2 x'Px - a'x s.t. C'x >= c0,
     the first rows equalities. The columns of C are A (= b), -G (>= -h), then the identity
     columns of the finite lower bounds and minus those of the finite upper bounds.
@@ -31,7 +31,7 @@ class QuadprogBackend(PersistentBackend):
 
     name = "quadprog"
 
-    def __init__(self, settings: dict[str, Any] | None = None, polish: bool = False) -> None:
+    def __init__(self, settings: dict[str, Any] | None = None, polish: bool | None = None) -> None:
         super().__init__(settings, polish)
         self._C = np.empty((0, 0))
         self._rhs = self._a = np.empty(0)
@@ -39,11 +39,13 @@ class QuadprogBackend(PersistentBackend):
         self._m_in = self._m_eq = 0
         self._P: Array = np.empty((0, 0))
 
-    def _structure_of(self, qp: QPData) -> Hashable:
-        return (*qp.dims, _finite_key(qp.lb), _finite_key(qp.ub))
+    keyed = True
 
-    def _allocate(self, qp: QPData) -> None:
-        n, self._m_in, self._m_eq = qp.dims
+    def _structure_key(self, qp: QP) -> Hashable:
+        return _finite_key(qp.lb), _finite_key(qp.ub)
+
+    def _allocate(self, qp: QP) -> None:
+        n, self._m_in, self._m_eq = qp.n, qp.m_in, qp.m_eq
         none = np.empty(0, dtype=np.intp)
         self._lower_rows = none if qp.lb is None else np.flatnonzero(np.isfinite(qp.lb))
         self._upper_rows = none if qp.ub is None else np.flatnonzero(np.isfinite(qp.ub))
@@ -55,7 +57,7 @@ class QuadprogBackend(PersistentBackend):
         self._rhs = np.empty(self._C.shape[1])
         self._a = np.empty(n)
 
-    def _load(self, qp: QPData) -> None:
+    def _load(self, qp: QP) -> None:
         C, rhs, m_eq, m_in = self._C, self._rhs, self._m_eq, self._m_in
         if qp.A is not None and qp.b is not None:
             C[:, :m_eq] = qp.A.T
@@ -72,7 +74,8 @@ class QuadprogBackend(PersistentBackend):
             np.negative(upper, out=upper)
         self._P = qp.P
 
-    def _run(self, q: Array, warm: bool, settings: dict[str, Any]) -> RunResult:
+    def _solve_once(self, qp: QP, warm: bool, settings: dict[str, Any]) -> Outcome:
+        q = qp.q
         np.negative(q, out=self._a)
         try:
             if self._rhs.size:
