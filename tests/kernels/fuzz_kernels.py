@@ -85,9 +85,10 @@ KERNELS: dict[str, list[Param]] = {
         P("position", OUT, 3), P("rotation", OUT, 3, 3), P("jacobian", OUT, 6, "n"),
         P("q", IN, "n"), P("table", IN, "n", 5), P("tool", IN, 3),
     ],
-    "polish_box": [
+    "polish_qp": [
         P("out", OUT, "n"), P("x", IN, "n"), P("P", IN, "n", "n"), P("q", IN, "n"),
-        P("A", IN, "m", "n"), P("b", IN, "m"), P("lower", IN, "n"), P("upper", IN, "n"),
+        P("G", IN, "m", "n"), P("h", IN, "m"), P("A", IN, "k", "n"), P("b", IN, "k"),
+        P("lower", IN, "n"), P("upper", IN, "n"),
         P("guess_tol", REAL), P("feas_tol", REAL), P("dual_tol", REAL),
     ],
     "qp_check": [
@@ -98,7 +99,7 @@ KERNELS: dict[str, list[Param]] = {
 }
 # Kernels whose result is defined elementwise or by a fixed formula: on finite inputs the two
 # implementations must also agree on the numbers and the returned value (log3, pose_velocity
-# and polish_box, whose numpy definition is the general polish rounds, are held to each other
+# and polish_qp, whose numpy definition is the general polish rounds, are held to each other
 # on meaningful inputs by test_compiled.py).
 NUMERIC = {"axis_velocity", "normal_equations", "affine", "position_bounds", "clamp_bounds",
            "clip_finite", "euler_step", "dh_kinematics", "qp_check"}
@@ -249,7 +250,7 @@ def build(kernel: str, plan: Plan) -> tuple[list[Any], dict[str, np.ndarray]]:
             arguments[name] = special_value
             continue
         values = _values(shape, value_seed, special)
-        if kernel == "polish_box" and name == "P" and values.ndim == 2 and (
+        if kernel == "polish_qp" and name == "P" and values.ndim == 2 and (
             values.shape[0] == values.shape[1]
         ):
             values = values @ values.T + np.eye(values.shape[0])  # SPD: the rounds run

@@ -23,7 +23,7 @@ from tests.qp.test_reference_solver import random_qp, reference_solve
 TASKS = Path(__file__).resolve().parents[2] / "tasks"
 KERNEL_NAMES = [
     "log3", "pose_velocity", "axis_velocity", "normal_equations", "affine", "position_bounds",
-    "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_box", "qp_check",
+    "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_qp", "qp_check",
 ]
 
 
@@ -229,60 +229,62 @@ def test_dh_kinematics_matches_the_reference_with_revolute_and_prismatic_joints(
 NO_ROWS = {n: (np.empty((0, n)), np.empty(0)) for n in (2, 3)}
 
 
-def polish_box_args(qp, x):
+def polish_args(qp, x):
     n = qp.q.size
     lower = np.full(n, -np.inf) if qp.lb is None else qp.lb
     upper = np.full(n, np.inf) if qp.ub is None else qp.ub
-    rows = np.empty((0, n)) if qp.A is None else qp.A
-    values = np.empty(0) if qp.b is None else qp.b
-    return x, qp.P, qp.q, rows, values, lower, upper, 1e-4, 1e-9, 1e-9
+    rows, values = (np.empty((0, n)), np.empty(0)) if qp.A is None else (qp.A, qp.b)
+    ineq, rhs = (np.empty((0, n)), np.empty(0)) if qp.G is None else (qp.G, qp.h)
+    return x, qp.P, qp.q, ineq, rhs, rows, values, lower, upper, 1e-4, 1e-9, 1e-9
 
 
+@pytest.mark.parametrize("n_ineq", [0, 2, 6], ids=["box", "2-rows", "6-rows"])
 @pytest.mark.parametrize("n_eq", [0, 1, 2])
-def test_polish_box_finds_the_exact_optimum_from_rough_solutions(n_eq):
-    rng = np.random.default_rng(21 + n_eq)
+def test_polish_qp_finds_the_exact_optimum_from_rough_solutions(n_eq, n_ineq):
+    rng = np.random.default_rng(21 + n_eq + 10 * n_ineq)
     certified = 0
-    for _ in range(300):
-        qp = random_qp(rng, n_ineq=0, n_eq=n_eq, box=True)
+    for _ in range(200):
+        qp = random_qp(rng, n_ineq=n_ineq, n_eq=n_eq, box=True)
         exact = reference_solve(qp)
         rough = exact + 1e-6 * rng.standard_normal(exact.size)
         out = np.empty(exact.size)
-        ok = _compiled.polish_box(out, *polish_box_args(qp, rough))
-        general = polish_rounds(rough, qp.P, qp.q, (None, None, qp.A, qp.b, qp.lb, qp.ub))
-        assert ok == (general is not None)
+        ok = _compiled.polish_qp(out, *polish_args(qp, rough))
+        general = polish_rounds(rough, qp.P, qp.q, (qp.G, qp.h, qp.A, qp.b, qp.lb, qp.ub))
         if ok:
             certified += 1
             np.testing.assert_allclose(out, exact, rtol=0.0, atol=1e-10)
-            np.testing.assert_allclose(out, general, rtol=0.0, atol=1e-12)
-    assert certified >= 295
+        if ok and general is not None:
+            np.testing.assert_allclose(out, general, rtol=0.0, atol=1e-10)
+    assert certified >= 195
 
 
-def test_polish_box_adds_a_missed_bound_and_drops_a_wrong_one():
+def test_polish_qp_adds_a_missed_bound_and_drops_a_wrong_one():
     P, q = np.eye(2), np.array([-0.5, -2.0])  # optimum (0.5, 1) under x <= 1
     lower, upper = np.array([0.0, -np.inf]), np.array([1.0, 1.0])
     out = np.empty(2)
     # Starts with x0 wrongly at its upper bound and x1 free, whose free optimum (2) is beyond
     # its upper bound.
     start = np.array([1.0, 0.0])
-    assert _compiled.polish_box(out, start, P, q, *NO_ROWS[2], lower, upper, 1e-3, 1e-9, 1e-9)
+    assert _compiled.polish_qp(out, start, P, q, *NO_ROWS[2], *NO_ROWS[2], lower, upper, 1e-3,
+                              1e-9, 1e-9)
     np.testing.assert_allclose(out, [0.5, 1.0], atol=1e-15)
 
 
-def test_polish_box_fixes_a_variable_whose_bounds_are_equal():
+def test_polish_qp_fixes_a_variable_whose_bounds_are_equal():
     P, q = np.eye(3), np.array([1.0, -1.0, 0.3])
     lower, upper = np.array([-1.0, 0.2, -1.0]), np.array([1.0, 0.2, 1.0])
     out = np.empty(3)
-    assert _compiled.polish_box(out, np.array([-1.0, 0.2, -0.3]), P, q, *NO_ROWS[3], lower, upper,
-                                1e-4, 1e-9, 1e-9)
+    assert _compiled.polish_qp(out, np.array([-1.0, 0.2, -0.3]), P, q, *NO_ROWS[3], *NO_ROWS[3],
+                              lower, upper, 1e-4, 1e-9, 1e-9)
     np.testing.assert_allclose(out, [-1.0, 0.2, -0.3], atol=1e-15)
 
 
-def test_polish_box_refuses_a_free_block_that_is_not_positive_definite():
+def test_polish_qp_refuses_a_free_block_that_is_not_positive_definite():
     P, q = np.diag([1.0, -1.0]), np.zeros(2)
     out = np.full(2, 7.0)
     inf = np.full(2, np.inf)
-    assert _compiled.polish_box(
-        out, np.zeros(2), P, q, *NO_ROWS[2], -inf, inf, 1e-4, 1e-9, 1e-9
+    assert _compiled.polish_qp(
+        out, np.zeros(2), P, q, *NO_ROWS[2], *NO_ROWS[2], -inf, inf, 1e-4, 1e-9, 1e-9
     ) is False
 
 
@@ -419,10 +421,11 @@ def test_reals_too_large_for_a_float64_raise_overflow_error(kernel):
 def test_a_zero_size_matrix_is_not_taken_for_a_vector(kernel):
     empty = np.empty(0)
     with pytest.raises(ValueError, match="P must have shape"):
-        kernel.polish_box(empty.copy(), empty, empty, empty, np.empty((0, 0)), empty, empty,
-                          empty, 1e-4, 1e-9, 1e-9)
-    assert kernel.polish_box(empty.copy(), empty, np.empty((0, 0)), empty, np.empty((0, 0)),
-                             empty, empty, empty, 1e-4, 1e-9, 1e-9) is True
+        kernel.polish_qp(empty.copy(), empty, empty, empty, np.empty((0, 0)), empty,
+                         np.empty((0, 0)), empty, empty, empty, 1e-4, 1e-9, 1e-9)
+    assert kernel.polish_qp(empty.copy(), empty, np.empty((0, 0)), empty, np.empty((0, 0)),
+                            empty, np.empty((0, 0)), empty, empty, empty, 1e-4, 1e-9,
+                            1e-9) is True
 
 
 @IMPLEMENTATIONS

@@ -51,7 +51,7 @@ clamp_bounds = _implementation.clamp_bounds
 clip_finite = _implementation.clip_finite
 euler_step = _implementation.euler_step
 dh_kinematics = _implementation.dh_kinematics
-polish_box = _implementation.polish_box
+polish_qp = _implementation.polish_qp
 qp_check = _implementation.qp_check
 
 
@@ -75,7 +75,7 @@ __all__ = [
     "euler_step",
     "log3",
     "normal_equations",
-    "polish_box",
+    "polish_qp",
     "pose_velocity",
     "position_bounds",
     "qp_check",

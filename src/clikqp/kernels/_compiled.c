@@ -618,23 +618,50 @@ static int lu_solve(double *m, double *r, Py_ssize_t k) {
     return 1;
 }
 
-/* A box QP with equality rows, min 1/2 x'Px + q'x s.t. A x = b, lo <= x <= hi, and the
- * scratch memory of its polishing rounds. */
+/* A dense QP, min 1/2 x'Px + q'x s.t. G x <= h, A x = b, lo <= x <= hi, and the scratch memory
+ * of its polishing rounds. The working set fixes some variables at a bound (side) and holds
+ * some rows of G as equalities (in_set, listed in rows). */
 typedef struct {
-    const Array *P, *q, *A, *b, *lo, *hi;
-    Py_ssize_t n, me;
-    double *xw, *m, *r, *sol; /* n; (n + me)^2; n + me; n + me */
+    const Array *P, *q, *G, *h, *A, *b, *lo, *hi;
+    Py_ssize_t n, mi, me;
+    double *xw, *m, *r, *sol; /* n; size^2; size; size, size = n + me + mi */
     int *side;                /* -1 at the lower bound, +1 at the upper one, 0 free */
-    Py_ssize_t *free_idx;
-} BoxQP;
+    int *in_set;              /* 1 for a row of G in the working set */
+    Py_ssize_t *free_idx, *rows;
+    Py_ssize_t k, mw; /* free variables, working rows of G */
+} PolishQP;
+
+/* Entry (a, c) of the working set's KKT matrix [P_FF A_F' G_WF'; A_F 0 0; G_WF 0 0]. */
+static double kkt_entry(const PolishQP *w, Py_ssize_t a, Py_ssize_t c) {
+    Py_ssize_t k = w->k, me = w->me;
+    if (a >= k && c >= k) return 0.0;
+    if (a >= k) { /* a constraint row, c a free variable */
+        Py_ssize_t j = w->free_idx[c];
+        return a < k + me ? AT(*w->A, a - k, j) : AT(*w->G, w->rows[a - k - me], j);
+    }
+    Py_ssize_t i = w->free_idx[a];
+    if (c < k) return AT(*w->P, i, w->free_idx[c]);
+    return c < k + me ? AT(*w->A, c - k, i) : AT(*w->G, w->rows[c - k - me], i);
+}
+
+/* The row a >= k of the constraint block: its right-hand side with the fixed part moved. */
+static double constraint_rhs(const PolishQP *w, Py_ssize_t a) {
+    Py_ssize_t k = w->k, me = w->me, n = w->n;
+    const Array *M = a < k + me ? w->A : w->G;
+    Py_ssize_t row = a < k + me ? a - k : w->rows[a - k - me];
+    double v = a < k + me ? EL(*w->b, row) : EL(*w->h, row);
+    for (Py_ssize_t j = 0; j < n; j++)
+        if (w->side[j]) v -= AT(*M, row, j) * w->xw[j];
+    return v;
+}
 
 /* Solve the working set's equality-constrained QP for the free variables (into xw) and the
- * equality rows' multipliers (sol[k ..]): by Cholesky of P_FF without rows, else by LU of
- * the KKT matrix [P_FF A_F'; A_F 0]. Returns 0 if the system is singular in all but name. */
-static int solve_working_set(BoxQP *w, Py_ssize_t k) {
-    Py_ssize_t n = w->n, me = w->me, size = k + me;
+ * rows' multipliers (sol[k ..]): by Cholesky of P_FF without rows, else by LU of the KKT
+ * matrix. Returns 0 if the system is singular in all but name. */
+static int solve_working_set(PolishQP *w) {
+    Py_ssize_t n = w->n, k = w->k, size = k + w->me + w->mw;
     double *m = w->m, *r = w->r, *sol = w->sol, scale = 0.0;
-    for (Py_ssize_t a = 0; a < size; a++) { /* right-hand side with the fixed part moved */
+    for (Py_ssize_t a = 0; a < size; a++) { /* right-hand side */
         double v;
         if (a < k) {
             Py_ssize_t i = w->free_idx[a];
@@ -642,20 +669,14 @@ static int solve_working_set(BoxQP *w, Py_ssize_t k) {
             for (Py_ssize_t j = 0; j < n; j++)
                 if (w->side[j]) v -= AT(*w->P, i, j) * w->xw[j];
         } else {
-            v = EL(*w->b, a - k);
-            for (Py_ssize_t j = 0; j < n; j++)
-                if (w->side[j]) v -= AT(*w->A, a - k, j) * w->xw[j];
+            v = constraint_rhs(w, a);
         }
         r[a] = sol[a] = v;
         if (fabs(v) > scale) scale = fabs(v);
     }
-#define KKT(a, c)                                                                      \
-    ((a) < k ? ((c) < k ? AT(*w->P, w->free_idx[a], w->free_idx[c])                      \
-                        : AT(*w->A, (c) - k, w->free_idx[a]))                            \
-             : ((c) < k ? AT(*w->A, (a) - k, w->free_idx[c]) : 0.0))
     for (Py_ssize_t a = 0; a < size; a++)
-        for (Py_ssize_t c = 0; c < size; c++) m[a * size + c] = KKT(a, c);
-    if (me == 0) {
+        for (Py_ssize_t c = 0; c < size; c++) m[a * size + c] = kkt_entry(w, a, c);
+    if (size == k) {
         if (!cholesky(m, k)) return 0;
         for (Py_ssize_t a = 0; a < k; a++) { /* L z = r, then L' x = z */
             double v = sol[a];
@@ -673,41 +694,49 @@ static int solve_working_set(BoxQP *w, Py_ssize_t k) {
     double residual = 0.0; /* of the whole system, as in the general rounds */
     for (Py_ssize_t a = 0; a < size; a++) {
         double v = -r[a];
-        for (Py_ssize_t c = 0; c < size; c++) v += KKT(a, c) * sol[c];
+        for (Py_ssize_t c = 0; c < size; c++) v += kkt_entry(w, a, c) * sol[c];
         if (fabs(v) > residual) residual = fabs(v);
     }
-#undef KKT
     if (!(residual <= 1e-9 * (1.0 + scale))) return 0;
     for (Py_ssize_t a = 0; a < k; a++) w->xw[w->free_idx[a]] = sol[a];
     return 1;
 }
 
-/* The active-set rounds of polish_box. Returns 1 with the certified point in xw, 0 if they
+/* The active-set rounds of polish_qp. Returns 1 with the certified point in xw, 0 if they
  * cannot certify one. */
-static int box_rounds(BoxQP *w, const Array *x, double guess_tol, double feas_tol,
-                      double dual_tol) {
-    Py_ssize_t n = w->n, finite = 0;
+static int polish_rounds(PolishQP *w, const Array *x, double guess_tol, double feas_tol,
+                         double dual_tol) {
+    Py_ssize_t n = w->n, mi = w->mi, me = w->me, constraints = mi;
     const Array *lo = w->lo, *hi = w->hi;
     int *side = w->side;
     double *xw = w->xw;
     for (Py_ssize_t i = 0; i < n; i++) {
         double xi = EL(*x, i), l = EL(*lo, i), h = EL(*hi, i);
-        finite += isfinite(l) + isfinite(h);
+        constraints += isfinite(l) + isfinite(h);
         side[i] = 0;
         if (isfinite(l) && xi - l <= guess_tol * (1.0 + fabs(l)))
             side[i] = -1;
         else if (isfinite(h) && h - xi <= guess_tol * (1.0 + fabs(h)))
             side[i] = 1;
     }
-    for (Py_ssize_t round = 0; round < 2 * (finite + 1); round++) {
-        Py_ssize_t k = 0;
+    for (Py_ssize_t j = 0; j < mi; j++) {
+        double g = 0.0, hj = EL(*w->h, j);
+        for (Py_ssize_t i = 0; i < n; i++) g += AT(*w->G, j, i) * EL(*x, i);
+        w->in_set[j] = hj - g <= guess_tol * (1.0 + fabs(hj));
+    }
+    for (Py_ssize_t round = 0; round < 2 * (constraints + 1); round++) {
+        Py_ssize_t k = 0, mw = 0;
         for (Py_ssize_t i = 0; i < n; i++) {
             if (side[i])
                 xw[i] = side[i] < 0 ? EL(*lo, i) : EL(*hi, i);
             else
                 w->free_idx[k++] = i;
         }
-        if (k + w->me && !solve_working_set(w, k)) return 0;
+        for (Py_ssize_t j = 0; j < mi; j++)
+            if (w->in_set[j]) w->rows[mw++] = j;
+        w->k = k, w->mw = mw;
+        if (k + me + mw && !solve_working_set(w)) return 0;
+        /* The most violated bound of a free variable or row outside the working set joins. */
         Py_ssize_t worst = -1;
         int worst_side = 0;
         double worst_violation = 0.0;
@@ -721,86 +750,112 @@ static int box_rounds(BoxQP *w, const Array *x, double guess_tol, double feas_to
             if (isfinite(l) && below > worst_violation)
                 worst = i, worst_side = -1, worst_violation = below;
         }
+        for (Py_ssize_t j = 0; j < mi; j++) {
+            if (w->in_set[j]) continue;
+            double g = -EL(*w->h, j);
+            for (Py_ssize_t i = 0; i < n; i++) g += AT(*w->G, j, i) * xw[i];
+            double violation = g - feas_tol * (1.0 + fabs(EL(*w->h, j)));
+            if (violation > worst_violation) worst = n + j, worst_side = 0, worst_violation = violation;
+        }
+        if (worst >= n) {
+            w->in_set[worst - n] = 1;
+            continue;
+        }
         if (worst >= 0) {
             side[worst] = worst_side;
             continue;
         }
-        if (k < n) { /* multipliers of the fixed bounds: +-(P x + q + A' y)_i */
-            Py_ssize_t weakest = -1;
-            double lowest = INFINITY, largest = 0.0;
-            for (Py_ssize_t i = 0; i < n; i++) {
-                if (!side[i]) continue;
-                double v = EL(*w->q, i);
-                for (Py_ssize_t j = 0; j < n; j++) v += AT(*w->P, i, j) * xw[j];
-                for (Py_ssize_t e = 0; e < w->me; e++) v += AT(*w->A, e, i) * w->sol[k + e];
-                double multiplier = side[i] < 0 ? v : -v;
-                if (fabs(multiplier) > largest) largest = fabs(multiplier);
-                if (multiplier < lowest) lowest = multiplier, weakest = i;
-            }
-            if (lowest < -dual_tol * (1.0 + largest)) {
+        /* Multipliers: +-(P x + q + A' y + G_W' z)_i of the fixed bounds, z of the rows. */
+        Py_ssize_t weakest = -1;
+        double lowest = INFINITY, largest = 0.0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            if (!side[i]) continue;
+            double v = EL(*w->q, i);
+            for (Py_ssize_t j = 0; j < n; j++) v += AT(*w->P, i, j) * xw[j];
+            for (Py_ssize_t e = 0; e < me; e++) v += AT(*w->A, e, i) * w->sol[k + e];
+            for (Py_ssize_t c = 0; c < mw; c++) v += AT(*w->G, w->rows[c], i) * w->sol[k + me + c];
+            double multiplier = side[i] < 0 ? v : -v;
+            if (fabs(multiplier) > largest) largest = fabs(multiplier);
+            if (multiplier < lowest) lowest = multiplier, weakest = i;
+        }
+        for (Py_ssize_t c = 0; c < mw; c++) {
+            double multiplier = w->sol[k + me + c];
+            if (fabs(multiplier) > largest) largest = fabs(multiplier);
+            if (multiplier < lowest) lowest = multiplier, weakest = n + w->rows[c];
+        }
+        if (weakest >= 0 && lowest < -dual_tol * (1.0 + largest)) {
+            if (weakest >= n)
+                w->in_set[weakest - n] = 0;
+            else
                 side[weakest] = 0;
-                continue;
-            }
+            continue;
         }
         return 1;
     }
     return 0;
 }
 
-PyDoc_STRVAR(polish_box_doc,
-"polish_box(out, x, P, q, A, b, lower, upper, guess_tol, feas_tol, dual_tol) -> bool\n\n"
-"Polish an approximate minimiser x (n,) of 1/2 x'Px + q'x s.t. A x = b (A (me, n), me >= 0),\n"
-"lower <= x <= upper (+-inf for no bound; P (n, n) SPD) to the exact optimum of its active\n"
-"set, certified by the KKT conditions: bounds within guess_tol (relative to 1 + |bound|) of\n"
-"x start the working set; each round solves the free variables exactly (Cholesky of P's free\n"
-"block, or LU of the KKT matrix with rows), then adds the most violated bound or drops the\n"
-"most negative multiplier. Return True with the optimum in out (n,), or False (out\n"
-"unspecified) when the system is singular or not positive definite, or no round certifies.");
+PyDoc_STRVAR(polish_qp_doc,
+"polish_qp(out, x, P, q, G, h, A, b, lower, upper, guess_tol, feas_tol, dual_tol) -> bool\n\n"
+"Polish an approximate minimiser x (n,) of 1/2 x'Px + q'x s.t. G x <= h (G (mi, n)), A x = b\n"
+"(A (me, n)), lower <= x <= upper (+-inf for no bound; P (n, n) SPD; mi, me >= 0) to the exact\n"
+"optimum of its active set, certified by the KKT conditions: bounds and rows within guess_tol\n"
+"(relative to 1 + |bound|) of x start the working set; each round solves the free variables\n"
+"exactly (Cholesky of P's free block, or LU of the KKT matrix with rows), then adds the most\n"
+"violated bound or row or drops the most negative multiplier. Return True with the optimum in\n"
+"out (n,), or False (out unspecified) when the system is singular or not positive definite,\n"
+"or no round certifies.");
 
-static PyObject *k_polish_box(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    Array a[8];
+static PyObject *k_polish_qp(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[10];
     double guess_tol, feas_tol, dual_tol;
-    if (check_nargs(nargs, 11, "polish_box") < 0 ||
-        get_double(args[8], &guess_tol, "guess_tol") < 0 ||
-        get_double(args[9], &feas_tol, "feas_tol") < 0 ||
-        get_double(args[10], &dual_tol, "dual_tol") < 0)
+    if (check_nargs(nargs, 13, "polish_qp") < 0 ||
+        get_double(args[10], &guess_tol, "guess_tol") < 0 ||
+        get_double(args[11], &feas_tol, "feas_tol") < 0 ||
+        get_double(args[12], &dual_tol, "dual_tol") < 0)
         return NULL;
     Py_ssize_t n = vector_length(args[1], "x");
     if (n < 0) return NULL;
-    Py_ssize_t me = vector_length(args[5], "b");
+    Py_ssize_t mi = vector_length(args[5], "h");
+    if (mi < 0) return NULL;
+    Py_ssize_t me = vector_length(args[7], "b");
     if (me < 0) return NULL;
-    const Spec specs[8] = {{"out", n, VEC, 2}, {"x", n, VEC, 0}, {"P", n, n, 0},
-                           {"q", n, VEC, 0},   {"A", me, n, 0}, {"b", me, VEC, 0},
-                           {"lower", n, VEC, 0}, {"upper", n, VEC, 0}};
-    if (get_arrays(args, a, specs, 8) < 0) return NULL;
-    /* The scratch holds n + size^2 + 2 size + 1 doubles; refuse sizes whose count would
-     * overflow (b may be a zero-stride view of any length while A (me, 0) holds nothing). */
-    Py_ssize_t size = n + me, limit = PY_SSIZE_T_MAX / (Py_ssize_t)sizeof(double) / 4;
-    if (me > limit - n || (size > 0 && size > (limit - 1) / size)) {
-        release(a, 8);
-        PyErr_Format(PyExc_OverflowError, "polish_box: n + me = %zd + %zd is too large", n, me);
+    const Spec specs[10] = {{"out", n, VEC, 2},    {"x", n, VEC, 0},  {"P", n, n, 0},
+                            {"q", n, VEC, 0},      {"G", mi, n, 0},   {"h", mi, VEC, 0},
+                            {"A", me, n, 0},       {"b", me, VEC, 0}, {"lower", n, VEC, 0},
+                            {"upper", n, VEC, 0}};
+    if (get_arrays(args, a, specs, 10) < 0) return NULL;
+    /* The scratch holds n + size^2 + 2 size + 1 doubles, size = n + mi + me; refuse sizes whose
+     * count would overflow (h and b may be zero-stride views of any length when n == 0). */
+    Py_ssize_t limit = PY_SSIZE_T_MAX / (Py_ssize_t)sizeof(double) / 4;
+    Py_ssize_t size = 0;
+    if (n > limit || mi > limit - n || me > limit - n - mi ||
+        ((size = n + mi + me) > 0 && size > (limit - 1) / size)) {
+        release(a, 10);
+        PyErr_Format(PyExc_OverflowError, "polish_qp: n + mi + me = %zd + %zd + %zd is too large",
+                     n, mi, me);
         return NULL;
     }
     double *work = PyMem_Malloc((size_t)(n + size * size + 2 * size + 1) * sizeof(double));
-    int *side = PyMem_Malloc((size_t)(n + 1) * sizeof(int));
-    Py_ssize_t *free_idx = PyMem_Malloc((size_t)(n + 1) * sizeof(Py_ssize_t));
-    if (work == NULL || side == NULL || free_idx == NULL) {
+    int *flags = PyMem_Malloc((size_t)(n + mi + 1) * sizeof(int));
+    Py_ssize_t *indices = PyMem_Malloc((size_t)(n + mi + 1) * sizeof(Py_ssize_t));
+    if (work == NULL || flags == NULL || indices == NULL) {
         PyMem_Free(work);
-        PyMem_Free(side);
-        PyMem_Free(free_idx);
-        release(a, 8);
+        PyMem_Free(flags);
+        PyMem_Free(indices);
+        release(a, 10);
         return PyErr_NoMemory();
     }
-    BoxQP w = {&a[2], &a[3], &a[4], &a[5], &a[6], &a[7], n, me,
-               work, work + n, work + n + size * size, work + n + size * size + size,
-               side, free_idx};
-    int certified = box_rounds(&w, &a[1], guess_tol, feas_tol, dual_tol);
+    PolishQP w = {&a[2], &a[3], &a[4], &a[5], &a[6], &a[7], &a[8], &a[9], n, mi, me,
+                  work, work + n, work + n + size * size, work + n + size * size + size,
+                  flags, flags + n, indices, indices + n, 0, 0};
+    int certified = polish_rounds(&w, &a[1], guess_tol, feas_tol, dual_tol);
     if (certified)
         for (Py_ssize_t i = 0; i < n; i++) EL(a[0], i) = w.xw[i];
     PyMem_Free(work);
-    PyMem_Free(side);
-    PyMem_Free(free_idx);
-    release(a, 8);
+    PyMem_Free(flags);
+    PyMem_Free(indices);
+    release(a, 10);
     return PyBool_FromLong(certified);
 }
 
@@ -905,7 +960,7 @@ static PyMethodDef methods[] = {
      clamp_bounds_doc},
     {"clip_finite", (PyCFunction)(void (*)(void))k_clip_finite, METH_FASTCALL, clip_finite_doc},
     {"euler_step", (PyCFunction)(void (*)(void))k_euler_step, METH_FASTCALL, euler_step_doc},
-    {"polish_box", (PyCFunction)(void (*)(void))k_polish_box, METH_FASTCALL, polish_box_doc},
+    {"polish_qp", (PyCFunction)(void (*)(void))k_polish_qp, METH_FASTCALL, polish_qp_doc},
     {"dh_kinematics", (PyCFunction)(void (*)(void))k_dh_kinematics, METH_FASTCALL,
      dh_kinematics_doc},
     {"qp_check", (PyCFunction)(void (*)(void))k_qp_check, METH_FASTCALL, qp_check_doc},

@@ -1,7 +1,7 @@
 """The general active-set rounds that polish an approximate QP solution (numpy).
 
-The one home of the polish's array code: `reference.polish_box` (the numpy definition of the
-compiled box polish) and `clikqp.qp.kkt.polish` (rows G x <= h, or when the compiled kernel
+The one home of the polish's array code: `reference.polish_qp` (the numpy definition of the
+compiled polish) and `clikqp.qp.kkt.polish` (rows G x <= h, or when the compiled kernel
 cannot certify) both call `polish_rounds`.  It depends on numpy and LAPACK only, never on
 clikqp.qp.
 """

@@ -320,15 +320,17 @@ def dh_kinematics(
     rotation[...] = frame[:3, :3]
 
 
-# The C kernel's scratch limit: n + size^2 + 2 size + 1 doubles, size = n + me, must fit.
+# The C kernel's scratch limit: n + size^2 + 2 size + 1 doubles, size = n + mi + me, must fit.
 _SCRATCH_LIMIT = sys.maxsize // 8 // 4
 
 
-def polish_box(
+def polish_qp(
     out: np.ndarray,
     x: np.ndarray,
     P: np.ndarray,
     q: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
     A: np.ndarray,
     b: np.ndarray,
     lower: np.ndarray,
@@ -338,27 +340,34 @@ def polish_box(
     dual_tol: float,
     /,
 ) -> bool:
-    """Write the KKT-certified optimum near x of the QP with equality rows A x = b (A (me, n))
-    and lower <= x <= upper into out (n,) and return True, or return False: the general
-    polishing rounds of `active_set.polish_rounds`."""
+    """Write the KKT-certified optimum near x of the QP with rows G x <= h (G (mi, n)),
+    A x = b (A (me, n)) and lower <= x <= upper into out (n,) and return True, or return False:
+    the general polishing rounds of `active_set.polish_rounds`."""
     guess_tol = _real(guess_tol, "guess_tol")
     feas_tol = _real(feas_tol, "feas_tol")
     dual_tol = _real(dual_tol, "dual_tol")
     n = _length(x, "x")
+    mi = _length(h, "h")
     me = _length(b, "b")
     out = _array(out, "out", (n,), writable=True)
     x = _array(x, "x", (n,))
     P = _array(P, "P", (n, n))
     q = _array(q, "q", (n,))
+    G = _array(G, "G", (mi, n))
+    h = _array(h, "h", (mi,))
     A = _array(A, "A", (me, n))
     b = _array(b, "b", (me,))
     lower = _array(lower, "lower", (n,))
     upper = _array(upper, "upper", (n,))
-    size = n + me
-    if me > _SCRATCH_LIMIT - n or (size > 0 and size > (_SCRATCH_LIMIT - 1) // size):
-        raise OverflowError(f"polish_box: n + me = {n} + {me} is too large")
-    box = (None, None, A if me else None, b if me else None, lower, upper)
-    polished = polish_rounds(x, P, q, box, guess_tol, feas_tol, dual_tol)
+    limit = _SCRATCH_LIMIT
+    size = n + mi + me
+    if n > limit or mi > limit - n or me > limit - n - mi or (
+        size > 0 and size > (limit - 1) // size
+    ):
+        raise OverflowError(f"polish_qp: n + mi + me = {n} + {mi} + {me} is too large")
+    constraints = (G if mi else None, h if mi else None, A if me else None, b if me else None,
+                   lower, upper)
+    polished = polish_rounds(x, P, q, constraints, guess_tol, feas_tol, dual_tol)
     if polished is None:
         return False
     out[...] = polished

@@ -190,19 +190,17 @@ def polish(
     Iterative solvers stop on small residuals, which leaves an error in x of about
     residual / lambda_min(P): with P = J'J + 1e-6 I that reached 1e-2.  This removes it.
     """
-    if qp.G is None:
-        # Box bounds and equality rows: the rounds on the free variables, one compiled call.
-        n = qp.n
-        out = np.empty(n)
-        rows, values = (np.empty((0, n)), np.empty(0)) if qp.A is None or qp.b is None else (
-            qp.A, qp.b)
-        if kernels.polish_box(
-            out, x, qp.P, qp.q, rows, values, qp.lower(), qp.upper(), guess_tol, feas_tol,
-            dual_tol,
-        ):
-            return out
-        # Not certified (P's free block not positive definite, or no round converged): the
-        # general rounds, with their LU solve, get their chance.
+    n = qp.n
+    out = np.empty(n)
+    none = np.empty((0, n)), np.empty(0)
+    G, h = none if qp.G is None or qp.h is None else (qp.G, qp.h)
+    A, b = none if qp.A is None or qp.b is None else (qp.A, qp.b)
+    if kernels.polish_qp(
+        out, x, qp.P, qp.q, G, h, A, b, qp.lower(), qp.upper(), guess_tol, feas_tol, dual_tol
+    ):
+        return out
+    # Not certified (P's free block not positive definite, or no round converged): the general
+    # numpy rounds, with their LU solve of the whole KKT system, get their chance.
     return polish_rounds(
         x, qp.P, qp.q, (qp.G, qp.h, qp.A, qp.b, qp.lb, qp.ub), guess_tol, feas_tol, dual_tol
     )
