@@ -215,3 +215,22 @@ def test_the_caller_owns_the_returned_array_and_may_overwrite_it(solver, fast) -
         assert x.dtype == np.float64 and x.shape == (5,) and x.flags.writeable
         np.testing.assert_allclose(x, expected, atol=1e-6)
         x[:] = 1e6  # e.g. clipped or scaled in place by a resolver
+
+
+@pytest.mark.parametrize("fast", [True, False], ids=["native", "qpsolvers"])
+@pytest.mark.parametrize("solver", FAST_SOLVERS)
+def test_many_inequality_rows_mixed_with_bounds_and_equalities_give_the_exact_optimum(
+    solver, fast
+) -> None:
+    # The shape of a step with collision rows: up to 10 rows G x <= h, an equality row and
+    # box bounds, several of them active at once.
+    backend = make_backend(solver, fast=fast)
+    rng = np.random.default_rng(31)
+    rows_active = 0
+    for k in range(40):
+        qp = random_qp(rng, 7, n_ineq=int(rng.integers(4, 11)), n_eq=k % 2)
+        expected = reference_solve(qp)
+        x = backend.solve(**qp.args())
+        np.testing.assert_allclose(x, expected, atol=1e-8, rtol=0, err_msg=f"problem {k}")
+        rows_active += int(np.sum(np.abs(qp.G @ expected - qp.h) < 1e-9))
+    assert rows_active >= 40  # the rows do bind
