@@ -27,7 +27,7 @@ from clikqp.errors import SolverFailureError
 from clikqp.qp.diagnosis import raise_failure, with_problem
 from clikqp.qp.kkt import UNCONVERGED_DUAL_TOL, polish
 from clikqp.qp.problem import QP, Array, Layout, check_qp
-from clikqp.qp.registry import NATIVE_SETTINGS, SOLVERS, available_solvers, solver
+from clikqp.qp.registry import NATIVE_SETTINGS, SOLVERS, available_solvers, lookup
 
 # What one solver call reports: (status for messages, x (n,) the caller may keep, or None,
 # solved, claims the QP primal infeasible).
@@ -229,10 +229,10 @@ def _backend_class(path: str) -> type[QPBackend]:
     return found
 
 
-def make_backend(name: str, fast: bool = True) -> QPBackend:
-    """Return a backend for solver `name` (case-insensitive): its native one when `fast`, else
-    the general qpsolvers one; raise SolverNotAvailableError listing the installed solvers."""
-    info = solver(name)
+def make_backend(solver: str, fast: bool = True) -> QPBackend:
+    """Return a backend for `solver` (case-insensitive): its native one when `fast`, else the
+    general qpsolvers one; raise SolverNotAvailableError listing the installed solvers."""
+    info = lookup(solver)
     if fast:
         return _backend_class(info.backend)()
     from clikqp.qp.qpsolvers_backend import QpsolversBackend

@@ -181,7 +181,7 @@ def available_solvers() -> list[str]:
     return list(_importable())
 
 
-def solver(name: str) -> Solver:
+def lookup(name: str) -> Solver:
     """Return the registered, installed solver called `name` (case-insensitive); raise
     SolverNotAvailableError listing the installed ones otherwise."""
     key = name.strip().lower()
