@@ -70,15 +70,14 @@ def machine_lines() -> list[str]:
 def settings_mismatches() -> list[str]:
     """Return where the benchmark's solver settings differ from clikqp's (read, not used)."""
     try:
-        settings = importlib.import_module("clikqp.qp.settings")
+        registry = importlib.import_module("clikqp.qp.registry")
     except ImportError:
-        return ["clikqp.qp.settings not found: the settings could not be compared"]
-    clikqp_native = {**getattr(settings, "SOLVER_SETTINGS", {}),
-                     "proxqp": getattr(settings, "PROXQP_NATIVE_SETTINGS", None)}
+        return ["clikqp.qp.registry not found: the settings could not be compared"]
+    clikqp_native = {k: dict(v) for k, v in getattr(registry, "NATIVE_SETTINGS", {}).items()}
+    clikqp_general = {k: dict(v) for k, v in getattr(registry, "SOLVER_SETTINGS", {}).items()}
     pairs = [(f"floor {name}", ours, clikqp_native.get(name))
              for name, ours in NATIVE_SETTINGS.items()]
-    pairs.append(("pink proxqp", QPSOLVERS_SETTINGS["proxqp"],
-                  getattr(settings, "SOLVER_SETTINGS", {}).get("proxqp")))
+    pairs.append(("pink proxqp", QPSOLVERS_SETTINGS["proxqp"], clikqp_general.get("proxqp")))
     return [f"{what}: {ours} against clikqp's {theirs}"
             for what, ours, theirs in pairs if ours != theirs]
 

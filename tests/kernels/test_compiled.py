@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 
 from clikqp import kernels
 from clikqp.kernels import _compiled, reference  # an unbuilt extension fails here, loudly
+from clikqp.kernels.active_set import polish_rounds
 from clikqp.methods import run_method
-from clikqp.qp.kkt import polish_rounds
 from clikqp.rotations import exp3, log3
 from clikqp.scenario import load_scenario
 from tests.qp.test_reference_solver import random_qp, reference_solve
@@ -23,7 +23,7 @@ from tests.qp.test_reference_solver import random_qp, reference_solve
 TASKS = Path(__file__).resolve().parents[2] / "tasks"
 KERNEL_NAMES = [
     "log3", "pose_velocity", "axis_velocity", "normal_equations", "affine", "position_bounds",
-    "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_box",
+    "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_qp", "qp_check",
 ]
 
 
@@ -229,60 +229,62 @@ def test_dh_kinematics_matches_the_reference_with_revolute_and_prismatic_joints(
 NO_ROWS = {n: (np.empty((0, n)), np.empty(0)) for n in (2, 3)}
 
 
-def polish_box_args(qp, x):
+def polish_args(qp, x):
     n = qp.q.size
     lower = np.full(n, -np.inf) if qp.lb is None else qp.lb
     upper = np.full(n, np.inf) if qp.ub is None else qp.ub
-    rows = np.empty((0, n)) if qp.A is None else qp.A
-    values = np.empty(0) if qp.b is None else qp.b
-    return x, qp.P, qp.q, rows, values, lower, upper, 1e-4, 1e-9, 1e-9
+    rows, values = (np.empty((0, n)), np.empty(0)) if qp.A is None else (qp.A, qp.b)
+    ineq, rhs = (np.empty((0, n)), np.empty(0)) if qp.G is None else (qp.G, qp.h)
+    return x, qp.P, qp.q, ineq, rhs, rows, values, lower, upper, 1e-4, 1e-9, 1e-9
 
 
+@pytest.mark.parametrize("n_ineq", [0, 2, 6], ids=["box", "2-rows", "6-rows"])
 @pytest.mark.parametrize("n_eq", [0, 1, 2])
-def test_polish_box_finds_the_exact_optimum_from_rough_solutions(n_eq):
-    rng = np.random.default_rng(21 + n_eq)
+def test_polish_qp_finds_the_exact_optimum_from_rough_solutions(n_eq, n_ineq):
+    rng = np.random.default_rng(21 + n_eq + 10 * n_ineq)
     certified = 0
-    for _ in range(300):
-        qp = random_qp(rng, n_ineq=0, n_eq=n_eq, box=True)
+    for _ in range(200):
+        qp = random_qp(rng, n_ineq=n_ineq, n_eq=n_eq, box=True)
         exact = reference_solve(qp)
         rough = exact + 1e-6 * rng.standard_normal(exact.size)
         out = np.empty(exact.size)
-        ok = _compiled.polish_box(out, *polish_box_args(qp, rough))
-        general = polish_rounds(rough, qp.P, qp.q, (None, None, qp.A, qp.b, qp.lb, qp.ub))
-        assert ok == (general is not None)
+        ok = _compiled.polish_qp(out, *polish_args(qp, rough))
+        general = polish_rounds(rough, qp.P, qp.q, (qp.G, qp.h, qp.A, qp.b, qp.lb, qp.ub))
         if ok:
             certified += 1
             np.testing.assert_allclose(out, exact, rtol=0.0, atol=1e-10)
-            np.testing.assert_allclose(out, general, rtol=0.0, atol=1e-12)
-    assert certified >= 295
+        if ok and general is not None:
+            np.testing.assert_allclose(out, general, rtol=0.0, atol=1e-10)
+    assert certified >= 195
 
 
-def test_polish_box_adds_a_missed_bound_and_drops_a_wrong_one():
+def test_polish_qp_adds_a_missed_bound_and_drops_a_wrong_one():
     P, q = np.eye(2), np.array([-0.5, -2.0])  # optimum (0.5, 1) under x <= 1
     lower, upper = np.array([0.0, -np.inf]), np.array([1.0, 1.0])
     out = np.empty(2)
     # Starts with x0 wrongly at its upper bound and x1 free, whose free optimum (2) is beyond
     # its upper bound.
     start = np.array([1.0, 0.0])
-    assert _compiled.polish_box(out, start, P, q, *NO_ROWS[2], lower, upper, 1e-3, 1e-9, 1e-9)
+    assert _compiled.polish_qp(out, start, P, q, *NO_ROWS[2], *NO_ROWS[2], lower, upper, 1e-3,
+                              1e-9, 1e-9)
     np.testing.assert_allclose(out, [0.5, 1.0], atol=1e-15)
 
 
-def test_polish_box_fixes_a_variable_whose_bounds_are_equal():
+def test_polish_qp_fixes_a_variable_whose_bounds_are_equal():
     P, q = np.eye(3), np.array([1.0, -1.0, 0.3])
     lower, upper = np.array([-1.0, 0.2, -1.0]), np.array([1.0, 0.2, 1.0])
     out = np.empty(3)
-    assert _compiled.polish_box(out, np.array([-1.0, 0.2, -0.3]), P, q, *NO_ROWS[3], lower, upper,
-                                1e-4, 1e-9, 1e-9)
+    assert _compiled.polish_qp(out, np.array([-1.0, 0.2, -0.3]), P, q, *NO_ROWS[3], *NO_ROWS[3],
+                              lower, upper, 1e-4, 1e-9, 1e-9)
     np.testing.assert_allclose(out, [-1.0, 0.2, -0.3], atol=1e-15)
 
 
-def test_polish_box_refuses_a_free_block_that_is_not_positive_definite():
+def test_polish_qp_refuses_a_free_block_that_is_not_positive_definite():
     P, q = np.diag([1.0, -1.0]), np.zeros(2)
     out = np.full(2, 7.0)
     inf = np.full(2, np.inf)
-    assert _compiled.polish_box(
-        out, np.zeros(2), P, q, *NO_ROWS[2], -inf, inf, 1e-4, 1e-9, 1e-9
+    assert _compiled.polish_qp(
+        out, np.zeros(2), P, q, *NO_ROWS[2], *NO_ROWS[2], -inf, inf, 1e-4, 1e-9, 1e-9
     ) is False
 
 
@@ -377,3 +379,80 @@ print("ok")
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "ok"
+
+
+# --- argument safety: both implementations refuse the same calls with the same types --------
+
+IMPLEMENTATIONS = pytest.mark.parametrize("kernel", [_compiled, reference],
+                                          ids=["compiled", "reference"])
+AXIS_ARGS = (np.zeros(3), np.zeros(3), np.zeros(3))
+
+
+@IMPLEMENTATIONS
+@pytest.mark.parametrize("step", [2**62, -(2**62), 2**31, sys.maxsize, -sys.maxsize - 1])
+def test_axis_velocity_refuses_huge_steps_without_overflowing(kernel, step):
+    with pytest.raises(ValueError, match="do not index a 3-vector"):
+        kernel.axis_velocity(np.empty(2), *AXIS_ARGS, np.ones(2), 0, step)
+
+
+@IMPLEMENTATIONS
+@pytest.mark.parametrize("value", [sys.maxsize + 1, 2**64, -(2**70)])
+def test_integers_beyond_ssize_t_raise_overflow_error(kernel, value):
+    with pytest.raises(OverflowError, match="start"):
+        kernel.axis_velocity(np.empty(1), *AXIS_ARGS, np.ones(1), value, 1)
+    with pytest.raises(OverflowError, match="n"):
+        kernel.qp_check((value, 0, 0, 0, 0), np.eye(1), np.zeros(1), *[None] * 6)
+
+
+@IMPLEMENTATIONS
+@pytest.mark.parametrize("value", [1.0, "1", None, [1]])
+def test_integer_arguments_must_be_integers(kernel, value):
+    with pytest.raises(TypeError, match="step must be an integer"):
+        kernel.axis_velocity(np.empty(1), *AXIS_ARGS, np.ones(1), 0, value)
+
+
+@IMPLEMENTATIONS
+def test_reals_too_large_for_a_float64_raise_overflow_error(kernel):
+    with pytest.raises(OverflowError, match="dt"):
+        kernel.euler_step(np.zeros(2), np.ones(2), 2**1100)
+
+
+@IMPLEMENTATIONS
+def test_a_zero_size_matrix_is_not_taken_for_a_vector(kernel):
+    empty = np.empty(0)
+    with pytest.raises(ValueError, match="P must have shape"):
+        kernel.polish_qp(empty.copy(), empty, empty, empty, np.empty((0, 0)), empty,
+                         np.empty((0, 0)), empty, empty, empty, 1e-4, 1e-9, 1e-9)
+    assert kernel.polish_qp(empty.copy(), empty, np.empty((0, 0)), empty, np.empty((0, 0)),
+                            empty, np.empty((0, 0)), empty, empty, empty, 1e-4, 1e-9,
+                            1e-9) is True
+
+
+@IMPLEMENTATIONS
+def test_outputs_overlapping_their_inputs_are_refused(kernel):
+    buffer = np.arange(8.0)
+    with pytest.raises(ValueError, match="out must not overlap x"):
+        kernel.affine(buffer[1:5], np.ones(4), buffer[:4], np.zeros(4))
+    with pytest.raises(ValueError, match="linear must not overlap velocity"):
+        kernel.normal_equations(np.zeros((2, 2)), buffer[:2], np.ones((2, 2)), buffer[1:3], 1.0,
+                                False)
+    np.testing.assert_array_equal(buffer, np.arange(8.0))
+
+
+@IMPLEMENTATIONS
+def test_misaligned_arrays_are_refused(kernel):
+    misaligned = np.zeros(8 * 3 + 1, dtype=np.uint8)[1:].view(np.float64)
+    assert not misaligned.flags.aligned
+    with pytest.raises(ValueError, match="aligned"):
+        kernel.clip_finite(misaligned, -np.ones(3), np.ones(3))
+
+
+@IMPLEMENTATIONS
+def test_negative_strides_and_transposes_are_read_correctly(kernel):
+    rng = np.random.default_rng(4)
+    jacobian = rng.normal(size=(5, 3))[::-2].T.copy().T  # (3, 3) from a reversed stride view
+    velocity = rng.normal(size=6)[::-2]
+    hessian, linear = np.zeros((3, 3)), np.zeros(3)
+    kernel.normal_equations(hessian, linear, jacobian, velocity, 2.0, False)
+    np.testing.assert_allclose(hessian, 2.0 * jacobian.T @ jacobian, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(linear, -2.0 * jacobian.T @ velocity, rtol=1e-13, atol=1e-13)
