@@ -27,6 +27,8 @@ from clikqp.models.planar import PlanarArm
 from clikqp.objectives.base import Objective
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
 from clikqp.objectives.posture import PostureObjective
+from clikqp.qp import SOLVERS as QP_SOLVERS
+from clikqp.qp import available_solvers
 from clikqp.resolvers.base import Constraints, ObjectiveTerm, Resolver
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.projected_gradient import ProjectedGradient
@@ -36,7 +38,8 @@ from clikqp.tracking import Tracking
 from clikqp.trajectories import ClosedCurve
 from tests.helpers import finite_difference_gradient, finite_difference_jacobian
 
-SOLVERS = ("daqp", "quadprog")
+# The active-set solvers, exact on their final active set (the registry says which).
+SOLVERS = tuple(name for name in available_solvers() if QP_SOLVERS[name].exact)
 SINGULAR = 1e-3  # smallest singular value of J below which exactness properties are skipped
 BOUND_TOLERANCE = 1e-7  # rad/s: how far a QP solution may sit outside its hard bounds
 

@@ -7,6 +7,7 @@ from clikqp.configuration import Configuration
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
+from clikqp.qp import SOLVERS as QP_SOLVERS
 from clikqp.qp import available_solvers
 from clikqp.resolvers.base import ObjectiveTerm
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
@@ -19,6 +20,8 @@ from clikqp.trajectories import ClosedCurve
 from tests.helpers import paper_planar_arm, paper_spatial_arm, random_configuration
 
 SOLVERS = available_solvers()
+# The active-set solvers, exact on their final active set (the registry says which).
+EXACT = [s for s in SOLVERS if QP_SOLVERS[s].exact]
 CURVE_A = ClosedCurve(2.0, [0.0, 0.4, 0.0], cos=[[-0.2, 0, 0]], sin=[[0, 0.3, 0]])
 CURVE_B = ClosedCurve(4.0, [0.15, 0, 0.3914], cos=[[-0.15, 0, 0]], sin=[[0, 0, -0.15]])
 DT = 1e-3
@@ -62,7 +65,7 @@ def test_all_six_solvers_are_installed():
 @pytest.mark.parametrize("objective", ["om_a", "om_b"])
 # The equivalence needs lambda ~ 1e-9, a condition number of ~1e9: the active-set solvers
 # solve such a QP exactly; the iterative ones (proxqp, osqp, ...) are tested at lambda = 1e-6.
-@pytest.mark.parametrize("solver", ["daqp", "quadprog"])
+@pytest.mark.parametrize("solver", EXACT)
 def test_weighted_qp_without_active_bounds_reproduces_the_projected_gradient_step(
     name, arm, task, objective, solver
 ):
