@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from clikqp.cli import main
+from clikqp.report import RESULTS_SCHEMA_VERSION, read_results
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 PLANAR = TASKS / "paper_planar3.toml"
@@ -36,9 +37,14 @@ def test_run_prints_one_row_per_method_and_writes_metrics_and_figures(tmp_path, 
     assert captured.err == ""
     rows = table_rows(captured.out, RUN_METHODS)
     assert all(len(found) == 1 for found in rows.values()), rows
-    records = json.loads((out / "metrics.json").read_text())
-    assert isinstance(records, list)
+    document = json.loads((out / "metrics.json").read_text())
+    assert document["schema_version"] == RESULTS_SCHEMA_VERSION
+    assert (document["command"], document["status"], document["complete"]) == (
+        "run", "finished", True)
+    assert (document["planned"], document["finished"], document["failed"]) == (4, 4, 0)
+    records = document["records"]
     assert [r["method"] for r in records] == RUN_METHODS
+    assert all(r["status"] == "ok" and r["error"] is None for r in records)
     for record in records:
         assert RECORD_KEYS <= set(record), RECORD_KEYS - set(record)
         assert len(record["q_min_deg"]) == 3 and len(record["violation_deg"]) == 3
@@ -56,7 +62,8 @@ def test_run_without_plots_writes_metrics_only(tmp_path, capsys):
     captured = capsys.readouterr()
     assert code == 0, captured.err
     assert len(table_rows(captured.out, ["OM B p=6"])["OM B p=6"]) == 1
-    assert [r["method"] for r in json.loads((out / "metrics.json").read_text())] == ["OM B p=6"]
+    records, complete = read_results(out / "metrics.json")
+    assert complete and [r["method"] for r in records] == ["OM B p=6"]
     assert list(out.glob("*.png")) == []
 
 
@@ -78,7 +85,8 @@ def test_bench_writes_one_record_per_scenario_method_and_solver(tmp_path, capsys
     captured = capsys.readouterr()
     assert code == 0, captured.err
     assert captured.err == ""  # --quiet: no progress bar
-    records = json.loads((out / "results.json").read_text())
+    records, complete = read_results(out / "results.json")
+    assert complete
     # Projected gradient runs once (numpy); each QP method once per solver.
     expected = {
         (scenario, method, solver)

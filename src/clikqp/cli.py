@@ -1,87 +1,222 @@
-"""Command line: `clikqp run FILE` reproduces a scenario, `clikqp bench FILES` compares."""
+"""Command line: `clikqp run FILE` reproduces a scenario, `clikqp bench FILES` compares.
+
+Whatever goes wrong ends in one line `clikqp: error: ...` on stderr and the exit code of
+the README's table ("Failures, bad input and fallbacks"), never in a traceback; every
+result that finished is on disk before that line is printed.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
+import errno
+import os
+import re
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+import traceback
+import warnings
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any, NoReturn, TextIO
 
 from clikqp import kernels
-from clikqp.errors import ClikqpError
-from clikqp.methods import method_solvers, run_method
+from clikqp.bench import Job, bench_figures, run_jobs, validate_jobs
+from clikqp.errors import (
+    EXIT_BROKEN_PIPE,
+    EXIT_INTERNAL_ERROR,
+    EXIT_INTERRUPTED,
+    EXIT_TERMINATED,
+    ClikqpError,
+    FailedRunsError,
+    OutputError,
+    SolverNotAvailableError,
+    UsageError,
+)
+from clikqp.methods import method_solvers
 from clikqp.plots import (
     plot_joint_comparison,
     plot_method_joints,
     plot_tracking,
     slug,
+    unique_slugs,
 )
-from clikqp.report import format_table
-from clikqp.scenario import load_scenario
+from clikqp.qp import available_solvers
+from clikqp.report import ResultsFile, describe_os_error, format_table, prepare_output_dir
+from clikqp.scenario import MethodSpec, Scenario, load_scenario
 from clikqp.simulation import RunResult
 
 
-def _run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
-    out = Path(args.out) if args.out else Path("out") / scenario.name
-    out.mkdir(parents=True, exist_ok=True)
-    records, runs = [], {}
-    methods = [m for m in scenario.methods if not args.methods or m.name in args.methods]
-    unknown = set(args.methods or ()) - {m.name for m in scenario.methods}
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as an interrupt: finished results are kept, the file marked partial."""
+
+
+class _Console:
+    """stdout that a closed pipe or a full disk cannot stop: the command goes on writing its
+    files, and the exit code says what happened to stdout."""
+
+    def __init__(self, stream: TextIO | None) -> None:
+        self.stream = stream
+        self.error: OSError | None = None
+
+    def print(self, text: str = "") -> None:
+        if self.error is not None:
+            return
+        try:
+            if self.stream is None:  # Python starts with sys.stdout = None when fd 1 is closed
+                raise OSError(errno.EBADF, "it is closed")
+            self.stream.write(text + "\n")
+            self.stream.flush()
+        except OSError as exc:
+            self.error = exc
+            self._discard()
+
+    def _discard(self) -> None:
+        # Python flushes stdout again at exit; pointing fd 1 at /dev/null keeps that quiet.
+        with contextlib.suppress(OSError, AttributeError, ValueError):
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self.stream.fileno())  # type: ignore[union-attr]
+            os.close(devnull)
+
+
+class _Session:
+    """What one command has shown and written so far, for its closing line."""
+
+    def __init__(self) -> None:
+        self.console = _Console(sys.stdout)
+        self.results: ResultsFile | None = None
+
+    def kept(self) -> str:
+        return f"; {self.results.summary()}" if self.results is not None else ""
+
+
+def _select(scenario: Scenario, names: Sequence[str] | None) -> list[MethodSpec]:
+    if not names:
+        return list(scenario.methods)
+    return [m for m in scenario.methods if m.name in names]
+
+
+def _check_names(names: Sequence[str] | None, scenarios: Sequence[Scenario]) -> None:
+    """Raise UsageError for a --methods name that no scenario lists, naming the known ones."""
+    known = list(dict.fromkeys(m.name for s in scenarios for m in s.methods))
+    unknown = [name for name in dict.fromkeys(names or ()) if name not in known]
     if unknown:
-        raise ClikqpError(f"unknown method(s) {sorted(unknown)}; the file lists "
-                          f"{[m.name for m in scenario.methods]}")
-    for spec in methods:
-        solver = method_solvers(scenario, spec)[0]
-        run, metrics = run_method(scenario, spec, solver)
-        metrics = {"scenario": scenario.name, **metrics}
-        records.append(metrics)
-        runs[spec.name] = run
-    print(f"{scenario.name}: {scenario.description}")
-    print(format_table(records))
-    (out / "metrics.json").write_text(json.dumps(records, indent=2) + "\n")
-    figures = _figures(runs, out, args.format) if not args.no_plots else []
-    print(f"\nwrote {out / 'metrics.json'}" + (f" and {len(figures)} figures" if figures else ""))
-    return 0
+        files = ", ".join(str(s.path) for s in scenarios)
+        raise UsageError(f"--methods: unknown method(s) {unknown}; the methods of {files}: {known}")
+
+
+def _finish(session: _Session, records: list[dict], what: str) -> None:
+    """Raise FailedRunsError if any record failed, naming the first failure."""
+    failed = [r for r in records if r.get("status") == "failed"]
+    if failed:
+        first = failed[0]
+        raise FailedRunsError(
+            f"{len(failed)} of {len(records)} {what} failed (first: '{first['method']}' "
+            f"[{first['solver']}]: {first['error']['type']}: {first['error']['message']})"
+            + session.kept(), failed, len(records),
+        )
+
+
+def _run_batch(
+    session: _Session, jobs: list[Job], results: ResultsFile, header: str,
+    with_scenario: bool = False, **options: Any,
+) -> list[dict]:
+    """Run the jobs into `results`, then print the table of what finished, even when an
+    interrupt or an unwritable file stopped the batch."""
+    session.results = results
+    try:
+        with results:
+            run_jobs(jobs, results, **options)
+    finally:
+        if results.records:
+            session.console.print(header)
+            session.console.print(format_table(results.records, with_scenario=with_scenario))
+    return results.records
+
+
+def _run(args: argparse.Namespace, session: _Session) -> None:
+    scenario = load_scenario(args.scenario)
+    _check_names(args.methods, [scenario])
+    jobs: list[Job] = [
+        (scenario, spec, method_solvers(scenario, spec)[0])
+        for spec in _select(scenario, args.methods)
+    ]
+    validate_jobs(jobs)
+    default = Path("out") / slug(scenario.name, "scenario")
+    out = prepare_output_dir(Path(args.out) if args.out else default)
+    runs: dict[str, RunResult] = {}
+    results = ResultsFile(out / "metrics.json", "run", len(jobs))
+    records = _run_batch(
+        session, jobs, results, f"{scenario.name}: {scenario.description}",
+        keep=lambda job, run: runs.update({job[1].name: run}),
+    )
+    figures = _figures(runs, out, args.format) if runs and not args.no_plots else []
+    session.console.print(
+        f"\nwrote {results.path}" + (f" and {len(figures)} figures" if figures else "")
+    )
+    _finish(session, records, "methods")
 
 
 def _figures(runs: dict[str, RunResult], out: Path, fmt: str) -> list[Path]:
-    figures = [plot_method_joints(run, name, out / f"joints_{slug(name)}.{fmt}")
+    names = unique_slugs(runs, reserved=["compared"])
+    figures = [plot_method_joints(run, name, out / f"joints_{names[name]}.{fmt}")
                for name, run in runs.items()]
     figures.append(plot_joint_comparison(runs, out / f"joints_compared.{fmt}"))
     figures.append(plot_tracking(runs, out / f"tracking.{fmt}"))
     return figures
 
 
-def _bench(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from clikqp.bench import run_bench, write_results
-
-    scenarios = [load_scenario(path) for path in args.scenarios]
-    jobs = []
+def _bench_jobs(args: argparse.Namespace, scenarios: list[Scenario]) -> list[Job]:
+    installed = available_solvers()
+    for solver in args.solvers or ():
+        if solver not in installed:
+            raise SolverNotAvailableError(solver, installed, where="--solvers")
+    jobs: list[Job] = []
     for scenario in scenarios:
-        for spec in scenario.methods:
-            if args.methods and spec.name not in args.methods:
-                continue
+        for spec in _select(scenario, args.methods):
             solvers = method_solvers(scenario, spec)
             if args.solvers and spec.resolver != "projected_gradient":
-                solvers = tuple(args.solvers)
+                solvers = tuple(dict.fromkeys(args.solvers))
             jobs += [(scenario, spec, solver) for solver in solvers]
+    return jobs
+
+
+def _bench(args: argparse.Namespace, session: _Session) -> None:
+    from tqdm import tqdm
+
+    scenarios = [load_scenario(path) for path in args.scenarios]
+    seen: dict[str, Scenario] = {}
+    for scenario in scenarios:
+        other = seen.setdefault(scenario.name, scenario)
+        if other is not scenario:
+            raise UsageError(f"{other.path} and {scenario.path} have the same scenario name "
+                             f"'{scenario.name}'; their records could not be told apart")
+    _check_names(args.methods, scenarios)
+    jobs = _bench_jobs(args, scenarios)
+    validate_jobs(jobs)
+    out = prepare_output_dir(Path(args.out) if args.out else Path("out") / "bench")
+    results = ResultsFile(out / "results.json", "bench", len(jobs), out / "results.csv")
     with tqdm(total=len(jobs), unit="run", file=sys.stderr, disable=args.quiet) as bar:
-        records = run_bench(jobs, progress=bar.update)
-    print(f"step kernels: {kernels.describe()}")
-    print(format_table(records, with_scenario=True))
-    out = Path(args.out) if args.out else Path("out") / "bench"
-    written = write_results(records, out, args.format, plot=not args.no_plots)
-    print("\nwrote " + ", ".join(str(p) for p in written))
-    return 0
+        records = _run_batch(session, jobs, results, f"step kernels: {kernels.describe()}",
+                             with_scenario=True, progress=bar.update)
+    written = [results.path, out / "results.csv"]
+    if not args.no_plots:
+        written += bench_figures(records, out, args.format)
+    session.console.print("\nwrote " + ", ".join(str(p) for p in written))
+    _finish(session, records, "jobs")
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors end like every other error: one line, code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{message} (see '{self.prog} --help')")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the `clikqp` command."""
-    parser = argparse.ArgumentParser(prog="clikqp", description=__doc__)
+    parser = _Parser(prog="clikqp", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run every method of a scenario file, print metrics, plot")
     run.add_argument("scenario", help="scenario TOML file, e.g. tasks/paper_planar3.toml")
@@ -102,17 +237,82 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warning(
+    message: Warning | str, category: type[Warning], filename: str, lineno: int,
+    file: TextIO | None = None, line: str | None = None,
+) -> None:
+    text = " ".join(str(message).split())
+    with contextlib.suppress(OSError, ValueError):
+        print(f"clikqp: warning: {category.__name__}: {text} ({Path(filename).name}:{lineno})",
+              file=sys.stderr)
+
+
+def _raise_terminated(signum: int, frame: object) -> NoReturn:
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _signals() -> Iterator[None]:
+    """Handle SIGTERM as an interrupt while a command runs (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _stdout_outcome(console: _Console) -> tuple[int, str]:
+    if isinstance(console.error, BrokenPipeError):
+        return EXIT_BROKEN_PIPE, "stdout was closed early (broken pipe)"
+    assert console.error is not None
+    return OutputError.exit_code, f"cannot write to stdout: {describe_os_error(console.error)}"
+
+
+def _execute(argv: Sequence[str] | None, session: _Session) -> tuple[int, str]:
+    """Run one command; return its exit code and closing error line ('' on success)."""
+    try:
+        args = build_parser().parse_args(argv)
+        args.handler(args, session)
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, Terminated)
+        return ((EXIT_TERMINATED, "terminated (SIGTERM)") if terminated
+                else (EXIT_INTERRUPTED, "interrupted (SIGINT)"))
+    except ClikqpError as exc:
+        kept = session.kept() if not isinstance(exc, FailedRunsError) else ""
+        return exc.exit_code, f"{exc}{kept}"
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        return OutputError.exit_code, f"{where}{describe_os_error(exc)}"
+    except Exception as exc:  # the boundary: a bug must still end in one line
+        if os.environ.get("CLIKQP_TRACEBACK"):
+            traceback.print_exc()
+        return EXIT_INTERNAL_ERROR, (
+            f"internal error: {type(exc).__name__}: {exc} (a bug in clikqp; set "
+            "CLIKQP_TRACEBACK=1 to see where)"
+        )
+    if session.console.error is not None:
+        return _stdout_outcome(session.console)
+    return 0, ""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the process exit code (0 on success)."""
-    args = build_parser().parse_args(argv)
-    try:
-        return int(args.handler(args))
-    except ClikqpError as exc:
-        print(f"clikqp: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print("clikqp: interrupted", file=sys.stderr)
-        return 130
+    with contextlib.suppress(AttributeError, ValueError):
+        sys.stdout.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]
+    session = _Session()
+    with _signals(), warnings.catch_warnings():
+        warnings.showwarning = _one_line_warning
+        code, message = _execute(argv, session)
+        if code == EXIT_INTERRUPTED or code == EXIT_TERMINATED:
+            message += session.kept()
+    if message:
+        with contextlib.suppress(OSError, ValueError):
+            line = re.sub(r"\s*\n\s*", " ", message.strip())
+            print(f"clikqp: error: {line}", file=sys.stderr, flush=True)
+    return code
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -105,3 +105,36 @@ class SolverNotAvailableError(ClikqpError, ValueError):
             + f"QP solver '{solver}' is not available; installed solvers: "
             + (", ".join(sorted(available)) or "none")
         )
+
+
+class UsageError(ClikqpError):
+    """The command line asks for something its inputs do not have (an unknown method name)."""
+
+    exit_code = 2
+
+
+class OutputError(ClikqpError):
+    """An output folder, file or stdout cannot be created or written: names it and the cause."""
+
+    exit_code = 10
+
+    def __init__(self, message: str, path: object = None):
+        self.path = None if path is None else str(path)
+        super().__init__(message)
+
+
+class FailedRunsError(ClikqpError):
+    """Some methods or jobs of a command failed; the others ran and every one is recorded."""
+
+    exit_code = 11
+
+    def __init__(self, message: str, failed: list[dict], total: int):
+        self.failed, self.total = failed, total  # the failed records and the number of jobs
+        super().__init__(message)
+
+
+# Exit codes of the command line that are not an error class's own (see README, "Failures").
+EXIT_INTERNAL_ERROR = 70  # an unexpected exception: a bug in clikqp (sysexits' EX_SOFTWARE)
+EXIT_INTERRUPTED = 130  # SIGINT (Ctrl-C): 128 + 2, as a shell reports it
+EXIT_BROKEN_PIPE = 141  # stdout closed early (`| head`): 128 + SIGPIPE, as a shell reports it
+EXIT_TERMINATED = 143  # SIGTERM: 128 + 15

@@ -13,14 +13,36 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from clikqp.errors import OutputError
+from clikqp.report import atomic_path, describe_os_error
 from clikqp.simulation import RunResult
 
 LIMIT_STYLE: dict[str, Any] = {"color": "#c0392b", "linestyle": "--", "linewidth": 1.0}
 
 
-def slug(name: str) -> str:
-    """Return a file-name-safe version of a method name."""
-    return re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").lower() or "method"
+# Longer names are cut: a file name has at most 255 bytes on common file systems.
+SLUG_LENGTH = 80
+
+
+def slug(name: str, empty: str = "method") -> str:
+    """Return a file-name-safe version of a name: lower-case letters, digits and '_' only (no
+    path separator, no '..'), at most SLUG_LENGTH characters, `empty` if nothing is left."""
+    return re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").lower()[:SLUG_LENGTH] or empty
+
+
+def unique_slugs(names: Iterable[str], reserved: Iterable[str] = ()) -> dict[str, str]:
+    """Return a distinct slug per name (a clash gets _2, _3, ...), none of them in `reserved`."""
+    used = set(reserved)
+    slugs = {}
+    for name in names:
+        base = candidate = slug(name)
+        count = 1
+        while candidate in used:
+            count += 1
+            candidate = f"{base}_{count}"
+        used.add(candidate)
+        slugs[name] = candidate
+    return slugs
 
 
 def _mark_periods(ax: plt.Axes, run: RunResult) -> None:
@@ -174,9 +196,16 @@ def _pad_to_limits(
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        reason = describe_os_error(exc)
+        raise OutputError(f"cannot create the folder of {path}: {reason}", path) from exc
     # Leave room for a figure title above the axes.
     fig.tight_layout(rect=(0, 0, 1, 0.97))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
     return path

@@ -170,23 +170,102 @@ def _kind_name(kind: type | tuple[type, ...]) -> str:
     return " or ".join(names.get(k, k.__name__) for k in kinds)
 
 
+# Limits of what a scenario file may hold, checked before any field is read.
+MAX_FILE_BYTES = 1 << 20  # a scenario is a few kB; this keeps /dev/zero or a log file out
+MAX_NESTING = 10  # tables and lists inside each other; a scenario needs 4
+MAX_MAGNITUDE = 1e150  # any number: its square stays finite in float64
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Return the Scenario in a TOML file; raise ScenarioError naming the file and field."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with path.open("rb") as handle:
+            raw = handle.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise ScenarioError(str(path), "(file)", f"cannot be read: {exc.strerror}") from exc
+        reason = exc.strerror or type(exc).__name__
+        raise ScenarioError(str(path), "(file)", f"cannot be read: {reason}") from exc
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError(
+            str(path), "(file)", f"larger than {MAX_FILE_BYTES} bytes; expected a scenario file"
+        )
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise ScenarioError(
+            str(path), "(file)", f"not UTF-8 text: byte 0x{raw[exc.start]:02x} at line {line}, "
+            f"offset {exc.start}; expected a UTF-8 TOML file",
+        ) from exc
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(str(path), "(syntax)", f"not valid TOML: {exc}") from exc
+    except RecursionError as exc:
+        raise ScenarioError(
+            str(path), "(syntax)",
+            f"lists or tables nested too deeply to read; at most {MAX_NESTING} levels expected",
+        ) from exc
+    except ValueError as exc:  # an integer longer than Python converts (4300 digits)
+        reason = str(exc).split(":")[0]
+        raise ScenarioError(
+            str(path), "(syntax)",
+            f"a number cannot be read ({reason}); expected a magnitude of at most "
+            f"{MAX_MAGNITUDE:g}",
+        ) from exc
     return parse_scenario(data, path)
+
+
+def _check_document(data: dict[str, Any], path: Path) -> None:
+    """Raise ScenarioError for nesting deeper than MAX_NESTING or a number beyond
+    MAX_MAGNITUDE (an integer too large for a float included), naming the field."""
+    stack: list[tuple[object, str, int]] = [(data, "", 0)]
+    while stack:  # iterative: a deep document must not exhaust the call stack here
+        value, name, depth = stack.pop()
+        if depth > MAX_NESTING:
+            raise ScenarioError(
+                str(path), name, f"nested {depth} levels deep; at most {MAX_NESTING} expected"
+            )
+        if isinstance(value, dict):
+            items = [(v, f"{name}.{k}" if name else str(k), depth + 1) for k, v in value.items()]
+            stack += reversed(items)  # popped in file order: the first bad field is named
+        elif isinstance(value, list):
+            stack += reversed([(v, f"{name}[{i}]", depth + 1) for i, v in enumerate(value)])
+        elif isinstance(value, int | float) and not isinstance(value, bool) and (
+            # inf and nan are left to the fields, which say "must be finite"
+            MAX_MAGNITUDE < abs(value) < float("inf")
+        ):
+            # str() of an int past 4300 digits raises: count its digits from its bits.
+            shown = (f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+                     if isinstance(value, int) else f"{value!r}")
+            raise ScenarioError(
+                str(path), name,
+                f"number out of range: expected a magnitude of at most {MAX_MAGNITUDE:g} "
+                f"(got {shown})",
+            )
+
+
+def _check_loaded(scenario: Scenario) -> None:
+    """Raise ScenarioError for a name that cannot be printed on one line or a trajectory
+    period shorter than one step (or not a finite number of steps)."""
+    path, name = str(scenario.path), scenario.name
+    if not name.strip() or not name.isprintable() or len(name) > 200:
+        raise ScenarioError(
+            path, "name", "expected 1 to 200 printable characters on one line", name[:200]
+        )
+    period = getattr(scenario.trajectory, "period", None)
+    if period is not None and not (period >= scenario.dt and np.isfinite(period / scenario.dt)):
+        raise ScenarioError(
+            path, "trajectory.period",
+            f"must be at least one step (dt = {scenario.dt} s) and a finite number of steps",
+            period,
+        )
 
 
 def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario:
     """Return the Scenario described by a parsed TOML document."""
     path = Path(path)
+    _check_document(data, path)
     root = _Reader(path, data, "", 1.0)
     unit = root.choice("angles", ("deg", "rad"), "rad")
     scale = np.pi / 180.0 if unit == "deg" else 1.0
@@ -252,6 +331,7 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
         methods=methods, solvers=solvers, start_outside_limits=outside_mode, raw=data,
     )
     _wrap_model_errors(root, "task", scenario.make_task)
+    _check_loaded(scenario)
     return scenario
 
 
