@@ -113,6 +113,14 @@ BAD_TEXTS = [
             "name", "printable"),
     BadText("a name of 201 characters", lambda: edited('"paper_planar3"', '"' + "n" * 201 + '"'),
             "name", "expected 1 to 200"),
+    BadText("a method name with a newline", lambda: edited('"free"', '"fr\\nee"'),
+            "methods[0].name", "printable characters on one line (got 'fr\\nee')"),
+    BadText("an empty method name", lambda: edited('"OM A"', '""'), "methods[1].name",
+            "expected 1 to 200 printable"),
+    BadText("a method name with a tab", lambda: edited('"OM A"', '"OM\\tA"'),
+            "methods[1].name", "printable"),
+    BadText("a method name of 201 characters", lambda: edited('"OM A"', '"' + "m" * 201 + '"'),
+            "methods[1].name", "expected 1 to 200"),
     BadText("a date for dt", lambda: edited("dt = 0.001", "dt = 1979-05-27"), "simulation.dt",
             "expected a number (got datetime.date(1979, 5, 27))"),
 ]
@@ -198,6 +206,8 @@ def test_a_scenario_name_with_path_characters_writes_inside_out(name, folder, tm
          "output folder /proc is not writable"),
         ("a folder under /proc", lambda tmp: Path("/proc/clikqp-out"),
          "cannot create the output folder /proc/clikqp-out"),
+        ("a name too long for the file system", lambda tmp: tmp / ("o" * 300),
+         "cannot create the output folder {out}: File name too long"),
     ],
 )
 def test_an_out_folder_that_cannot_be_written_is_refused_before_any_run(

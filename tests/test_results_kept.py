@@ -143,8 +143,13 @@ def test_a_results_file_that_cannot_be_written_after_two_methods_keeps_those_two
     assert no_temporary_files(out)
 
 
-def test_an_interrupt_during_the_third_method_keeps_the_first_two(tmp_path, capsys,
-                                                                    monkeypatch):
+@pytest.mark.parametrize(
+    ("command", "options", "file"),
+    [("run", [], "metrics.json"), ("bench", ["--quiet"], "results.json")],
+)
+def test_an_interrupt_during_the_third_method_keeps_the_first_two(
+    command, options, file, tmp_path, capsys, monkeypatch
+):
     scenario, out = write(tmp_path, with_methods([QP_A, QP_B, QP_D, QP_B.replace(
         '"QP B"', '"QP E"')])), tmp_path / "out"
     run_method, calls = bench.run_method, []
@@ -156,12 +161,14 @@ def test_an_interrupt_during_the_third_method_keeps_the_first_two(tmp_path, caps
         return run_method(*args, **kwargs)
 
     monkeypatch.setattr(bench, "run_method", interrupted_third)
-    code, stdout, err = run_main(["run", str(scenario), "--out", str(out)], capsys)
+    code, stdout, err = run_main([command, str(scenario), "--out", str(out), *options], capsys)
     assert code == 130 and len(calls) == 3
     assert error_line(err) == (f"clikqp: error: interrupted (SIGINT); 2 of 4 results kept in "
-                               f"{out / 'metrics.json'} (marked partial)")
-    assert_partial_with_two(out / "metrics.json", "interrupted")
+                               f"{out / file} (marked partial)")
+    assert_partial_with_two(out / file, "interrupted")
     assert "QP A  " in stdout and "QP B  " in stdout and not list(out.glob("*.png"))
+    if command == "bench":
+        assert len((out / "results.csv").read_text().splitlines()) == 3
 
 
 def test_a_bug_after_the_runs_is_one_internal_error_line_and_the_results_stay(

@@ -246,13 +246,17 @@ def _check_document(data: dict[str, Any], path: Path) -> None:
 
 
 def _check_loaded(scenario: Scenario) -> None:
-    """Raise ScenarioError for a name that cannot be printed on one line or a trajectory
-    period shorter than one step (or not a finite number of steps)."""
-    path, name = str(scenario.path), scenario.name
-    if not name.strip() or not name.isprintable() or len(name) > 200:
-        raise ScenarioError(
-            path, "name", "expected 1 to 200 printable characters on one line", name[:200]
-        )
+    """Raise ScenarioError for a scenario or method name that cannot be printed on one line
+    (a table row, an error line) or a trajectory period shorter than one step (or not a
+    finite number of steps)."""
+    path = str(scenario.path)
+    names = [("name", scenario.name)]
+    names += [(f"methods[{i}].name", m.name) for i, m in enumerate(scenario.methods)]
+    for key, name in names:
+        if not name.strip() or not name.isprintable() or len(name) > 200:
+            raise ScenarioError(
+                path, key, "expected 1 to 200 printable characters on one line", name[:200]
+            )
     period = getattr(scenario.trajectory, "period", None)
     if period is not None and not (period >= scenario.dt and np.isfinite(period / scenario.dt)):
         raise ScenarioError(
