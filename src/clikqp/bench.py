@@ -25,7 +25,7 @@ def validate_jobs(jobs: Sequence[Job]) -> None:
     that cannot be built, naming the file, the method row and the solver."""
     for scenario, spec, solver in jobs:
         try:
-            build_resolver(scenario, spec, solver, scenario.make_task())
+            build_resolver(scenario, spec, solver, scenario.make_tasks()[0])
         except ScenarioError:
             raise
         except ClikqpError as exc:
