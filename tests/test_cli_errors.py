@@ -24,6 +24,7 @@ from clikqp.plots import slug, unique_slugs
 from clikqp.scenario import MAX_FILE_BYTES, MAX_NESTING, load_scenario
 from tests.cli_helpers import (
     BASE,
+    ROOT,
     edited,
     error_line,
     method,
@@ -101,6 +102,11 @@ BAD_TEXTS = [
             "defaults.k0", "(got 1e+151)"),
     BadText("a period shorter than one step", lambda: edited("period = 2.0", "period = 0.0005"),
             "trajectory.period", "must be at least one step (dt = 0.001 s)"),
+    BadText("a second task's own trajectory with a period shorter than one step",
+            lambda: edited("weight = 0.1 ", 'weight = 0.1\n[tasks.trajectory]\ntype = '
+                           '"closed_curve"\nperiod = 0.0005\ncenter = [0.0, 0.0, 0.4]\n#',
+                           (ROOT / "tasks" / "panda_two_frames.toml").read_text()),
+            "tasks[1].trajectory.period", "must be at least one step (dt = 0.001 s)"),
     BadText("a period of 2 s with a subnormal dt (an infinite number of steps)",
             lambda: edited("duration = 0.05", "duration = 5e-324",
                            edited("dt = 0.001", "dt = 5e-324")),

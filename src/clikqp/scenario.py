@@ -282,13 +282,19 @@ def _check_loaded(scenario: Scenario) -> None:
             raise ScenarioError(
                 path, key, "expected 1 to 200 printable characters on one line", name[:200]
             )
-    period = getattr(scenario.trajectory, "period", None)
-    if period is not None and not (period >= scenario.dt and np.isfinite(period / scenario.dt)):
-        raise ScenarioError(
-            path, "trajectory.period",
-            f"must be at least one step (dt = {scenario.dt} s) and a finite number of steps",
-            period,
-        )
+    trajectories: list[tuple[str, Trajectory | None]] = [("trajectory", scenario.trajectory)]
+    trajectories += [(f"{spec['field']}.trajectory", spec.get("trajectory_object"))
+                     for spec in scenario.task_specs[1:]]
+    for key, trajectory in trajectories:
+        period = getattr(trajectory, "period", None)
+        if period is not None and not (
+            period >= scenario.dt and np.isfinite(period / scenario.dt)
+        ):
+            raise ScenarioError(
+                path, f"{key}.period",
+                f"must be at least one step (dt = {scenario.dt} s) and a finite number of "
+                "steps", period,
+            )
 
 
 def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Scenario:
