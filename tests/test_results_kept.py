@@ -332,3 +332,19 @@ def test_a_name_stdout_cannot_encode_is_escaped_not_a_traceback(tmp_path):
                       stdout=subprocess.PIPE, env={**os.environ, "PYTHONIOENCODING": "ascii"})
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("caf\\xe9: ")
+
+
+@pytest.mark.parametrize("stderr", ["full", "closed"])
+def test_a_progress_bar_on_a_full_or_closed_stderr_stops_nothing(stderr, tmp_path):
+    scenario, out = write(tmp_path, with_methods([QP_A, QP_B])), tmp_path / "out"
+    command = clikqp_command("bench", str(scenario), "--no-plots", "--out", str(out))
+    if stderr == "full":
+        with open("/dev/full", "w") as full:
+            done = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=full, timeout=120,
+                                  check=False)
+    else:
+        done = subprocess.run(command, stdout=subprocess.DEVNULL, timeout=120, check=False,
+                              preexec_fn=lambda: os.close(2))
+    assert done.returncode == 0
+    records, complete = read_results(out / "results.json")
+    assert complete and [r["status"] for r in records] == ["ok", "ok"]

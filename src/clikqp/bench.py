@@ -7,6 +7,7 @@ and the others go on; each record can be written to disk as soon as it exists.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
@@ -80,7 +81,8 @@ def run_jobs(
         if results is not None:
             results.add(record)
         if progress is not None:
-            progress(1)
+            with suppress(OSError):  # a progress bar on a full or closed stderr stops nothing
+                progress(1)
     return records
 
 

@@ -17,7 +17,7 @@ import sys
 import threading
 import traceback
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn, TextIO
 
@@ -182,9 +182,23 @@ def _bench_jobs(args: argparse.Namespace, scenarios: list[Scenario]) -> list[Job
     return jobs
 
 
-def _bench(args: argparse.Namespace, session: _Session) -> None:
+@contextlib.contextmanager
+def _progress(total: int, quiet: bool) -> Iterator[Callable[[int], object]]:
+    """Yield the update of a progress bar on stderr; a bar stderr cannot take is dropped."""
     from tqdm import tqdm
 
+    try:
+        bar = tqdm(total=total, unit="run", file=sys.stderr, disable=quiet or not sys.stderr)
+    except OSError:
+        bar = tqdm(total=total, disable=True)
+    try:
+        yield bar.update
+    finally:
+        with contextlib.suppress(OSError):
+            bar.close()
+
+
+def _bench(args: argparse.Namespace, session: _Session) -> None:
     scenarios = [load_scenario(path) for path in args.scenarios]
     seen: dict[str, Scenario] = {}
     for scenario in scenarios:
@@ -197,9 +211,9 @@ def _bench(args: argparse.Namespace, session: _Session) -> None:
     validate_jobs(jobs)
     out = prepare_output_dir(Path(args.out) if args.out else Path("out") / "bench")
     results = ResultsFile(out / "results.json", "bench", len(jobs), out / "results.csv")
-    with tqdm(total=len(jobs), unit="run", file=sys.stderr, disable=args.quiet) as bar:
+    with _progress(len(jobs), args.quiet) as update:
         records = _run_batch(session, jobs, results, f"step kernels: {kernels.describe()}",
-                             with_scenario=True, progress=bar.update)
+                             with_scenario=True, progress=update)
     written = [results.path, out / "results.csv"]
     if not args.no_plots:
         written += bench_figures(records, out, args.format)
@@ -242,6 +256,8 @@ def _one_line_warning(
     file: TextIO | None = None, line: str | None = None,
 ) -> None:
     text = " ".join(str(message).split())
+    if sys.stderr is None:
+        return
     with contextlib.suppress(OSError, ValueError):
         print(f"clikqp: warning: {category.__name__}: {text} ({Path(filename).name}:{lineno})",
               file=sys.stderr)
@@ -308,7 +324,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         code, message = _execute(argv, session)
         if code == EXIT_INTERRUPTED or code == EXIT_TERMINATED:
             message += session.kept()
-    if message:
+    if message and sys.stderr is not None:  # print(file=None) would go to stdout
         with contextlib.suppress(OSError, ValueError):
             line = re.sub(r"\s*\n\s*", " ", message.strip())
             print(f"clikqp: error: {line}", file=sys.stderr, flush=True)
