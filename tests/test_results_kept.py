@@ -14,6 +14,7 @@ import time
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from clikqp import bench, cli, report
@@ -223,12 +224,15 @@ def test_the_results_document_has_the_documented_keys_and_reads_the_old_list(tmp
     results = ResultsFile(tmp_path / "r.json", "bench", 3, tmp_path / "r.csv")
     with pytest.raises(RuntimeError), results:
         results.add({"scenario": "s", "method": "m", "status": "ok", "error": None,
-                     "max_error_m": float("nan")})
+                     "max_error_m": float("nan"), "q_min_deg": np.array([1.0, np.inf]),
+                     "events": [{"step": np.int64(3), "at": Path("x")}]})
         raise RuntimeError("stop")
     data = document(tmp_path / "r.json")
     assert list(data) == DOCUMENT_KEYS
     assert (data["status"], data["complete"], data["finished"]) == ("stopped", False, 1)
     assert data["records"][0]["max_error_m"] is None  # NaN is not JSON
+    assert data["records"][0]["q_min_deg"] == [1.0, None]
+    assert data["records"][0]["events"] == [{"step": 3, "at": "x"}]
     old = tmp_path / "old.json"
     old.write_text(json.dumps([{"method": "m"}]))
     assert read_results(old) == ([{"method": "m"}], True)

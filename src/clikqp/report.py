@@ -142,14 +142,17 @@ def prepare_output_dir(out: Path) -> Path:
     return out
 
 
-def _finite_or_none(value: Any) -> Any:
-    """Return `value` with every non-finite float replaced by None (JSON has no NaN or inf)."""
+def _plain(value: Any) -> Any:
+    """Return `value` as plain JSON data: numpy values as Python ones, every non-finite float
+    as None (JSON has no NaN or inf)."""
+    if hasattr(value, "tolist") and not isinstance(value, str):  # numpy arrays and scalars
+        value = value.tolist()
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
+        return {str(k): _plain(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_finite_or_none(v) for v in value]
+        return [_plain(v) for v in value]
     return value
 
 
@@ -201,7 +204,8 @@ class ResultsFile:
 
     def write(self) -> None:
         """Write the file (and the CSV, if any) as it stands; raise OutputError naming it."""
-        text = json.dumps(_finite_or_none(self.document()), indent=2, allow_nan=False)
+        # default=str: a value of an unforeseen type must not cost the records before it.
+        text = json.dumps(_plain(self.document()), indent=2, allow_nan=False, default=str)
         write_text_atomic(self.path, text + "\n")
         self.saved = len(self.records)
         if self.csv_path is not None:
