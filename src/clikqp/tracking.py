@@ -36,7 +36,9 @@ class Tracking:
 
 def as_trackings(tracking: Tracking | Sequence[Tracking]) -> tuple[Tracking, ...]:
     """Return one or several trackings as a non-empty tuple, or raise ModelInputError."""
-    items = (tracking,) if isinstance(tracking, Tracking) else tuple(tracking)
+    if isinstance(tracking, Tracking):
+        return (tracking,)
+    items = tuple(tracking) if isinstance(tracking, list | tuple) else ()
     if not items or not all(isinstance(item, Tracking) for item in items):
         raise ModelInputError(f"expected one or more Tracking(task, trajectory), got {tracking!r}")
     return items

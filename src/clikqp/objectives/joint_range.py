@@ -8,12 +8,30 @@ from clikqp.errors import ModelInputError
 from clikqp.objectives.base import Objective
 
 
+def _limits(values: np.ndarray, name: str) -> np.ndarray:
+    """Return the limits as a float array of shape (n,), n >= 1; raise ModelInputError if not."""
+    try:
+        array = np.array(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ModelInputError(f"joint-limit objectives: {name} must be numbers (rad), got "
+                              f"{values!r}") from exc
+    if array.ndim != 1 or array.size == 0:
+        raise ModelInputError(f"joint-limit objectives: {name} must have shape (n,), n >= 1, "
+                              f"got shape {array.shape}")
+    return array
+
+
 class _NormalisedDistance(Objective):
     """Shared part: u = (q - qbar) / (q_max - q_min), the normalised distance from the middle."""
 
     def __init__(self, lower: np.ndarray, upper: np.ndarray) -> None:
-        self.lower = np.array(lower, dtype=float)
-        self.upper = np.array(upper, dtype=float)
+        self.lower = _limits(lower, "lower")
+        self.upper = _limits(upper, "upper")
+        if self.lower.shape != self.upper.shape:
+            raise ModelInputError(
+                f"joint-limit objectives need lower and upper of one length, got "
+                f"{self.lower.size} lower and {self.upper.size} upper limits"
+            )
         self.middle = 0.5 * (self.lower + self.upper)
         self.range = self.upper - self.lower
         if np.any(~np.isfinite(self.range)) or np.any(self.range <= 0.0):
@@ -55,7 +73,11 @@ class LiegeoisObjective(_NormalisedDistance):
 
 
 class PNormObjective(_NormalisedDistance):
-    """OM B: Phi(q) = || (q - qbar) / range ||_p, p >= 2; p -> inf approaches the max."""
+    """OM B: Phi(q) = || (q - qbar) / range ||_p, p >= 2; p -> inf approaches the max.
+
+    Value, gradient and Hessian are computed in scaled form, r = |u| / max|u| (so that
+    sum r^p lies in [1, n]), which neither underflows nor overflows for any finite p >= 2.
+    """
 
     name = "om_b"
 
@@ -64,27 +86,55 @@ class PNormObjective(_NormalisedDistance):
         if not (np.isfinite(p) and p >= 2.0):
             raise ModelInputError(f"OM B needs a finite p >= 2, got p = {p}")
         self.p = float(p)
+        n = self.range.size
+        self._others = np.ones((n, n)) - np.eye(n)
+        self._inverse_range2 = 1.0 / np.outer(self.range, self.range)
+
+    def _scaled(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float] | None:
+        """Return (u, r = |u| / max|u|, S = sum r^p, max|u|), or None at u = 0."""
+        u = (q - self.middle) / self.range
+        r = np.abs(u)
+        largest = float(r.max())
+        if largest == 0.0:
+            return None
+        r /= largest
+        return u, r, float((r**self.p).sum()), largest
 
     def value(self, q: np.ndarray) -> float:
         """Return Phi(q) = ||u||_p (dimensionless)."""
-        return float(np.sum(np.abs(self.normalised(q)) ** self.p) ** (1.0 / self.p))
+        scaled = self._scaled(q)
+        if scaled is None:
+            return 0.0
+        _, _, total, largest = scaled
+        return largest * total ** (1.0 / self.p)
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        """Return grad Phi = sign(u) |u|^(p-1) / ||u||_p^(p-1) / range, shape (n,); 0 at u = 0."""
-        u = self.normalised(q)
-        norm = np.sum(np.abs(u) ** self.p) ** (1.0 / self.p)
-        if norm == 0.0:
-            return np.zeros_like(u)
-        return np.sign(u) * (np.abs(u) / norm) ** (self.p - 1.0) / self.range
+        """Return grad Phi = sign(u) (|u| / ||u||_p)^(p-1) / range, shape (n,); 0 at u = 0."""
+        scaled = self._scaled(q)
+        if scaled is None:
+            return np.zeros(self.range.size)
+        u, r, total, _ = scaled
+        # (|u| / ||u||_p)^(p-1) = r^(p-1) S^((1-p)/p), with r <= 1 and S in [1, n].
+        gradient = np.copysign(r ** (self.p - 1.0), u)
+        gradient *= total ** ((1.0 - self.p) / self.p)
+        gradient /= self.range
+        return gradient
 
     def hessian(self, q: np.ndarray) -> np.ndarray:
         """Return the Hessian of ||u||_p in q, shape (n, n); positive semidefinite."""
-        u = self.normalised(q)
-        norm = np.sum(np.abs(u) ** self.p) ** (1.0 / self.p)
-        if norm == 0.0:
+        scaled = self._scaled(q)
+        if scaled is None:
             # The norm has a kink at the middle; the smallest curvature there is zero.
-            return np.zeros((u.size, u.size))
-        ratio = np.abs(u) / norm
-        g = np.sign(u) * ratio ** (self.p - 1.0)
-        h_u = (self.p - 1.0) / norm * (np.diag(ratio ** (self.p - 2.0)) - np.outer(g, g))
-        return h_u / np.outer(self.range, self.range)
+            return np.zeros((self.range.size, self.range.size))
+        u, r, total, largest = scaled
+        p = self.p
+        shrink = total ** (-1.0 / p)  # ratio = |u| / ||u||_p = r S^(-1/p)
+        ratio_p2 = (r * shrink) ** (p - 2.0)
+        g = np.copysign(ratio_p2 * r * shrink, u)
+        h = np.outer(g, -g)
+        # ratio^(p-2) - g_i^2 = ratio^(p-2) (S - r_i^p) / S; S - r_i^p is summed from the other
+        # joints' r^p, not subtracted, since it cancels to nothing when one joint dominates.
+        np.fill_diagonal(h, ratio_p2 * (self._others @ r**p) / total)
+        h *= (p - 1.0) / (largest / shrink)
+        h *= self._inverse_range2
+        return h
