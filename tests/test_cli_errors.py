@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from clikqp.errors import (
+    ModelInputError,
     OutputError,
     ScenarioError,
     SolverNotAvailableError,
@@ -77,31 +78,26 @@ BAD_TEXTS = [
     BadText("dotted keys 11 tables deep", lambda: "a.b.c.d.e.f.g.h.i.j.k = 1\n" + BASE,
             "a.b.c.d.e.f.g.h.i.j.k", "nested 11 levels deep"),
     BadText("a 401-digit integer dt", lambda: edited("dt = 0.001", f"dt = {BIG}"),
-            "simulation.dt", "number out of range: expected a magnitude of at most 1e+150 "
-            "(got an integer of about 401 digits)"),
+            "simulation.dt", "integer too large for a float: expected a magnitude of at most "
+            "1.798e+308 (got an integer of about 401 digits)"),
     BadText("a 5001-digit integer dt", lambda: edited("dt = 0.001", "dt = 1" + "0" * 5000),
-            "(syntax)", "a number cannot be read (Exceeds the limit (4300 digits)"),
+            "(syntax)", "a number cannot be read (Exceeds the limit (4300 digits) for integer "
+            "string conversion); expected a magnitude of at most 1.798e+308"),
     BadText("a negative 401-digit link length",
             lambda: edited("[0.5, 0.4, 0.3]", f"[0.5, -{BIG}, 0.3]"),
             "robot.link_lengths[1]", "an integer of about 401 digits"),
     BadText("a 401-digit start angle", lambda: edited("q = [180,", f"q = [{BIG},"),
-            "start.q[0]", "number out of range"),
+            "start.q[0]", "integer too large for a float"),
     BadText("a 401-digit harmonic", lambda: edited("cos = [[-0.2,", f"cos = [[{BIG},"),
-            "trajectory.cos[0][0]", "number out of range"),
+            "trajectory.cos[0][0]", "integer too large for a float"),
+    BadText("2^1024, the first integer beyond a float, as a posture gain",
+            lambda: edited("k0 = 250.0", f"k0 = 250.0\nposture_gain = {2**1024}"),
+            "defaults.posture_gain", "integer too large for a float"),
+    BadText("a 401-digit integer in a method's levels",
+            lambda: edited('levels = [["task"], ["objective", "posture"]]', f"levels = [[{BIG}]]"),
+            "methods[11].levels[0][0]", "integer too large for a float"),
     BadText("a 401-digit objective order", lambda: edited("order = 2", f"order = {BIG}"),
-            "methods[6].order", "number out of range"),
-    BadText("a link length of 1e300", lambda: edited("[0.5, 0.4, 0.3]", "[1e300, 0.4, 0.3]"),
-            "robot.link_lengths[0]", "(got 1e+300)"),
-    BadText("a lower limit of -1e200",
-            lambda: edited("lower = [-360,", "lower = [-1e200,"), "robot.lower[0]",
-            "(got -1e+200)"),
-    BadText("a damping of 1e308",
-            lambda: edited('name = "free"\n', 'name = "free"\ndamping = 1e308\n'),
-            "methods[0].damping", "(got 1e+308)"),
-    BadText("k0 = 1e151 in [defaults]", lambda: edited("k0 = 250.0", "k0 = 1e151"),
-            "defaults.k0", "(got 1e+151)"),
-    BadText("a period shorter than one step", lambda: edited("period = 2.0", "period = 0.0005"),
-            "trajectory.period", "must be at least one step (dt = 0.001 s)"),
+            "methods[6].order", "integer too large for a float"),
     BadText("a second task's own trajectory with a period shorter than one step",
             lambda: edited("weight = 0.1 ", 'weight = 0.1\n[tasks.trajectory]\ntype = '
                            '"closed_curve"\nperiod = 0.0005\ncenter = [0.0, 0.0, 0.4]\n#',
@@ -340,3 +336,24 @@ def test_the_error_line_is_the_file_s_scenario_error_even_for_a_json_dump(tmp_pa
     path = write(tmp_path, json.dumps({"name": "x"}), "x.json")
     code, _, err = run_main(["run", str(path)], capsys)
     assert code == 2 and f"{path}: field '(syntax)': not valid TOML" in error_line(err)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("period = 2.0", "period = 0.0005",
+         "the trajectory's period = 0.0005 s is shorter than one step dt = 0.001 s"),
+        ("duration = 0.05", "duration = 0.0505",
+         "duration = 0.0505 s is not a whole number of steps of dt = 0.001 s"),
+        ("duration = 0.05", "duration = 2e4",
+         "about 9.98 GiB (10720000536 bytes), above max_memory_bytes"),
+    ],
+    ids=["period below dt", "fractional steps", "too much memory"],
+)
+def test_what_simulate_would_refuse_is_refused_before_any_method_runs(old, new, message,
+                                                                      tmp_path, capsys):
+    scenario, out = write(tmp_path, edited(old, new)), tmp_path / "out"
+    code, stdout, err = run_main(["run", str(scenario), "--out", str(out)], capsys)
+    assert code == ModelInputError.exit_code == 3
+    assert message in error_line(err)
+    assert stdout == "" and not out.exists()

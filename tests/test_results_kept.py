@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from clikqp import bench, cli, report
-from clikqp.errors import EXIT_INTERNAL_ERROR, FailedRunsError
+from clikqp.errors import EXIT_INTERNAL_ERROR, NonFiniteError
 from clikqp.report import RESULTS_SCHEMA_VERSION, ResultsFile, read_results
 from tests.cli_helpers import (
     BASE,
@@ -40,7 +40,7 @@ ERROR_KEYS = ["type", "exit_code", "message", "step", "time"]
 
 QP_A = method("QP A", "weighted_qp", 'objective = "om_a"\nlimits = ["position", "velocity"]')
 QP_B = method("QP B", "weighted_qp", 'limits = ["position"]')
-QP_D = method("QP D", "hierarchical_qp", 'objective = "om_a"')
+QP_D = method("QP D", "hierarchical_qp", 'objective = "om_a"\nlimits = ["velocity"]')
 # From q = 0 the arm is stretched out: its Jacobian is singular, and the undamped projected
 # gradient cannot take a step (NonFiniteError at step 0); the QPs are regularised and run.
 SINGULAR = edited("q = [180, -90, -90]", "q = [0, 0, 0]", PREAMBLE)
@@ -78,16 +78,18 @@ def test_a_failing_third_method_is_recorded_and_the_fourth_still_runs(tmp_path, 
     scenario, out = write(tmp_path, FOUR_WITH_A_FAILING_THIRD), tmp_path / "out"
     code, stdout, err = run_main(["run", str(scenario), "--out", str(out)], capsys)
     line = error_line(err)
-    assert code == FailedRunsError.exit_code == 11
-    assert line.startswith("clikqp: error: 1 of 4 methods failed (first: 'PG undamped' "
-                           "[numpy]: NonFiniteError: step 0, t=0 s: ")
-    assert line.endswith(f"4 of 4 results kept in {out / 'metrics.json'} (complete)")
     data = document(out / "metrics.json")
+    failed = data["records"][2]
+    # The command ends as the failing method did in the library, and says the rest on stdout.
+    assert code == NonFiniteError.exit_code == failed["error"]["exit_code"] == 8
+    assert line == f"clikqp: error: {failed['error']['message']}"
+    assert line.startswith("clikqp: error: step 0, t=0 s: ")
+    assert (f"1 of 4 methods failed ('PG undamped' [numpy]); 4 of 4 results kept in "
+            f"{out / 'metrics.json'} (complete)") in stdout
     assert (data["complete"], data["status"], data["finished"], data["failed"]) == (
         True, "finished", 4, 1)
     ok = [r["method"] for r in data["records"] if r["status"] == "ok"]
     assert ok == ["QP A", "QP B", "QP D"]
-    failed = data["records"][2]
     assert list(failed) == FAILED_RECORD_KEYS and list(failed["error"]) == ERROR_KEYS
     assert failed["error"]["type"] == "NonFiniteError" and failed["error"]["exit_code"] == 8
     assert (failed["error"]["step"], failed["error"]["time"]) == (0, 0.0)
@@ -105,7 +107,8 @@ def test_failing_bench_jobs_are_recorded_with_their_error_and_the_others_go_on(t
     code, stdout, err = run_main(
         ["bench", str(bad), str(good), "--methods", "PG undamped", "QP A", "OM A", "--solvers",
          "daqp", "quadprog", "--quiet", "--no-plots", "--out", str(out)], capsys)
-    assert code == 11 and "1 of 4 jobs failed (first: 'PG undamped'" in error_line(err)
+    assert code == 8 and error_line(err).startswith("clikqp: error: step 0, t=0 s: ")
+    assert "1 of 4 jobs failed ('PG undamped' [numpy]); 4 of 4 results kept in" in stdout
     records, complete = read_results(out / "results.json")
     assert complete
     assert [(r["scenario"], r["method"], r["solver"], r["status"]) for r in records] == [

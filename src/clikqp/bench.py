@@ -6,6 +6,8 @@ and the others go on; each record can be written to disk as soon as it exists.
 
 from __future__ import annotations
 
+import os
+import traceback
 from collections.abc import Callable, Sequence
 from contextlib import suppress
 from pathlib import Path
@@ -16,14 +18,21 @@ from clikqp.methods import build_resolver, run_method
 from clikqp.plots import plot_metric_bars, plot_solver_times
 from clikqp.report import ResultsFile
 from clikqp.scenario import MethodSpec, Scenario
-from clikqp.simulation import RunResult
+from clikqp.simulation import (
+    MAX_MEMORY_BYTES,
+    RunResult,
+    check_memory,
+    check_period,
+    step_count,
+)
 
 Job = tuple[Scenario, MethodSpec, str]
 
 
 def validate_jobs(jobs: Sequence[Job]) -> None:
-    """Build every job's resolver once, before any runs; raise ScenarioError for the first
-    that cannot be built, naming the file, the method row and the solver."""
+    """Check every job before any runs: build its resolver (raise ScenarioError naming the
+    file, the method row and the solver), then make simulate's own checks of the run (whole
+    steps, period, memory), which raise the ModelInputError the run itself would."""
     for scenario, spec, solver in jobs:
         try:
             build_resolver(scenario, spec, solver, scenario.make_tasks()[0])
@@ -35,6 +44,9 @@ def validate_jobs(jobs: Sequence[Job]) -> None:
                 str(scenario.path), f"methods[{index}]",
                 f"method '{spec.name}' cannot be built with solver '{solver}': {exc}",
             ) from exc
+        steps = step_count(scenario.duration, scenario.dt)
+        check_period(scenario.trajectory.period, scenario.dt)
+        check_memory(steps, scenario.model.nq, MAX_MEMORY_BYTES)
 
 
 def job_names(job: Job) -> dict[str, Any]:
@@ -50,7 +62,7 @@ def failure_record(job: Job, exc: Exception) -> dict[str, Any]:
     error = {
         "type": type(exc).__name__,
         "exit_code": exc.exit_code if isinstance(exc, ClikqpError) else None,
-        "message": " ".join(str(exc).split()),
+        "message": str(exc),
         "step": where[0],
         "time": where[1],
     }
@@ -72,6 +84,8 @@ def run_jobs(
         try:
             run, metrics = run_method(scenario, spec, solver)
         except Exception as exc:  # recorded, not raised: the other jobs' results must survive
+            if os.environ.get("CLIKQP_TRACEBACK"):
+                traceback.print_exc()
             record = failure_record(job, exc)
         else:
             record = {"scenario": scenario.name, **metrics, "status": "ok", "error": None}

@@ -107,15 +107,24 @@ def _check_names(names: Sequence[str] | None, scenarios: Sequence[Scenario]) -> 
 
 
 def _finish(session: _Session, records: list[dict], what: str) -> None:
-    """Raise FailedRunsError if any record failed, naming the first failure."""
+    """Say on stdout which records failed, then raise FailedRunsError with the first failure's
+    message and exit code (the internal-error code for an exception clikqp did not type)."""
     failed = [r for r in records if r.get("status") == "failed"]
-    if failed:
-        first = failed[0]
-        raise FailedRunsError(
-            f"{len(failed)} of {len(records)} {what} failed (first: '{first['method']}' "
-            f"[{first['solver']}]: {first['error']['type']}: {first['error']['message']})"
-            + session.kept(), failed, len(records),
-        )
+    if not failed:
+        return
+    names = ", ".join(f"'{r['method']}' [{r['solver']}]" for r in failed)
+    session.console.print(f"{len(failed)} of {len(records)} {what} failed ({names})"
+                          + session.kept())
+    first = failed[0]["error"]
+    if first["exit_code"] is None:
+        raise FailedRunsError(_internal(first["type"], first["message"]), failed, len(records),
+                              EXIT_INTERNAL_ERROR)
+    raise FailedRunsError(first["message"], failed, len(records), first["exit_code"])
+
+
+def _internal(kind: str, message: str) -> str:
+    return (f"internal error: {kind}: {message} (a bug in clikqp; set CLIKQP_TRACEBACK=1 to "
+            "see where)")
 
 
 def _run_batch(
@@ -305,10 +314,7 @@ def _execute(argv: Sequence[str] | None, session: _Session) -> tuple[int, str]:
     except Exception as exc:  # the boundary: a bug must still end in one line
         if os.environ.get("CLIKQP_TRACEBACK"):
             traceback.print_exc()
-        return EXIT_INTERNAL_ERROR, (
-            f"internal error: {type(exc).__name__}: {exc} (a bug in clikqp; set "
-            "CLIKQP_TRACEBACK=1 to see where)"
-        )
+        return EXIT_INTERNAL_ERROR, _internal(type(exc).__name__, str(exc))
     if session.console.error is not None:
         return _stdout_outcome(session.console)
     return 0, ""

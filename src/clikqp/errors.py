@@ -124,12 +124,14 @@ class OutputError(ClikqpError):
 
 
 class FailedRunsError(ClikqpError):
-    """Some methods or jobs of a command failed; the others ran and every one is recorded."""
+    """Some methods or jobs of a command failed; the others ran and every one is recorded.
 
-    exit_code = 11
+    Its message and exit code are those of the first failure, as the library raised it.
+    """
 
-    def __init__(self, message: str, failed: list[dict], total: int):
+    def __init__(self, message: str, failed: list[dict], total: int, exit_code: int):
         self.failed, self.total = failed, total  # the failed records and the number of jobs
+        self.exit_code = exit_code
         super().__init__(message)
 
 

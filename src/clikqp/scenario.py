@@ -219,7 +219,7 @@ def _kind_name(kind: type | tuple[type, ...]) -> str:
 # Limits of what a scenario file may hold, checked before any field is read.
 MAX_FILE_BYTES = 1 << 20  # a scenario is a few kB; this keeps /dev/zero or a log file out
 MAX_NESTING = 10  # tables and lists inside each other; a scenario needs 4
-MAX_MAGNITUDE = 1e150  # any number: its square stays finite in float64
+MAX_INTEGER = sys.float_info.max  # TOML integers are exact; a larger one has no float
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -257,14 +257,14 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(
             str(path), "(syntax)",
             f"a number cannot be read ({reason}); expected a magnitude of at most "
-            f"{MAX_MAGNITUDE:g}",
+            f"{MAX_INTEGER:.4g}",
         ) from exc
     return parse_scenario(data, path)
 
 
 def _check_document(data: dict[str, Any], path: Path) -> None:
-    """Raise ScenarioError for nesting deeper than MAX_NESTING or a number beyond
-    MAX_MAGNITUDE (an integer too large for a float included), naming the field."""
+    """Raise ScenarioError for nesting deeper than MAX_NESTING or an integer too large for a
+    float, naming the field."""
     stack: list[tuple[object, str, int]] = [(data, "", 0)]
     while stack:  # iterative: a deep document must not exhaust the call stack here
         value, name, depth = stack.pop()
@@ -277,24 +277,21 @@ def _check_document(data: dict[str, Any], path: Path) -> None:
             stack += reversed(items)  # popped in file order: the first bad field is named
         elif isinstance(value, list):
             stack += reversed([(v, f"{name}[{i}]", depth + 1) for i, v in enumerate(value)])
-        elif isinstance(value, int | float) and not isinstance(value, bool) and (
-            # inf and nan are left to the fields, which say "must be finite"
-            MAX_MAGNITUDE < abs(value) < float("inf")
-        ):
+        elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_INTEGER:
             # str() of an int past 4300 digits raises: count its digits from its bits.
-            shown = (f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
-                     if isinstance(value, int) else f"{value!r}")
+            digits = int(value.bit_length() * 0.30103) + 1
             raise ScenarioError(
                 str(path), name,
-                f"number out of range: expected a magnitude of at most {MAX_MAGNITUDE:g} "
-                f"(got {shown})",
+                f"integer too large for a float: expected a magnitude of at most "
+                f"{MAX_INTEGER:.4g} (got an integer of about {digits} digits)",
             )
 
 
 def _check_loaded(scenario: Scenario) -> None:
     """Raise ScenarioError for a scenario or method name that cannot be printed on one line
-    (a table row, an error line) or a trajectory period shorter than one step (or not a
-    finite number of steps)."""
+    (a table row, an error line), a trajectory period that is not a finite number of steps,
+    or a second task's own period shorter than one step (the primary's is simulate's
+    check_period, which the command line meets before any method runs)."""
     path = str(scenario.path)
     names = [("name", scenario.name)]
     names += [(f"methods[{i}].name", m.name) for i, m in enumerate(scenario.methods)]
@@ -309,7 +306,7 @@ def _check_loaded(scenario: Scenario) -> None:
     for key, trajectory in trajectories:
         period = getattr(trajectory, "period", None)
         if period is not None and not (
-            period >= scenario.dt and np.isfinite(period / scenario.dt)
+            (period >= scenario.dt or key == "trajectory") and np.isfinite(period / scenario.dt)
         ):
             raise ScenarioError(
                 path, f"{key}.period",
