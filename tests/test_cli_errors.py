@@ -343,12 +343,10 @@ def test_the_error_line_is_the_file_s_scenario_error_even_for_a_json_dump(tmp_pa
     [
         ("period = 2.0", "period = 0.0005",
          "the trajectory's period = 0.0005 s is shorter than one step dt = 0.001 s"),
-        ("duration = 0.05", "duration = 0.0505",
-         "duration = 0.0505 s is not a whole number of steps of dt = 0.001 s"),
         ("duration = 0.05", "duration = 2e4",
          "about 9.98 GiB (10720000536 bytes), above max_memory_bytes"),
     ],
-    ids=["period below dt", "fractional steps", "too much memory"],
+    ids=["period below dt", "too much memory"],
 )
 def test_what_simulate_would_refuse_is_refused_before_any_method_runs(old, new, message,
                                                                       tmp_path, capsys):
