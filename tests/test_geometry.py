@@ -41,9 +41,10 @@ def _sampled_core_distance(obstacle: Obstacle, a: np.ndarray, b: np.ndarray) -> 
     points = a + s * (b - a)
     if isinstance(obstacle, Sphere):
         return float(np.min(np.linalg.norm(points - obstacle.center, axis=1)) - obstacle.radius)
-    if isinstance(obstacle, Capsule):
-        other = obstacle.start + s * (obstacle.end - obstacle.start)
-        gaps = np.linalg.norm(points[:, None, :] - other[None, ::8, :], axis=2)
+    if isinstance(obstacle, Capsule):  # each sample's exact projection on the other axis
+        v = obstacle.end - obstacle.start
+        t = np.clip((points - obstacle.start) @ v / (v @ v), 0.0, 1.0)[:, None]
+        gaps = np.linalg.norm(points - (obstacle.start + t * v), axis=1)
         return float(gaps.min() - obstacle.radius)
     assert isinstance(obstacle, Box)
     local = (points - obstacle.center) @ obstacle.rotation

@@ -94,7 +94,7 @@ class Sphere(Obstacle):
     def capsule_contact(self, a: np.ndarray, b: np.ndarray, radius: float) -> Contact:
         """Return the contact of the capsule a-b of the given radius with the sphere."""
         core = segment_point(a, b, self.center)
-        return _ball_contact(core, radius, self.center, self.radius, b - a)
+        return _ball_contact(core, radius, self.center, self.radius, b - a, b - a)
 
     def coal_geometry(self) -> tuple[object, np.ndarray, np.ndarray]:
         """Return (coal.Sphere, identity, centre)."""
@@ -231,21 +231,27 @@ def _clamped_ratio(numerator: float, denominator: float) -> float:
     return min(max(numerator / denominator, 0.0), 1.0)
 
 
-def _any_normal(axis: np.ndarray) -> np.ndarray:
-    """Return a unit vector normal to axis (3,), or e_z for a zero axis."""
-    norm = float(np.linalg.norm(axis))
-    if norm < _COINCIDENT:
-        return np.array([0.0, 0.0, 1.0])
-    return rotation_from_z(axis / norm)[:, 0]
+def _any_normal(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Return a unit vector normal to both u and v (3,), or to the non-zero one; else e_z."""
+    both = np.cross(u, v)
+    norm = float(np.linalg.norm(both))
+    if norm >= _COINCIDENT**2:
+        return both / norm
+    for axis in (u, v):
+        norm = float(np.linalg.norm(axis))
+        if norm >= _COINCIDENT:
+            return rotation_from_z(axis / norm)[:, 0]
+    return np.array([0.0, 0.0, 1.0])
 
 
 def _ball_contact(
-    core1: np.ndarray, radius1: float, core2: np.ndarray, radius2: float, axis: np.ndarray
+    core1: np.ndarray, radius1: float, core2: np.ndarray, radius2: float,
+    u: np.ndarray, v: np.ndarray,
 ) -> Contact:
-    """Return the contact of two balls about core points; axis picks a normal if they coincide."""
+    """Return the contact of two balls about core points; u, v pick a normal if they coincide."""
     gap = core1 - core2
-    norm = float(np.linalg.norm(gap))
-    normal = gap / norm if norm > _COINCIDENT else _any_normal(axis)
+    norm = math.sqrt(float(gap @ gap))
+    normal = gap / norm if norm > _COINCIDENT else _any_normal(u, v)
     return Contact(norm - radius1 - radius2, core1 - radius1 * normal,
                    core2 + radius2 * normal, normal)
 
@@ -255,7 +261,7 @@ def capsule_capsule(
 ) -> Contact:
     """Return the contact of the capsules a-b (radius1) and c-d (radius2), all in m."""
     core1, core2 = segment_segment(a, b, c, d)
-    return _ball_contact(core1, radius1, core2, radius2, np.cross(b - a, d - c))
+    return _ball_contact(core1, radius1, core2, radius2, b - a, d - c)
 
 
 def capsule_box(a: np.ndarray, b: np.ndarray, radius: float, box: Box) -> Contact:

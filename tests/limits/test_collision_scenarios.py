@@ -1,0 +1,136 @@
+"""The obstacle scenarios, with resolvers built directly from the collision modules.
+
+Until scenario.py registers `[[obstacles]]`, `[collision]` and the "collision" limit, the
+files are read here in two parts: the collision fields by `read_collision`, the rest by
+`parse_scenario` with those fields and the "collision" limit name left out.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import tomllib
+
+from clikqp.collision_geometry import distance_metrics
+from clikqp.errors import ScenarioError
+from clikqp.limits.collision_scenario import (
+    CollisionSpec,
+    check_collision_methods,
+    read_collision,
+    rpy_matrix,
+)
+from clikqp.methods import hard_limits, objective_terms, posture_terms
+from clikqp.metrics import compute_metrics
+from clikqp.models.planar import PlanarArm
+from clikqp.resolvers.weighted_qp import WeightedQP
+from clikqp.scenario import Scenario, _Reader, parse_scenario
+from clikqp.simulation import simulate
+
+TASKS = Path(__file__).resolve().parents[2] / "tasks"
+
+
+def _load(name: str) -> tuple[Scenario, CollisionSpec, dict[str, bool]]:
+    """Return the scenario, its collision spec and which methods list the collision limit."""
+    path = TASKS / name
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    rest = copy.deepcopy(data)
+    for key in ("obstacles", "collision"):
+        rest.pop(key)
+    wants = {}
+    for method in rest["methods"]:
+        wants[method["name"]] = "collision" in method["limits"]
+        method["limits"] = [limit for limit in method["limits"] if limit != "collision"]
+    scenario = parse_scenario(rest, path)
+    scale = np.pi / 180.0 if data.get("angles") == "deg" else 1.0
+    spec = read_collision(_Reader(path, data, "", scale), scenario.model)
+    assert spec is not None
+    return scenario, spec, wants
+
+
+def _run(scenario: Scenario, spec: CollisionSpec, index: int, collision: bool) -> dict[str, Any]:
+    method = scenario.methods[index]
+    tasks, trackings = scenario.make_tasks()
+    objectives = objective_terms(scenario, method)
+    limits = hard_limits(scenario, method) + ([spec.limit(scenario.model)] if collision else [])
+    resolver = WeightedQP(tasks, objectives + posture_terms(scenario, method, objectives), limits)
+    run = simulate(scenario.model, resolver, scenario.q0, trackings, scenario.duration,
+                   scenario.dt)
+    metrics = compute_metrics(run)
+    metrics.update(distance_metrics(spec.geometry(scenario.model), run.q))
+    return metrics
+
+
+@pytest.mark.parametrize("name, max_error_with_limit", [
+    ("paper_planar3_obstacle.toml", 2e-3),  # the arm goes round: 0.05 and 1.3 mm
+    ("panda_obstacle.toml", 0.05),  # one redundant DoF: the TCP gives way, up to 37 mm
+])
+def test_obstacle_scenarios(name: str, max_error_with_limit: float) -> None:
+    """With the rows: no penetration (d >= d_s), joints in range; without: penetration."""
+    scenario, spec, wants = _load(name)
+    assert spec.safety_distance == 0.01
+    methods = [m.name for m in scenario.methods]
+    for i, method in enumerate(methods):
+        if not wants[method]:
+            continue
+        free = _run(scenario, spec, methods.index(method.replace(" + collision", "")), False)
+        safe = _run(scenario, spec, i, True)
+        assert free["min_distance_m"] < -0.04 and free["collision_steps"] > 500
+        assert safe["min_distance_m"] >= spec.safety_distance - 1e-4
+        assert safe["collision_steps"] == 0
+        assert max(safe["violation_deg"]) == 0.0 and safe["min_margin"] > 0.0
+        assert safe["max_error_m"] < max_error_with_limit
+        assert free["max_error_m"] < 1e-4  # the obstacle is what costs the tracking
+
+
+def _read(data: dict[str, Any], model: Any = None) -> CollisionSpec | None:
+    planar = PlanarArm([0.5, 0.4, 0.3], [-3.0] * 3, [3.0] * 3)
+    return read_collision(_Reader(Path("x.toml"), data, "", 1.0), model or planar)
+
+
+@pytest.mark.parametrize("data, field", [
+    ({"obstacles": [{"type": "cube"}]}, "obstacles[0].type"),
+    ({"obstacles": [{"type": "sphere", "center": [0, 0], "radius": 0.1}]},
+     "obstacles[0].center"),
+    ({"obstacles": [{"type": "sphere", "center": [1, 1, 0], "radius": -1}]},
+     "obstacles[0].radius"),
+    ({"obstacles": [{"type": "box", "center": [1, 1, 0], "half_extents": [0.1, 0, 0.1]}]},
+     "obstacles[0].half_extents"),
+    ({"obstacles": [{"type": "sphere", "center": [1, 1, 0], "radius": 0.1, "size": 2}]},
+     "obstacles[0].size"),
+    ({"obstacles": [{"type": "sphere", "name": "a", "center": [1, 1, 0], "radius": 0.1}] * 2},
+     "obstacles"),
+    ({"collision": {"safety_distance": 0.1, "influence_distance": 0.05}},
+     "collision.influence_distance"),
+    ({"collision": {"gain": 0}}, "collision.gain"),
+    ({"collision": {"srdf": "panda.srdf"}}, "collision.srdf"),
+    ({"collision": {"self_collision": "yes"}}, "collision.self_collision"),
+    ({"collision": {"self_collision": False}}, "collision.self_collision"),
+    ({"collision": {"radius": 0.1}}, "collision.radius"),
+])
+def test_bad_collision_fields_name_the_field(data: dict[str, Any], field: str) -> None:
+    with pytest.raises(ScenarioError) as info:
+        _read(data)
+    assert info.value.field == field
+
+
+def test_collision_fields_defaults_and_method_check() -> None:
+    assert _read({}) is None
+    spec = _read({"obstacles": [{"type": "box", "center": [1, 1, 0], "half_extents": [0.1] * 3,
+                                 "rpy": [0.1, 0.2, 0.3]}]})
+    assert spec is not None and spec.obstacles[0].name == "box0"
+    assert (spec.safety_distance, spec.influence_distance, spec.gain) == (0.01, 0.05, 0.5)
+    method = type("M", (), {"limits": ("position", "collision")})()
+    with pytest.raises(ScenarioError, match="needs"):
+        check_collision_methods(_Reader(Path("x.toml"), {}, "", 1.0), None, [method])
+
+
+def test_rpy_matrix_matches_pinocchio() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        rpy = rng.uniform(-np.pi, np.pi, 3)
+        np.testing.assert_allclose(rpy_matrix(rpy), pin.rpy.rpyToMatrix(rpy), atol=1e-12)
