@@ -1,26 +1,25 @@
 """The obstacle scenarios, with resolvers built directly from the collision modules.
 
 Until scenario.py registers `[[obstacles]]`, `[collision]` and the "collision" limit, the
-files are read here in two parts: the collision fields by `read_collision`, the rest by
-`parse_scenario` with those fields and the "collision" limit name left out.
+files are read by `load_collision_scenario`: the collision fields by `read_collision`, the
+rest by `parse_scenario` with those fields and the "collision" limit name left out.
 """
 
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 import pytest
-import tomllib
 
 from clikqp.collision_geometry import distance_metrics
 from clikqp.errors import ScenarioError
 from clikqp.limits.collision_scenario import (
     CollisionSpec,
     check_collision_methods,
+    load_collision_scenario,
     read_collision,
     rpy_matrix,
 )
@@ -28,26 +27,14 @@ from clikqp.methods import hard_limits, objective_terms, posture_terms
 from clikqp.metrics import compute_metrics
 from clikqp.models.planar import PlanarArm
 from clikqp.resolvers.weighted_qp import WeightedQP
-from clikqp.scenario import Scenario, _Reader, parse_scenario
+from clikqp.scenario import Scenario, _Reader
 from clikqp.simulation import simulate
 
 TASKS = Path(__file__).resolve().parents[2] / "tasks"
 
 
 def _load(name: str) -> tuple[Scenario, CollisionSpec, dict[str, bool]]:
-    """Return the scenario, its collision spec and which methods list the collision limit."""
-    path = TASKS / name
-    data = tomllib.loads(path.read_text(encoding="utf-8"))
-    rest = copy.deepcopy(data)
-    for key in ("obstacles", "collision"):
-        rest.pop(key)
-    wants = {}
-    for method in rest["methods"]:
-        wants[method["name"]] = "collision" in method["limits"]
-        method["limits"] = [limit for limit in method["limits"] if limit != "collision"]
-    scenario = parse_scenario(rest, path)
-    scale = np.pi / 180.0 if data.get("angles") == "deg" else 1.0
-    spec = read_collision(_Reader(path, data, "", scale), scenario.model)
+    scenario, spec, wants = load_collision_scenario(TASKS / name)
     assert spec is not None
     return scenario, spec, wants
 
