@@ -3,8 +3,9 @@
 Every distance function compares a *capsule* (a segment a-b of radius r: a robot link of a
 planar or DH arm) with a shape and returns a :class:`Contact`: the signed distance d (m,
 negative when the two overlap), a point p1 on the capsule, a point p2 on the shape and the
-unit normal n pointing from the shape to the capsule, with p1 - p2 = d n. Moving the
-capsule along +n increases d at the rate n^T v.
+unit normal n pointing from the shape to the capsule, with p1 - p2 = d n. Translating the
+capsule at velocity v changes d at the rate n^T v (except for a core segment inside a box,
+see :func:`capsule_box`).
 
 Closed forms rather than coal for the planar and DH arms: their links are capsules, and a
 capsule's distance to a sphere, a capsule or a box is a small convex problem with an exact
@@ -269,10 +270,12 @@ def capsule_box(a: np.ndarray, b: np.ndarray, radius: float, box: Box) -> Contac
 
     Outside the box the core segment's distance is the minimum of the convex piecewise
     quadratic sum_k max(|x_k(t)| - e_k, 0)^2 over t in [0, 1] (x in the box's axes), exact
-    on each piece between the breakpoints |x_k(t)| = e_k. A segment that enters the box gets
-    minus the depth of its deepest point (the largest over t of the distance to the nearest
-    face, a concave piecewise-linear function whose maximum lies at an end of the inside
-    part or where two face distances cross).
+    on each piece between the breakpoints |x_k(t)| = e_k. A core segment that enters the box
+    gets minus the depth of its deepest point (the largest over t of the distance to the
+    nearest face, a concave piecewise-linear function whose maximum lies at an end of the
+    inside part or where two face distances cross), never deeper than the penetration depth
+    (the shortest translation that separates them), and the normal is that face's outward
+    normal: the direction that pushes the capsule out, though not the gradient of the depth.
     """
     rotation, e = box.rotation, box.half_extents
     x0 = rotation.T @ (a - box.center)

@@ -24,6 +24,8 @@ from clikqp.limits.velocity import VelocityLimit
 from clikqp.models.base import RobotModel
 from clikqp.models.dh import DHLink, ModifiedDHArm
 from clikqp.models.pinocchio_arm import PinocchioArm
+from clikqp.resolvers.base import Resolver
+from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.position import PositionTask
 from tests.helpers import paper_planar_arm, paper_spatial_arm, random_configuration
@@ -164,11 +166,13 @@ def _unmerged_panda_distance() -> float:
 
 def _run(model: RobotModel, q0: np.ndarray, target: np.ndarray, axes: tuple[str, ...],
          limits: list, steps: int, geometry: CollisionGeometry, dt: float = 1e-3,
-         ) -> tuple[np.ndarray, np.ndarray]:
-    """Return (q samples (steps + 1, n), smallest distance per sample) of a WQP run."""
+         hierarchical: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Return (q samples (steps + 1, n), smallest distance per sample) of a WQP (HQP) run."""
     task = PositionTask(frame=None, axes=axes, gain=20.0)
     task.set_target(target)
-    resolver = WeightedQP([task], limits=limits)
+    resolver: Resolver = (
+        HierarchicalQP([[task]], limits) if hierarchical else WeightedQP([task], limits=limits)
+    )
     config = Configuration(model, q0)
     samples = [config.q.copy()]
     for k in range(steps):
@@ -227,6 +231,34 @@ def test_planar_run_stops_at_the_safety_distance() -> None:
     assert safe.min() >= d_s - 1e-6
     assert safe[-1] == pytest.approx(d_s, abs=1e-3)  # it came to rest on the safety distance
     assert free[0] == safe[0] > 0.2
+
+
+@pytest.mark.parametrize("hierarchical", [False, True])
+def test_planar_fold_stops_at_the_safety_distance(hierarchical: bool) -> None:
+    """A tip target by the base folds link 3 onto link 1: with the rows they stay d_s apart."""
+    model = paper_planar_arm()
+    geometry = CapsuleArmGeometry(model, (), link_radius=0.03)  # self-collision: link1-link3
+    d_s = 0.01
+    joints = PositionLimit(model.lower, model.upper)
+    limit = CollisionLimit(geometry, safety_distance=d_s, influence_distance=0.05, gain=0.5)
+    q0, target = np.deg2rad([90.0, -90.0, -90.0]), np.array([0.0, 0.05, 0.0])
+    _, free = _run(model, q0, target, ("x", "y"), [joints], 1500, geometry,
+                   hierarchical=hierarchical)
+    _, safe = _run(model, q0, target, ("x", "y"), [joints, limit], 1500, geometry,
+                   hierarchical=hierarchical)
+    assert free.min() < -0.05
+    assert safe.min() >= d_s - 1e-6
+    assert safe[-1] == pytest.approx(d_s, abs=1e-4)
+
+
+def test_rate_is_capped_at_one_step() -> None:
+    """With xi / (d_i - d_s) > 1 / dt the bound is (d - d_s) / dt: no step past the gap."""
+    geometry = _planar_geometry()
+    config = Configuration(geometry.model, np.deg2rad([30.0, 40.0, -50.0]))
+    limit = CollisionLimit(geometry, safety_distance=0.01, influence_distance=10.0, gain=1e6)
+    rows = limit.inequalities(config, 1e-3)
+    assert rows is not None
+    np.testing.assert_allclose(rows[1], (geometry.update(config) - 0.01) / 1e-3)
 
 
 def test_panda_folding_into_itself_stops_at_the_safety_distance() -> None:

@@ -9,6 +9,10 @@ one row G qdot <= h with G = -grad d^T and h = xi (d - d_s) / (d_i - d_s) (rad/s
 m/rad = m/s). Below d_s the bound turns positive and pushes the pair apart. The rate
 xi / (d_i - d_s) (1/s) is capped at 1 / dt, so that even a large gain never asks a step to
 cover more than the remaining gap d - d_s to first order.
+
+The guarantee is per step and to first order: a pair beyond d_i has no row, so no body may
+move more than d_i - d_s in one step (bound the joint velocities), and the curvature of d
+leaves an O(|qdot|^2 dt^2) slack below d_s (the tests find under 1e-5 m at dt = 1 ms).
 """
 
 from __future__ import annotations
