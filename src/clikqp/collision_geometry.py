@@ -402,7 +402,9 @@ def _simplified(loaded: Any) -> Any:
             shape = coal.Capsule(shape.radius, length)
             placement = pin.SE3(rotation_from_z(axis / length), 0.5 * (start + end))
         elif isinstance(shape, coal.BVHModelBase):
-            shape.buildConvexRepresentation(False)
+            # qhull's hull ("Qt": triangulated facets); buildConvexRepresentation would keep
+            # the mesh's own triangles, which GJK's hill climbing misreads on a concave mesh
+            shape.buildConvexHull(True, "Qt")
             shape = shape.convex
         out.addGeometryObject(pin.GeometryObject(
             str(go.name), int(go.parentJoint), int(go.parentFrame), placement, shape

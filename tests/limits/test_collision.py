@@ -56,6 +56,12 @@ def _panda_geometry() -> CollisionGeometry:
     return make_collision_geometry(panda(), obstacles)
 
 
+def _xarm7_geometry() -> CollisionGeometry:
+    """The xArm7's URDF meshes (as convex hulls), its SRDF, one sphere."""
+    return make_collision_geometry(PinocchioArm.from_example_robot("xarm7"),
+                                   [Sphere([0.4, 0.0, 0.4], 0.05)])
+
+
 def _pair_distance(geometry: CollisionGeometry, config: Configuration, q: np.ndarray,
                    pair: int) -> float:
     config.update(q)
@@ -66,6 +72,7 @@ def _pair_distance(geometry: CollisionGeometry, config: Configuration, q: np.nda
     (_planar_geometry, 1e-6, 1e-6, 30),
     (_spatial_geometry, 1e-6, 1e-6, 30),
     (_panda_geometry, 1e-5, 2e-4, 6),
+    (_xarm7_geometry, 1e-5, 2e-4, 3),
 ])
 def test_rows_match_finite_differences_of_pair_distances(build, step, tol, configurations) -> None:
     """Each row's G is -dd/dq: central differences of the pair's distance over q."""
