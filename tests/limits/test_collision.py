@@ -258,6 +258,35 @@ def test_planar_fold_stops_at_the_safety_distance(hierarchical: bool) -> None:
     assert safe[-1] == pytest.approx(d_s, abs=1e-4)
 
 
+@pytest.mark.parametrize("arm", ["planar", "panda"])
+def test_a_start_in_penetration_is_pushed_out(arm: str) -> None:
+    """Below d_s the bound turns positive: an overlapping pair separates up to d_s."""
+    if arm == "planar":
+        model: RobotModel = paper_planar_arm()
+        q0 = np.deg2rad([180.0, -90.0, -90.0])
+        ball = Sphere([-0.48, 0.2, 0.0], 0.03)  # overlaps link 2, from (-0.5, 0) to (-0.5, 0.4)
+        geometry = make_collision_geometry(model, [ball], self_collision=False, link_radius=0.02)
+        axes: tuple[str, ...] = ("x", "y")
+    else:
+        model, q0 = panda(), PANDA_READY
+        elbow = Configuration(model, q0).frame_position("panda_link4")
+        ball = Sphere(elbow + [0.0, 0.0, 0.12], 0.05)
+        geometry = make_collision_geometry(model, [ball], self_collision=False)
+        axes = ("x", "y", "z")
+    start = Configuration(model, q0)
+    assert geometry.min_distance(start) < -0.01
+    d_s = 0.01
+    limit = CollisionLimit(geometry, safety_distance=d_s, influence_distance=0.02, gain=0.1)
+    rows = limit.inequalities(start, 1e-3)
+    assert rows is not None and rows[1].min() >= -0.1  # the push-out speed is capped at xi
+    target = start.position.copy()  # hold the tip: the redundancy moves the link out
+    # bounded joint speeds, as in any method: the row alone may ask for any null-space speed
+    speed = VelocityLimit(np.full(model.nv, 3.0))
+    _, series = _run(model, q0, target, axes, [limit, speed], 1500, geometry)
+    assert np.all(np.diff(series) >= -1e-6)  # never (to 1 um) closer than the step before
+    assert series[-1] == pytest.approx(d_s, abs=1e-3)
+
+
 def test_rate_is_capped_at_one_step() -> None:
     """With xi / (d_i - d_s) > 1 / dt the bound is (d - d_s) / dt: no step past the gap."""
     geometry = _planar_geometry()

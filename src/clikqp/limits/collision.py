@@ -6,9 +6,12 @@ faster than a rate that falls to zero at the safety distance d_s:
     d_dot >= -xi (d - d_s) / (d_i - d_s),    d_dot = grad d(q)^T qdot,
 
 one row G qdot <= h with G = -grad d^T and h = xi (d - d_s) / (d_i - d_s) (rad/s times
-m/rad = m/s). Below d_s the bound turns positive and pushes the pair apart. The rate
-xi / (d_i - d_s) (1/s) is capped at 1 / dt, so that even a large gain never asks a step to
-cover more than the remaining gap d - d_s to first order.
+m/rad = m/s). The rate xi / (d_i - d_s) (1/s) is capped at 1 / dt, so that even a large
+gain never asks a step to cover more than the remaining gap d - d_s to first order.
+
+Below d_s the bound turns positive and pushes the pair apart, at rate (d_s - d) xi /
+(d_i - d_s) capped at xi (m/s): a deep penetration is not asked to clear faster than the
+approach speed, which joint velocity bounds could make infeasible.
 
 The guarantee is per step and to first order: a pair beyond d_i has no row, so no body may
 move more than d_i - d_s in one step (bound the joint velocities), and the curvature of d
@@ -99,6 +102,7 @@ class CollisionLimit(Limit):
         np.negative(G[:r], out=G[:r])
         np.subtract(distances[close], self.safety_distance, out=h[:r])
         h[:r] *= rate
+        np.maximum(h[:r], -self.gain, out=h[:r])  # push out of a penetration at most at xi
         return G[:r], h[:r]
 
     def distances(self, config: Configuration) -> np.ndarray:
