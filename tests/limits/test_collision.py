@@ -270,7 +270,7 @@ def test_a_start_in_penetration_is_pushed_out(arm: str) -> None:
     else:
         model, q0 = panda(), PANDA_READY
         elbow = Configuration(model, q0).frame_position("panda_link4")
-        ball = Sphere(elbow + [0.0, 0.0, 0.12], 0.05)
+        ball = Sphere(elbow + np.array([0.0, 0.0, 0.12]), 0.05)
         geometry = make_collision_geometry(model, [ball], self_collision=False)
         axes = ("x", "y", "z")
     start = Configuration(model, q0)
