@@ -13,7 +13,8 @@ the QP solver, position and velocity limits.
 - pink: solve_ik(FrameTask (costs 1), PostureTask (cost 1e-3), ConfigurationLimit,
   VelocityLimit, SelfCollisionBarrier over every pair of the same GeometryModel (d_min =
   d_s)) through qpsolvers with daqp.  Step: Configuration.update(q) (which computes the
-  pair distances), target, solve_ik, q += v dt.
+  pair distances), target, solve_ik, q += v dt.  A second pink run ("pink-N") gives the
+  barrier rows for the ``--closest`` N closest pairs only (about as many as clikqp's rows).
 
 Both keep their own q along the same targets and take turns every ``--block`` steps in one
 loop, so that both see the same machine load; the garbage collector is paused. Medians are
@@ -89,9 +90,9 @@ class ClikqpStepper:
 class PinkStepper:
     """pink's solve_ik with SelfCollisionBarrier on the same geometry and pairs."""
 
-    label = "pink"
-
-    def __init__(self, scenario: Any, geometry: PinocchioGeometry, d_min: float) -> None:
+    def __init__(
+        self, scenario: Any, geometry: PinocchioGeometry, d_min: float, closest: int | None
+    ) -> None:
         import pink
         from pink.barriers import SelfCollisionBarrier
         from pink.limits import ConfigurationLimit, VelocityLimit
@@ -109,8 +110,10 @@ class PinkStepper:
         posture.set_target(arm.middle)
         self.tasks = [self.frame_task, posture]
         self.limits = [ConfigurationLimit(model, config_limit_gain=1.0), VelocityLimit(model)]
+        pairs = len(geometry_model.collisionPairs)
+        self.label = "pink" if closest is None else f"pink-{closest}"
         self.barriers = [SelfCollisionBarrier(
-            n_collision_pairs=len(geometry_model.collisionPairs), gain=1.0,
+            n_collision_pairs=pairs if closest is None else min(closest, pairs), gain=1.0,
             safe_displacement_gain=1.0, d_min=d_min,
         )]
         self.solve_ik = pink.solve_ik
@@ -184,6 +187,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--block", type=int, default=100)
     parser.add_argument("--warmup", type=int, default=200)
+    parser.add_argument("--closest", type=int, default=4,
+                        help="pink's second run: barrier rows for this many closest pairs only")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
 
@@ -192,8 +197,9 @@ def main() -> None:
     clikqp_stepper = ClikqpStepper(scenario, spec)
     geometry = clikqp_stepper.collision.geometry
     assert isinstance(geometry, PinocchioGeometry)
-    pink_stepper = PinkStepper(scenario, geometry, spec.safety_distance)
-    steppers: list[Any] = [clikqp_stepper, pink_stepper]
+    steppers: list[Any] = [clikqp_stepper,
+                           PinkStepper(scenario, geometry, spec.safety_distance, None),
+                           PinkStepper(scenario, geometry, spec.safety_distance, args.closest)]
     for stepper in steppers:  # warm-up, then back to the start
         for k in range(args.warmup):
             stepper.step(k)
@@ -228,13 +234,14 @@ def main() -> None:
         shown = "-" if row["median_with_rows_us"] is None else f"{row['median_with_rows_us']:.1f}"
         print(f"{stepper.label:>8} {row['median_us']:12.1f} {row['p95_us']:10.1f} {shown:>24}"
               f" {row['min_distance_m'] * 1e3:18.2f} {row['max_position_error_m'] * 1e3:19.2f}")
-    record["speedup"] = record["pink"]["median_us"] / record["clikqp"]["median_us"]
-    if with_rows.any():
-        record["speedup_with_rows"] = (record["pink"]["median_with_rows_us"]
-                                       / record["clikqp"]["median_with_rows_us"])
-    print(f"clikqp is {record['speedup']:.2f}x faster than pink (median over all steps)"
-          + (f", {record['speedup_with_rows']:.2f}x on the steps with rows"
-             if "speedup_with_rows" in record else ""))
+    for stepper in steppers[1:]:
+        pink, ours = record[stepper.label], record["clikqp"]
+        pink["speedup"] = pink["median_us"] / ours["median_us"]
+        line = f"clikqp is {pink['speedup']:.2f}x faster than {stepper.label} (median)"
+        if with_rows.any():
+            pink["speedup_with_rows"] = pink["median_with_rows_us"] / ours["median_with_rows_us"]
+            line += f", {pink['speedup_with_rows']:.2f}x on the steps with rows"
+        print(line)
     if args.json:
         args.json.write_text(json.dumps(record, indent=2))
 
