@@ -105,6 +105,25 @@ def test_bad_collision_fields_name_the_field(data: dict[str, Any], field: str) -
     assert info.value.field == field
 
 
+def test_urdf_collision_fields() -> None:
+    from clikqp.collision_geometry import example_robot_collision_files
+    from clikqp.models.pinocchio_arm import PinocchioArm
+
+    panda = PinocchioArm.from_example_robot("panda")
+    for data, field in (({"collision": {"link_radius": 0.1}}, "collision.link_radius"),
+                        ({"collision": {"srdf": "missing.srdf"}}, "collision.srdf")):
+        with pytest.raises(ScenarioError) as info:
+            _read(data, panda)
+        assert info.value.field == field
+    urdf, srdf, _ = example_robot_collision_files("panda")
+    assert srdf is not None
+    given = _read({"collision": {"urdf": str(urdf), "srdf": str(srdf)}}, panda)
+    default = _read({"collision": {}}, panda)
+    assert given is not None and default is not None
+    assert given.geometry(panda).pair_names == default.geometry(panda).pair_names
+    assert default.geometry(panda).size == 28  # the SRDF leaves 28 capsule pairs of 9 links
+
+
 def test_collision_fields_defaults_and_method_check() -> None:
     assert _read({}) is None
     spec = _read({"obstacles": [{"type": "box", "center": [1, 1, 0], "half_extents": [0.1] * 3,
