@@ -37,11 +37,11 @@ import pinocchio as pin
 
 from clikqp.collision_geometry import PinocchioGeometry
 from clikqp.configuration import Configuration
-from clikqp.limits.collision_scenario import load_collision_scenario
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
 from clikqp.methods import objective_terms
 from clikqp.resolvers.weighted_qp import WeightedQP
+from clikqp.scenario import load_scenario
 
 SCENARIO = Path(__file__).resolve().parents[1] / "tasks" / "panda_obstacle.toml"
 METHOD = "WQP OM A + bounds + collision"
@@ -192,7 +192,8 @@ def main() -> None:
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
 
-    scenario, spec, _ = load_collision_scenario(SCENARIO)
+    scenario = load_scenario(SCENARIO)
+    spec = scenario.collision
     assert spec is not None
     clikqp_stepper = ClikqpStepper(scenario, spec)
     geometry = clikqp_stepper.collision.geometry

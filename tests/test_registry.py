@@ -51,7 +51,7 @@ def test_a_parameter_checks_its_range():
 
 def test_a_new_limit_is_usable_from_a_scenario_file_with_one_registration(tmp_path):
     LIMITS.register(
-        "slow", lambda model, p: VelocityLimit(np.full(model.nv, p["slow_speed"])),
+        "slow", lambda scenario, p: VelocityLimit(np.full(scenario.model.nv, p["slow_speed"])),
         (Parameter("slow_speed", 0.5, minimum=0.0, exclusive_minimum=True, angle=True),),
     )
     try:

@@ -6,7 +6,7 @@ its name and parameters from the block, `methods.py` builds it through the block
 Builders take:
   tasks       (frame, params) -> Task
   objectives  (model, params, primary) -> Objective, `primary` the first task (or None)
-  limits      (model, params) -> Limit
+  limits      (scenario, params) -> Limit, `scenario` its `.model` and scenario-wide tables
   resolvers   (stack, params) -> Resolver, `stack` a `methods.Stack`
 where `params` maps each declared parameter's name to its value (radians for angles).
 """
@@ -105,8 +105,9 @@ OBJECTIVES.register(
 # --------------------------------------------------------------------------------- limits
 LIMITS.register(
     "position",
-    lambda model, p: PositionLimit(
-        model.lower, model.upper, p["position_limit_gain"], p["position_limit_margin"]
+    lambda scenario, p: PositionLimit(
+        scenario.model.lower, scenario.model.upper, p["position_limit_gain"],
+        p["position_limit_margin"],
     ),
     (Parameter("position_limit_gain", 1.0, minimum=0.0, exclusive_minimum=True, maximum=1.0,
                summary="the share of the distance to a limit one step may cover"),
@@ -116,9 +117,15 @@ LIMITS.register(
 )
 LIMITS.register(
     "velocity",
-    lambda model, p: VelocityLimit(model.velocity_limit, p["velocity_limit_scale"]),
+    lambda scenario, p: VelocityLimit(scenario.model.velocity_limit, p["velocity_limit_scale"]),
     (Parameter("velocity_limit_scale", 1.0, minimum=0.0, exclusive_minimum=True),),
     "joint velocity limits (scaled)",
+)
+LIMITS.register(
+    "collision",
+    lambda scenario, p: scenario.collision.limit(scenario.model),
+    (),
+    "velocity-damper rows for every close pair of the file's [[obstacles]] and [collision]",
 )
 
 # ------------------------------------------------------------------------------ resolvers

@@ -65,7 +65,7 @@ def posture_terms(
 
 def hard_limits(scenario: Scenario, spec: MethodSpec) -> list[Limit]:
     """Return the hard limits a method asks for, each built through its catalog entry."""
-    return [LIMITS.entry(name).build(scenario.model, spec.params) for name in spec.limits]
+    return [LIMITS.entry(name).build(scenario, spec.params) for name in spec.limits]
 
 
 @dataclass
@@ -142,7 +142,11 @@ def run_method(
         scenario.model, resolver, scenario.q0, trackings, scenario.duration, scenario.dt,
         allow_start_outside_limits=scenario.start_outside_limits == "recover",
     )
-    metrics: dict[str, Any] = {"method": spec.name, "resolver": spec.resolver, "solver": solver}
-    metrics.update(compute_metrics(run))
+    metrics: dict[str, Any] = {
+        "method": spec.name, "resolver": spec.resolver, "solver": solver,
+        "limits": list(spec.limits),
+    }
+    geometry = None if scenario.collision is None else scenario.collision.geometry(scenario.model)
+    metrics.update(compute_metrics(run, geometry))
     metrics["events"] = run.events
     return run, metrics

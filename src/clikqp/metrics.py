@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from clikqp.collision_geometry import CollisionGeometry, distance_metrics
 from clikqp.errors import ModelInputError
 from clikqp.objectives.manipulability import manipulability_series
 from clikqp.simulation import STEP_TOLERANCE, RunResult
@@ -23,6 +24,8 @@ METRIC_KEYS = (
     "step_time_median_us",
     "step_time_p95_us",
     "min_manipulability",
+    "min_distance_m",
+    "collision_steps",
 )
 
 # A reversal counts as chatter when the joint speed on both sides of it exceeds this (deg/s)
@@ -31,12 +34,14 @@ METRIC_KEYS = (
 CHATTER_SPEED_DEG_S = 1.0
 
 
-def compute_metrics(run: RunResult) -> dict:
+def compute_metrics(run: RunResult, collision: CollisionGeometry | None = None) -> dict:
     """Return the metrics dict (keys METRIC_KEYS) of one run; angles in degrees, per joint.
 
     Joint metrics use the run's joint positions (continuous joints unwrapped); margins count
     the joints with a finite range only (None when none has one); min_manipulability is the
-    smallest Yoshikawa measure of the primary task's frame rows (None without them).
+    smallest Yoshikawa measure of the primary task's frame rows (None without them);
+    min_distance_m (m, negative = penetration) and collision_steps come from `collision`, the
+    robot's and the world's geometry (None without it), whether or not the run avoided it.
     """
     q = run.joint_positions
     error = run.position_error
@@ -64,6 +69,7 @@ def compute_metrics(run: RunResult) -> dict:
         "step_time_median_us": float(np.median(run.step_time) * 1e6),
         "step_time_p95_us": float(np.percentile(run.step_time, 95) * 1e6),
         "min_manipulability": min_manipulability(run),
+        **distance_metrics(collision, run.q),
     }
 
 

@@ -30,6 +30,12 @@ COLUMNS = (
     ("median us", "step_time_median_us", "{:.1f}"),
     ("p95 us", "step_time_p95_us", "{:.1f}"),
 )
+# Shown when some record has a value: criteria that not every scenario has.
+OPTIONAL_COLUMNS = (
+    ("min manip", "min_manipulability", "{:.3g}"),
+    ("min dist mm", "min_distance_m", "{:+.4g}mm"),
+    ("collisions", "collision_steps", "{}"),
+)
 
 
 NAME_KEYS = ("scenario", "method", "solver")
@@ -45,6 +51,8 @@ def _cell(record: dict, key: str, fmt: str) -> str:
         return "-"
     if fmt == "mm":
         return "-" if value is None else f"{1e3 * value:.4f}"
+    if fmt.endswith("mm"):
+        return "-" if value is None else fmt[:-2].format(1e3 * value)
     if fmt == "violation":
         worst = [(v, i) for i, v in enumerate(value or []) if v > 0.0]
         return "none" if not worst else " ".join(f"q{i + 1}:{v:.1f}" for v, i in worst)
@@ -57,6 +65,8 @@ def _cell(record: dict, key: str, fmt: str) -> str:
 
 def _rows(records: Sequence[dict], with_scenario: bool) -> list[list[str]]:
     columns = list(COLUMNS)
+    columns[-2:-2] = [column for column in OPTIONAL_COLUMNS
+                      if any(r.get(column[1]) is not None for r in records)]
     if with_scenario:
         columns.insert(0, ("scenario", "scenario", "{}"))
     if any(r.get("status") == "failed" for r in records):

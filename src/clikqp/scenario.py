@@ -18,6 +18,11 @@ import numpy as np
 from clikqp.catalog import LIMITS, OBJECTIVES, RESOLVERS, TASKS
 from clikqp.configuration import Configuration
 from clikqp.errors import ClikqpError, ModelInputError, ScenarioError, SolverNotAvailableError
+from clikqp.limits.collision_scenario import (
+    CollisionSpec,
+    check_collision_methods,
+    read_collision,
+)
 from clikqp.models.base import RobotModel
 from clikqp.qp import available_solvers
 from clikqp.registry import Entry, Parameter
@@ -97,6 +102,7 @@ class Scenario:
     solvers: tuple[str, ...] = ("daqp",)
     start_outside_limits: str = "reject"
     raw: dict[str, Any] = field(default_factory=dict)
+    collision: CollisionSpec | None = None  # [[obstacles]] and [collision], if the file has them
 
     @property
     def task_spec(self) -> dict[str, Any]:
@@ -380,6 +386,8 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
         _read_method(path, entry, i, defaults.table, scale, task_names)
         for i, entry in enumerate(methods_raw)
     ]
+    collision = read_collision(root, model)
+    check_collision_methods(root, collision, methods)
     installed = available_solvers()
     for i, method in enumerate(methods):
         for key in ("solver", "fallback_solver"):
@@ -399,6 +407,7 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
         path=path, name=name, description=description, model=model, q0=q0,
         trajectory=trajectory, task_specs=task_specs, dt=dt, duration=duration,
         methods=methods, solvers=solvers, start_outside_limits=outside_mode, raw=data,
+        collision=collision,
     )
     for spec in task_specs:
         _wrap_model_errors(root, spec["field"], functools.partial(_make_task, spec))

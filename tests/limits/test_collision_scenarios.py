@@ -1,9 +1,5 @@
-"""The obstacle scenarios, with resolvers built directly from the collision modules.
-
-Until scenario.py registers `[[obstacles]]`, `[collision]` and the "collision" limit, the
-files are read by `load_collision_scenario`: the collision fields by `read_collision`, the
-rest by `parse_scenario` with those fields and the "collision" limit name left out.
-"""
+"""The obstacle scenarios: the collision rows keep every pair at the safety distance, and the
+same methods without them penetrate (so the obstacle really is in the way)."""
 
 from __future__ import annotations
 
@@ -19,7 +15,6 @@ from clikqp.errors import ScenarioError
 from clikqp.limits.collision_scenario import (
     CollisionSpec,
     check_collision_methods,
-    load_collision_scenario,
     read_collision,
     rpy_matrix,
 )
@@ -27,23 +22,25 @@ from clikqp.methods import hard_limits, objective_terms, posture_terms
 from clikqp.metrics import compute_metrics
 from clikqp.models.planar import PlanarArm
 from clikqp.resolvers.weighted_qp import WeightedQP
-from clikqp.scenario import Scenario, _Reader
+from clikqp.scenario import Scenario, _Reader, load_scenario
 from clikqp.simulation import simulate
 
 TASKS = Path(__file__).resolve().parents[2] / "tasks"
 
 
 def _load(name: str) -> tuple[Scenario, CollisionSpec, dict[str, bool]]:
-    scenario, spec, wants = load_collision_scenario(TASKS / name)
-    assert spec is not None
-    return scenario, spec, wants
+    scenario = load_scenario(TASKS / name)
+    assert scenario.collision is not None
+    wants = {m.name: "collision" in m.limits for m in scenario.methods}
+    return scenario, scenario.collision, wants
 
 
 def _run(scenario: Scenario, spec: CollisionSpec, index: int, collision: bool) -> dict[str, Any]:
     method = scenario.methods[index]
     tasks, trackings = scenario.make_tasks()
     objectives = objective_terms(scenario, method)
-    limits = hard_limits(scenario, method) + ([spec.limit(scenario.model)] if collision else [])
+    limits = [limit for limit in hard_limits(scenario, method) if limit.name != "collision"]
+    limits += [spec.limit(scenario.model)] if collision else []
     resolver = WeightedQP(tasks, objectives + posture_terms(scenario, method, objectives), limits)
     run = simulate(scenario.model, resolver, scenario.q0, trackings, scenario.duration,
                    scenario.dt)

@@ -21,7 +21,6 @@ geometry for every method, with the limit or without.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -164,42 +163,3 @@ def check_collision_methods(root: Any, spec: CollisionSpec | None, methods: list
                 str(root.path), f"methods[{i}].limits",
                 "'collision' needs [[obstacles]] or a [collision] table", list(method.limits),
             )
-
-
-def load_collision_scenario(
-    path: str | Path,
-) -> tuple[Any, CollisionSpec | None, dict[str, bool]]:
-    """Return (Scenario, CollisionSpec or None, {method name: lists "collision"}) of a file.
-
-    For readers that do not know the collision fields yet: the file's `[[obstacles]]` and
-    `[collision]` go to :func:`read_collision`, the rest, with "collision" taken out of
-    every method's `limits`, to `parse_scenario`.
-    """
-    import copy
-    import sys
-
-    from clikqp.scenario import _Reader, parse_scenario
-
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover
-        import tomli as tomllib
-
-    file = Path(path)
-    try:
-        data = tomllib.loads(file.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ScenarioError(str(file), "(file)", f"cannot be read as TOML: {exc}") from exc
-    rest = copy.deepcopy(data)
-    for key in COLLISION_FIELDS:
-        rest.pop(key, None)
-    defaults = rest.get("defaults", {}).get("limits", [])
-    wants = {}
-    for table in (rest.get("defaults", {}), *rest.get("methods", [])):
-        if isinstance(table.get("limits"), list):
-            table["limits"] = [limit for limit in table["limits"] if limit != "collision"]
-    for method in data.get("methods", []):
-        wants[str(method.get("name"))] = "collision" in method.get("limits", defaults)
-    scenario = parse_scenario(rest, file)
-    scale = math.pi / 180.0 if data.get("angles") == "deg" else 1.0
-    return scenario, read_collision(_Reader(file, data, "", scale), scenario.model), wants

@@ -58,17 +58,34 @@ class DHTableArm(RobotModel):
         if frame == "tool":
             self.kinematics(q, position, rotation, jacobian)
             return
-        index = self.frame_names.index(self.check_frame(frame))  # 0 = base, i = link i
-        placements = self.link_placements(q)
+        index = self._frame_index(frame)  # 0 = base, i = link i
+        placements = self._placements_at(q)
         position[...] = placements[index, :3, 3]
         rotation[...] = placements[index, :3, :3]
         jacobian[...] = 0.0
         moving = slice(0, index)  # joints 1..index move frame `index`
         axes, origins = placements[1 : index + 1, :3, 2], placements[1 : index + 1, :3, 3]
         prismatic = self.table[moving, 4] != 0.0
-        linear = np.cross(axes, position - origins)
+        linear = _cross_rows(axes, position - origins)
         jacobian[:3, moving] = np.where(prismatic, axes.T, linear.T)
         jacobian[3:, moving] = np.where(prismatic, 0.0, axes.T)
+
+    def _frame_index(self, frame: str) -> int:
+        indices = self.__dict__.get("_frame_indices")
+        if indices is None:
+            indices = self._frame_indices = {name: i for i, name in enumerate(self.frame_names)}
+        index = indices.get(frame)
+        if index is None:
+            self.check_frame(frame)  # raises, naming the frames
+            raise AssertionError(frame)  # not reached: check_frame raised
+        return int(index)
+
+    def _placements_at(self, q: np.ndarray) -> np.ndarray:
+        """Return link_placements(q), computed once per q for all the frames asked at it."""
+        cached = self.__dict__.get("_placements_cache")
+        if cached is None or not np.array_equal(cached[0], q):
+            cached = self._placements_cache = (q.copy(), self.link_placements(q))
+        return cached[1]
 
     def link_placements(self, q: np.ndarray) -> np.ndarray:
         """Return the homogeneous transforms (n + 1, 4, 4) of "base", "link1" ... "linkN"."""
@@ -115,3 +132,15 @@ class ModifiedDHArm(DHTableArm):
             [[link.alpha, link.a, link.d, link.theta_offset, float(link.prismatic)]
              for link in self.links]
         )
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Return the row-wise cross products (k, 3) of a (k, 3) and b (k, 3).
+
+    np.cross costs about 40 us on a few rows (axis handling); three products are enough.
+    """
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
