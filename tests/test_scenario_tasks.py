@@ -80,3 +80,27 @@ def test_a_malformed_task_is_named_with_its_field(tmp_path, old, new, field):
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     assert info.value.field == field, str(info.value)
+
+
+def test_a_planar_joint_without_limits_reads_and_runs(tmp_path):
+    """lower/upper may say -inf/inf: objectives ignore that joint, bounds leave it free."""
+    base = (TASKS / "paper_planar3.toml").read_text().replace("duration = 4.0", "duration = 0.2")
+    text = base.replace("lower = [-360, -160, -160]", "lower = [-inf, -160, -160]").replace(
+        "upper = [360, 160, 160]", "upper = [inf, 160, 160]")
+    assert text != base
+    scenario = load_scenario(write(tmp_path, text))
+    assert np.isinf(scenario.model.lower[0]) and np.isinf(scenario.model.upper[0])
+    for name in ("OM A", "WQP OM A + bounds"):
+        spec = next(m for m in scenario.methods if m.name == name)
+        _, metrics = run_method(scenario, spec, "daqp")
+        assert metrics["max_error_m"] < 1e-3
+        assert metrics["violation_deg"] == [0.0, 0.0, 0.0]
+        assert 0.0 < metrics["min_margin"] < 0.5  # over joints 2 and 3 only
+
+
+def test_nan_limits_in_a_file_are_refused(tmp_path):
+    text = (TASKS / "paper_planar3.toml").read_text().replace(
+        "lower = [-360, -160, -160]", "lower = [nan, -160, -160]")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(write(tmp_path, text))
+    assert info.value.field == "robot.lower"

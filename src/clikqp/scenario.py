@@ -184,8 +184,15 @@ class _Reader:
         return value
 
     def vector(
-        self, key: str, size: int | None = None, angles: bool = False, default: Any = ...
+        self,
+        key: str,
+        size: int | None = None,
+        angles: bool = False,
+        default: Any = ...,
+        infinite: bool = False,
     ) -> Any:
+        """Return a list of numbers as an array, scaled to radians if `angles`; `infinite`
+        allows +-inf (joint limits of unbounded joints), never NaN."""
         value = self.get(key, list, default, "a list of numbers")
         if value is None:
             return value
@@ -194,8 +201,9 @@ class _Reader:
         if not all(_is_number(v) for v in value):
             raise self.fail(key, "expected a list of numbers", value)
         array = np.array(value, dtype=float)
-        if not np.all(np.isfinite(array)):
-            raise self.fail(key, "must be finite numbers", value)
+        if np.isnan(array).any() or (not infinite and not np.all(np.isfinite(array))):
+            raise self.fail(key, "must be numbers, +-inf allowed" if infinite
+                            else "must be finite numbers", value)
         if size is not None and array.size != size:
             raise self.fail(key, f"expected {size} numbers, got {array.size}", value)
         return array * self.angle_scale if angles else array
@@ -334,7 +342,10 @@ def parse_scenario(data: dict[str, Any], path: str | Path = "<scenario>") -> Sce
 
     model = _wrap_model_errors(root, "robot", lambda: _make_model(root.table_("robot"), path))
     start = root.table_("start")
-    q0 = start.vector("q", model.nq, angles=True)
+    # One angle per velocity coordinate: continuous joints take their angle too.
+    q0 = _wrap_model_errors(
+        start, "q", lambda: model.from_joint_positions(start.vector("q", model.nv, angles=True))
+    )
     outside_mode = start.choice("outside_limits", ("reject", "recover"), "reject")
     start.check_unknown()
 
@@ -445,7 +456,7 @@ def _make_model(robot: _Reader, path: Path) -> RobotModel:
                 raise robot.fail("end_frame", "missing; expected the end frame's name")
             model = PinocchioArm.from_urdf(urdf, end_frame, locked_joints=locked, name=name)
         lower, upper, velocity = _read_limits(
-            robot, model.nq, (model.lower, model.upper, model.velocity_limit)
+            robot, model.nv, (model.lower, model.upper, model.velocity_limit)
         )
         model.set_limits(model.joint_names, lower, upper, velocity)
         robot.check_unknown()
@@ -487,8 +498,8 @@ def _read_limits(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Return lower, upper (n,) rad and velocity limits (n,) rad/s (or None), each checked."""
     given = defaults is not None
-    lower = robot.vector("lower", n, angles=True, default=None if given else ...)
-    upper = robot.vector("upper", n, angles=True, default=None if given else ...)
+    lower = robot.vector("lower", n, angles=True, default=None if given else ..., infinite=True)
+    upper = robot.vector("upper", n, angles=True, default=None if given else ..., infinite=True)
     velocity = robot.vector("velocity_limit", n, angles=True, default=None)
     if defaults is not None:
         lower = defaults[0] if lower is None else lower

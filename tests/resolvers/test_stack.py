@@ -154,3 +154,25 @@ def test_a_bad_time_step_is_a_typed_error(dt):
     config = Configuration(paper_planar_arm(), np.array([0.4, 0.8, -0.5]))
     with pytest.raises(ModelInputError, match="dt"):
         WeightedQP([reaching_task(config, [0.0] * 3)]).velocity(config, 0.0, dt)
+
+
+@pytest.mark.parametrize("solver", available_solvers())
+def test_the_qp_of_a_step_can_be_inspected_and_its_solution_is_the_step(solver):
+    from clikqp.qp import kkt_residuals
+
+    arm = paper_spatial_arm()
+    config = Configuration(arm, np.array([0.3, -0.8, -0.6, 0.4]))
+    task = reaching_task(config, [0.02, 0.0, -0.01], axes=("x", "y", "z"))
+    rows = HalfSpaces([[1.0, 1.0, 0.0, 0.0]], [0.05])
+    term = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 250.0, order=2)
+    resolver = WeightedQP([task], [term], [rows, VelocityLimit(np.full(4, 0.3))], solver=solver)
+    qp = resolver.build_qp(config, DT)
+    assert qp.P.shape == (4, 4) and qp.G.shape == (1, 4)
+    np.testing.assert_allclose(qp.lb, -0.3) and np.testing.assert_allclose(qp.ub, 0.3)
+    jacobian, v = task.compute(config)
+    expected_P = jacobian.T @ jacobian + 1e-6 * (np.eye(4) + 250.0 * DT * term.objective.hessian(
+        config.q))
+    np.testing.assert_allclose(qp.P, expected_P, rtol=1e-12, atol=1e-15)
+    qdot = resolver.velocity(config, 0.0, DT)
+    residuals = kkt_residuals(qdot, qp.P, qp.q, qp.G, qp.h, lb=qp.lb, ub=qp.ub)
+    assert max(residuals.values()) < 1e-6, residuals

@@ -10,7 +10,7 @@ from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import InfeasibleQPError, ModelInputError
 from clikqp.limits.base import Limit
-from clikqp.qp import make_backend
+from clikqp.qp import QP, make_backend
 from clikqp.resolvers.base import (
     Constraints,
     ObjectiveCost,
@@ -80,8 +80,26 @@ class WeightedQP(Resolver):
             self.objectives, n, scale=self.regularization, diagonal=self.regularization
         )
 
-    def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
-        """Return the QP's minimiser qdot (nv,) rad/s."""
+    def build_qp(self, config: Configuration, dt: float, t: float = float("nan")) -> QP:
+        """Return a copy of the QP `velocity` would solve at this configuration and step.
+
+        Its P and q are those the solver gets (divided by lambda when lambda > 1); G, h the
+        limits' rows; lb, ub their box. For tests and for users who inspect a step.
+        """
+        self._assemble(config, dt)
+        lower, upper = self._bounds.box(config, dt, t) if self._constrained else (None, None)
+        G, h = self._bounds.rows(config, dt) if self._rows else (None, None)
+
+        def copy(array: np.ndarray | None) -> np.ndarray | None:
+            return None if array is None else np.array(array)
+
+        return QP(
+            np.array(self._hessian), np.array(self._linear), copy(G), copy(h),
+            lb=copy(lower), ub=copy(upper),
+        )
+
+    def _assemble(self, config: Configuration, dt: float) -> None:
+        """Fill the QP's Hessian and linear term for this step (the hot path)."""
         if config.nv != self._n:
             self._allocate(config)
         if dt != self._dt:
@@ -101,6 +119,11 @@ class WeightedQP(Resolver):
         if self._cost_scale is not None:  # a large lambda: the same minimiser at unit scale
             hessian *= self._cost_scale
             linear *= self._cost_scale
+
+    def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
+        """Return the QP's minimiser qdot (nv,) rad/s."""
+        self._assemble(config, dt)
+        hessian, linear = self._hessian, self._linear
         if not self._constrained:
             return self.backend.solve(hessian, linear)
         lower, upper = self._bounds.box(config, dt, t)
