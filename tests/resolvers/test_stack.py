@@ -168,10 +168,13 @@ def test_the_qp_of_a_step_can_be_inspected_and_its_solution_is_the_step(solver):
     resolver = WeightedQP([task], [term], [rows, VelocityLimit(np.full(4, 0.3))], solver=solver)
     qp = resolver.build_qp(config, DT)
     assert qp.P.shape == (4, 4) and qp.G.shape == (1, 4)
-    np.testing.assert_allclose(qp.lb, -0.3) and np.testing.assert_allclose(qp.ub, 0.3)
+    np.testing.assert_allclose(qp.lb, -0.3)
+    np.testing.assert_allclose(qp.ub, 0.3)
     jacobian, v = task.compute(config)
-    expected_P = jacobian.T @ jacobian + 1e-6 * (np.eye(4) + 250.0 * DT * term.objective.hessian(
-        config.q))
+    hessian = term.objective.hessian(config.q)
+    expected_P = jacobian.T @ jacobian + 1e-6 * (np.eye(4) + 250.0 * DT * hessian)
+    np.testing.assert_allclose(qp.q, -jacobian.T @ v + 1e-6 * 250.0 * term.objective.gradient(
+        config.q), rtol=1e-10, atol=1e-15)
     np.testing.assert_allclose(qp.P, expected_P, rtol=1e-12, atol=1e-15)
     qdot = resolver.velocity(config, 0.0, DT)
     residuals = kkt_residuals(qdot, qp.P, qp.q, qp.G, qp.h, lb=qp.lb, ub=qp.ub)
