@@ -22,3 +22,17 @@ def test_the_readme_one_call_example_reaches_its_target():
     exec(compile(blocks[1], "README.md", "exec"), namespace)
     error = namespace["np"].linalg.norm(namespace["hand"].compute_error(namespace["config"]))
     assert error < 1e-4
+
+
+def test_the_package_exports_what_it_lists_and_imports_nothing_heavy_first():
+    import subprocess
+    import sys
+
+    import clikqp
+
+    assert sorted(clikqp.__all__) == sorted(clikqp._EXPORTS)
+    for name in clikqp.__all__:
+        assert getattr(clikqp, name) is not None, name
+    code = "import sys, clikqp; print('pinocchio' in sys.modules, 'qpsolvers' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
