@@ -7,6 +7,7 @@ from typing import Any
 import daqp
 import numpy as np
 
+from clikqp import kernels
 from clikqp.qp.backend import Outcome, QPBackend
 from clikqp.qp.problem import QP, Array
 
@@ -85,13 +86,41 @@ class DaqpBackend(QPBackend):
         self._upper = bupper if bupper.shape[0] else None
         self._lower = blower if blower.shape[0] else None
 
+    def solve(self, P: Array, q: Array, G: Array | None = None, h: Array | None = None,
+              A: Array | None = None, b: Array | None = None, lb: Array | None = None,
+              ub: Array | None = None) -> Array:
+        """Return the minimiser x (n,); the loop's typed errors as QPBackend.solve.
+
+        A warm box QP of the cached structure with clean data (one compiled check) goes
+        straight to daqp: no QP object, no loop. Anything else, or any failure or exception
+        there, takes the general loop, which checks everything, solves again and reports.
+        """
+        layout = self._layout
+        if (self._direct and self._solver is not None and G is None and A is None
+                and layout is not None and kernels.qp_check(layout, P, q, G, h, A, b, lb, ub)):
+            try:
+                exitflag, x = self._warm_box(P, q, lb, ub)
+                if exitflag == 1 and x is not None and kernels.clip_finite(x, lb, ub):
+                    return x
+            except Exception:  # the general loop below solves again and reports it, typed
+                pass
+        return super().solve(P, q, G, h, A, b, lb, ub)
+
+    def _warm_box(
+        self, P: Array, q: Array, lb: Array | None, ub: Array | None
+    ) -> tuple[object, Array | None]:
+        """Return (exitflag, x) of the live model updated in place (box QP, no rows)."""
+        # Positional (H, f, A, bupper, blower): daqp's keyword parsing costs ~0.2 us.
+        if self._solver.update(P, q, None, ub, lb) < 0:
+            return "update refused", None
+        x, _, exitflag, _ = self._solver.solve()
+        return exitflag, x
+
     def _solve_once(self, qp: QP, warm: bool, settings: dict[str, Any]) -> Outcome:
         if warm and self._direct:  # the hot path of a box QP: daqp copies P, q and the bounds
-            model = self._solver
-            # Positional (H, f, A, bupper, blower): daqp's keyword parsing costs ~0.2 us.
-            if model.update(qp.P, qp.q, None, qp.ub, qp.lb) < 0:
-                return "update refused", None, False, False
-            x, _, exitflag, _ = model.solve()
+            exitflag, x = self._warm_box(qp.P, qp.q, qp.lb, qp.ub)
+            if x is None:
+                return exitflag, None, False, False
             return exitflag, x, exitflag == 1, exitflag == -1
         if not warm:
             self._setup_settings = settings
