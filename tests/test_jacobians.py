@@ -1,9 +1,15 @@
-"""One finite-difference checker for every task's Jacobian, on every arm type.
+"""One finite-difference checker for every task's Jacobian, every objective's gradient and
+every limit row, on every arm type.
 
-For a task with its target at the current value (error zero), the task Jacobian must be the
-derivative of the task's current value: e(q + h) - e(q - h) = -2 h J(q) (to O(h^2)). The
-checker takes any task factory and any model, so a new task gets it by adding one line to
-TASKS. Limits with rows and objectives are checked the same way in their own modules.
+Everything goes through one primitive, `tangent_differences` (central differences along each
+velocity coordinate, stepped through the model's `integrate`):
+
+* a task with its target at the current value: J = -de/dq (e = target - current);
+* an objective: grad Phi = dPhi/dq, and its Hessian = d(grad)/dq where it has one;
+* a limit with rows G qdot <= h that bound the rate of quantities d(q) (the collision
+  limit's pair distances): G = -dd/dq, row by row.
+
+A new task, objective or limit gets the check by one line in TASKS, OBJECTIVES or ROW_LIMITS.
 """
 
 from __future__ import annotations
@@ -13,15 +19,25 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from clikqp.collision_geometry import make_collision_geometry
 from clikqp.configuration import Configuration
+from clikqp.geometry import Box, Sphere
+from clikqp.limits.base import Limit
+from clikqp.limits.collision import CollisionLimit
 from clikqp.models.base import RobotModel
 from clikqp.models.pinocchio_arm import PinocchioArm
+from clikqp.models.planar import PlanarArm
+from clikqp.objectives.base import Objective
+from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
+from clikqp.objectives.manipulability import ManipulabilityObjective
+from clikqp.objectives.posture import PostureObjective
 from clikqp.tasks.base import Task
 from clikqp.tasks.orientation import OrientationTask
 from clikqp.tasks.pose import PoseTask
 from clikqp.tasks.position import PositionTask
 from clikqp.tasks.posture import PostureTask
 from tests.helpers import paper_planar_arm, paper_spatial_arm
+from tests.objectives.derivative_check import check_objective_derivatives, tangent_differences
 
 ARMS: dict[str, Callable[[], RobotModel]] = {
     "planar": paper_planar_arm,
@@ -42,18 +58,12 @@ TASKS: dict[str, Callable[[RobotModel, str | None], Task]] = {
 }
 
 
-def check_task_jacobian(task: Task, model: RobotModel, q: np.ndarray, h: float = 1e-6) -> None:
+def check_task_jacobian(task: Task, model: RobotModel, q: np.ndarray) -> None:
     """Assert that the task's Jacobian at q is minus the derivative of its error there."""
     config = Configuration(model, q)
     task.set_target_from_configuration(config)
     jacobian = task.compute_jacobian(config)
-    numeric = np.empty_like(jacobian)
-    for i in range(model.nv):
-        step = np.zeros(model.nq)
-        step[i] = h
-        plus = task.compute_error(Configuration(model, q + step))
-        minus = task.compute_error(Configuration(model, q - step))
-        numeric[:, i] = -(plus - minus) / (2 * h)
+    numeric = -tangent_differences(model, q, task.compute_error).T
     np.testing.assert_allclose(jacobian, numeric, atol=2e-6, rtol=1e-5)
 
 
@@ -79,3 +89,70 @@ def test_the_checker_catches_a_wrong_jacobian(arm):
     task.compute_jacobian = lambda config: 1.01 * original(config)  # type: ignore[method-assign]
     with pytest.raises(AssertionError):
         check_task_jacobian(task, arm, arm.middle + 0.3)
+
+
+# ----------------------------------------------------------------------------------------------
+# Objectives: the gradient (and Hessian) against differences of the value, on every arm
+# ----------------------------------------------------------------------------------------------
+
+OBJECTIVES: dict[str, Callable[[RobotModel], Objective]] = {
+    "om_a": lambda m: LiegeoisObjective(m.lower, m.upper),
+    "om_b p=2": lambda m: PNormObjective(m.lower, m.upper, 2.0),
+    "om_b p=6": lambda m: PNormObjective(m.lower, m.upper, 6.0),
+    "posture": lambda m: PostureObjective(m.middle + 0.1),
+    # The planar arm moves in x-y: its z row is zero, so its task rows are x and y.
+    "manipulability task rows": lambda m: ManipulabilityObjective(
+        rows=("x", "y") if isinstance(m, PlanarArm) else ("x", "z")
+    ),
+    "manipulability pose": lambda m: ManipulabilityObjective(
+        rows=("x", "y", "z", "rx", "ry", "rz")[: min(6, m.nv)], damping=0.01
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(OBJECTIVES))
+def test_every_objective_gradient_is_the_derivative_of_its_value(arm, name):
+    rng = np.random.default_rng(12)
+    objective = OBJECTIVES[name](arm)
+    for _ in range(2):
+        margin = 0.1 * (arm.upper - arm.lower)
+        check_objective_derivatives(
+            objective, arm, rng.uniform(arm.lower + margin, arm.upper - margin),
+            rtol=1e-5, atol=1e-6,
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# Limit rows: each row of G against differences of the quantity it bounds, on every arm
+# ----------------------------------------------------------------------------------------------
+
+def _collision_limit(model: RobotModel) -> tuple[CollisionLimit, Callable]:
+    obstacles = [Sphere([0.35, 0.3, 0.3], 0.08), Box([-0.3, 0.2, 0.3], [0.05, 0.1, 0.15])]
+    geometry = make_collision_geometry(model, obstacles, link_radius=0.03)
+    # d_i = 10 m: every pair has a row; rows bound d_dot, so G = -dd/dq.
+    limit = CollisionLimit(geometry, safety_distance=0.0, influence_distance=10.0, gain=1.0)
+    return limit, lambda config: geometry.update(config).copy()
+
+
+ROW_LIMITS: dict[str, Callable[[RobotModel], tuple[Limit, Callable]]] = {
+    "collision": _collision_limit,
+}
+
+
+@pytest.mark.parametrize("name", sorted(ROW_LIMITS))
+def test_every_limit_row_is_minus_the_derivative_of_what_it_bounds(arm, name):
+    limit, bounded = ROW_LIMITS[name](arm)
+    rng = np.random.default_rng(13)
+    checked = 0
+    for _ in range(3):
+        q = rng.uniform(arm.lower, arm.upper)
+        config = Configuration(arm, q)
+        rows = limit.inequalities(config, 1e-3)
+        assert rows is not None
+        G, values = rows[0].copy(), bounded(config)
+        numeric = tangent_differences(arm, q, bounded, h=1e-5).T  # (rows, nv)
+        smooth = values > 1e-3  # at contact or in penetration the gradient is not defined
+        tolerance = 1e-5 if isinstance(arm, PinocchioArm) else 1e-6
+        np.testing.assert_allclose(-G[smooth], numeric[smooth], atol=20 * tolerance)
+        checked += int(smooth.sum())
+    assert checked > 0
