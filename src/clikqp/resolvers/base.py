@@ -355,5 +355,5 @@ class Constraints:
                     f"{nm}: [{self.lower[i]:.6g}, {self.upper[i]:.6g}] rad/s"
                     for nm, i in zip(names, bad, strict=True)
                 )
-                + f" at q = {np.round(config.q, 6).tolist()} rad"
+                + f" at joint positions {np.round(config.joint_positions, 6).tolist()} rad"
             )
