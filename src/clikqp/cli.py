@@ -161,8 +161,14 @@ def _run(args: argparse.Namespace, session: _Session) -> None:
         keep=lambda job, run: runs.update({job[1].name: run}),
     )
     figures = _figures(runs, out, args.format) if runs and not args.no_plots else []
+    animations: list[Path] = []
+    if runs and args.animate:
+        from clikqp.animation import animate_scenario
+
+        animations = animate_scenario(scenario, runs, out, args.view, session.console.print)
     session.console.print(
         f"\nwrote {results.path}" + (f" and {len(figures)} figures" if figures else "")
+        + "".join(f"\nwrote {path}" for path in animations)
     )
     _finish(session, records, "methods")
 
@@ -247,6 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--format", default="png", choices=("png", "svg", "pdf"))
     run.add_argument("--methods", nargs="+", help="only these method names")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
+    run.add_argument("--animate", action="store_true",
+                     help="also write animation.gif (.mp4 with ffmpeg; replay.html for URDF arms)")
+    run.add_argument("--view", nargs=2, type=float, metavar=("ELEV", "AZIM"),
+                     help="3-D view of the animation (deg; default: chosen from the motion)")
     run.set_defaults(handler=_run)
     bench = sub.add_parser("bench", help="compare methods and solvers on scenario files")
     bench.add_argument("scenarios", nargs="+", help="scenario TOML files")

@@ -107,12 +107,16 @@ def describe_os_error(exc: OSError) -> str:
 
 
 @contextmanager
-def atomic_path(path: Path) -> Iterator[Path]:
+def atomic_path(path: Path, keep_suffix: bool = False) -> Iterator[Path]:
     """Yield a temporary path next to `path`; on success rename it onto `path` (os.replace).
 
     A reader, an interrupt or a crash sees the old file or the new one, never half of one.
+    `keep_suffix` ends the temporary name with `path`'s suffix, for writers that read the
+    format from it (Pillow, ffmpeg).
     """
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    if keep_suffix:
+        tmp = tmp.with_name(f"{tmp.name}{path.suffix}")
     try:
         yield tmp
         os.replace(tmp, path)
