@@ -16,7 +16,9 @@ from PIL import Image
 from clikqp.animation import FPS, chain_frames, frame_samples, render
 from clikqp.cli import main
 from clikqp.configuration import Configuration
+from clikqp.errors import OutputError
 from clikqp.methods import run_method
+from clikqp.models.base import RobotModel
 from clikqp.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -159,3 +161,25 @@ def test_replay_shows_the_robot_in_headless_chromium(panda_out, tmp_path):
     robot, background = (_robot_fraction(png) for _, png in shots.values())
     assert robot > 0.01, f"only {robot:.2%} of the centre shows the robot"
     assert background < 0.002, f"the empty scene has {background:.2%} light pixels"
+
+
+class _NoChain(RobotModel):
+    """An arm with no frames to join: nothing to draw."""
+
+    name = "no_chain"
+    end_frame = "tip"
+    frame_names = ("tip",)
+
+    def frame_kinematics(self, q, frame, position, rotation, jacobian):
+        raise NotImplementedError
+
+    def kinematics(self, q, position, rotation, jacobian):
+        raise NotImplementedError
+
+
+def test_an_arm_without_a_chain_or_an_unwritable_file_is_an_output_error(tmp_path):
+    with pytest.raises(OutputError, match="cannot draw model 'no_chain'"):
+        chain_frames(_NoChain())
+    runs = _runs("paper_planar3.toml", 0.04, ["OM A"])
+    with pytest.raises(OutputError, match=r"cannot write .*missing"):
+        render(runs, tmp_path / "missing" / "a.gif", progress=False)

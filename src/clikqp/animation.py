@@ -42,7 +42,7 @@ NEAR_LIMIT = 0.15
 #: Panels per row of an animation.
 COLUMNS = 4
 PANEL_INCHES = {2: 3.6, 3: 4.2}  # width of one panel, by the dimension drawn
-DPI = {2: 100, 3: 90}
+DPI = {2: 100, 3: 80}
 _JOINT_COLORS = LinearSegmentedColormap.from_list("near_limit", ["#2c3e50", "#f39c12", "#e41a1c"])
 
 
@@ -196,7 +196,7 @@ def _joint_points(model: RobotModel, frames: Sequence[str]) -> np.ndarray:
 def _limits(panels: Sequence[_Panel], obstacles: Sequence[Obstacle], dim: int) -> np.ndarray:
     """Return per-axis (lo, hi) of everything drawn, square and padded: (3, 2)."""
     points = [p.chain.reshape(-1, 3) for p in panels]
-    points += [p.run.desired_position for p in panels]
+    points += [desired_points(p.run)[0] for p in panels]
     points += [_surface_points(o) for o in obstacles]
     flat = np.vstack(points)
     lo, hi = flat.min(axis=0), flat.max(axis=0)
@@ -228,10 +228,20 @@ def _set_artists(
     return np.asarray(drawn, dtype=float)
 
 
+def desired_points(run: RunResult) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Return the desired end-frame points (N+1, 3) m and the task's position axes: on an
+    axis the task leaves free (case B's y) the point is the arm's own coordinate."""
+    axes = tuple(a for a in "xyz" if a in run.task_rows) if run.task_rows else ("x", "y", "z")
+    points = run.position.copy()
+    tracked = ["xyz".index(a) for a in axes]
+    points[:, tracked] = run.desired_position[:, tracked]
+    return points, axes
+
+
 def _panel_artists(ax: Any, panel: _Panel, dim: int, obstacles: Sequence[Obstacle]) -> dict:
-    desired = panel.run.desired_position
-    coords = [desired[:, i] for i in range(dim)]
-    ax.plot(*coords, color="k", alpha=0.25, linewidth=3, label="desired")
+    desired, axes = desired_points(panel.run)
+    label = "desired" if len(axes) >= dim else f"desired on {', '.join(axes)}"
+    ax.plot(*desired[:, :dim].T, color="k", alpha=0.25, linewidth=3, label=label)
     for obstacle in obstacles:
         _draw_obstacle(ax, obstacle, dim)
     empty: list[list[float]] = [[] for _ in range(dim)]
@@ -322,6 +332,7 @@ def _figure(
             ax.set_zlim(*limits[2])
             ax.set_box_aspect((1.0, 1.0, 1.0))
             ax.tick_params(labelsize=6)
+            ax.grid(False)  # the panes give the depth; grid lines would double the GIF's size
         else:
             ax = fig.add_subplot(rows, columns, i + 1)
             ax.set_aspect("equal")
