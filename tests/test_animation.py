@@ -122,7 +122,8 @@ def _screenshot(html: Path, png: Path, profile: Path) -> subprocess.Popen:
         [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
          "--no-first-run", "--disable-background-networking", "--disable-component-update",
          "--disable-sync", "--proxy-server=127.0.0.1:9", f"--user-data-dir={profile}",
-         f"--screenshot={png}", "--window-size=1024,768", html.resolve().as_uri()],
+         f"--screenshot={png}", "--window-size=1024,768", "--virtual-time-budget=10000",
+         html.resolve().as_uri()],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
 
@@ -159,6 +160,7 @@ def test_replay_shows_the_robot_in_headless_chromium(panda_out, tmp_path):
     for browser in browsers:
         assert browser.wait(timeout=120) == 0
     robot, background = (_robot_fraction(png) for _, png in shots.values())
+    print(f"light pixels in the centre: replay {robot:.2%}, empty scene {background:.2%}")
     assert robot > 0.01, f"only {robot:.2%} of the centre shows the robot"
     assert background < 0.002, f"the empty scene has {background:.2%} light pixels"
 

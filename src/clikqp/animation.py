@@ -451,12 +451,8 @@ def replay_html(
                 node = viewer[f"obstacles/{obstacle.name}/{i}"]
                 node.set_object(shape, material)
                 node.set_transform(pose)
-        center = run.position.mean(axis=0)
-        # The camera in meshcat's y-up frame: (x, z, -y) of the world.
-        viewer["/Cameras/default"].set_transform(
-            np.array([[1, 0, 0, center[0]], [0, 1, 0, center[1]], [0, 0, 1, 0.3], [0, 0, 0, 1.0]])
-        )
-        viewer["/Cameras/default/rotated/<object>"].set_property("position", [1.4, 0.5, 1.0])
+        # Closer than meshcat's default camera; in its y-up frame, (x, z, -y) of the world.
+        viewer["/Cameras/default/rotated/<object>"].set_property("position", [1.2, 0.9, 1.0])
         viewer.set_animation(movie, play=True, repetitions=0)
         return str(viewer.static_html())
     finally:
