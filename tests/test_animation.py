@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from clikqp import animation
 from clikqp.animation import FPS, chain_frames, frame_samples, render
 from clikqp.cli import main
 from clikqp.configuration import Configuration
@@ -77,9 +78,12 @@ def _short_copy(task: str, tmp_path: Path, duration: float) -> Path:
 
 
 def _animate(task: str, tmp_path: Path, methods: list[str]) -> tuple[Path, str]:
+    """Run `clikqp run TASK --animate` on a 2 s copy as if ffmpeg were missing (the MP4 has
+    its own test): return the output folder and stdout."""
     out = tmp_path / "out"
     stdout = io.StringIO()
-    with contextlib.redirect_stdout(stdout):
+    with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(stdout):
+        patch.setattr(animation.mpl_animation.writers, "is_available", lambda name: False)
         code = main(["run", str(_short_copy(task, tmp_path, 2.0)), "--animate", "--no-plots",
                      "--methods", *methods, "--out", str(out)])
     assert code == 0, stdout.getvalue()
@@ -99,6 +103,8 @@ def test_cli_animates_the_planar_case(tmp_path):
     _check_gif(out / "animation.gif")
     assert not (out / "replay.html").exists()
     assert "animation.gif" in stdout
+    assert "ffmpeg not found: the animation is written as GIF only" in stdout
+    assert not (out / "animation.mp4").exists()
 
 
 @pytest.fixture(scope="module")
@@ -185,3 +191,15 @@ def test_an_arm_without_a_chain_or_an_unwritable_file_is_an_output_error(tmp_pat
     runs = _runs("paper_planar3.toml", 0.04, ["OM A"])
     with pytest.raises(OutputError, match=r"cannot write .*missing"):
         render(runs, tmp_path / "missing" / "a.gif", progress=False)
+
+
+def test_an_mp4_beside_the_gif_where_ffmpeg_is(tmp_path):
+    from matplotlib.animation import writers
+
+    if not writers.is_available("ffmpeg"):
+        pytest.skip("ffmpeg is not installed: the animation is GIF only")
+    rendered = render(_runs("paper_planar3.toml", 0.2, ["OM A"]), tmp_path / "a.gif",
+                      progress=False)
+    assert rendered.mp4 == tmp_path / "a.mp4"
+    assert rendered.mp4.read_bytes()[4:8] == b"ftyp"  # an ISO media file
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.gif", "a.mp4"]  # no temporaries

@@ -32,7 +32,7 @@ from clikqp.geometry import Box, Capsule, Obstacle, Sphere, rotation_from_z
 from clikqp.models.base import RobotModel
 from clikqp.models.dh import DHTableArm
 from clikqp.models.planar import PlanarArm
-from clikqp.report import atomic_path, describe_os_error
+from clikqp.report import atomic_path, describe_os_error, write_text_atomic
 from clikqp.simulation import RunResult
 
 #: Frames per second of the animations: a 4 s run gives 101 frames.
@@ -301,13 +301,14 @@ def render(
     try:
         movie = mpl_animation.FuncAnimation(fig, update, frames=len(samples), blit=False,
                                             repeat=False)
-        _save(movie, path, mpl_animation.PillowWriter(fps=fps), DPI[dim], progress, "GIF")
+        gif = mpl_animation.PillowWriter(fps=fps)
+        _save(movie, path, gif, DPI[dim], progress, "GIF", len(samples))
         ffmpeg = mpl_animation.writers.is_available("ffmpeg") if mp4 is None else mp4
         if ffmpeg:
             rendered.mp4 = path.with_suffix(".mp4")
             writer = mpl_animation.FFMpegWriter(fps=fps, codec="libx264",
                                                 extra_args=["-pix_fmt", "yuv420p"])
-            _save(movie, rendered.mp4, writer, DPI[dim], progress, "MP4")
+            _save(movie, rendered.mp4, writer, DPI[dim], progress, "MP4", len(samples))
     finally:
         plt.close(fig)
     return rendered
@@ -350,11 +351,12 @@ def _figure(
     return fig, axes
 
 
-def _save(movie: Any, path: Path, writer: Any, dpi: int, progress: bool, what: str) -> None:
-    """Write a matplotlib animation atomically with a progress bar on stderr."""
+def _save(
+    movie: Any, path: Path, writer: Any, dpi: int, progress: bool, what: str, total: int
+) -> None:
+    """Write a matplotlib animation of `total` frames atomically, a progress bar on stderr."""
     from tqdm import tqdm
 
-    total = int(movie._save_count) if getattr(movie, "_save_count", None) else None
     bar = tqdm(total=total, unit="frame", desc=f"{what} {path.name}", file=sys.stderr,
                disable=not progress or sys.stderr is None, leave=False)
     try:
@@ -424,8 +426,11 @@ def replay_html(
     from pinocchio.visualize import MeshcatVisualizer
 
     pin_model = _pinocchio_model(run.model, "an HTML replay")
-    with contextlib.redirect_stdout(io.StringIO()):  # it prints the server's URL
-        viewer = meshcat.Visualizer()
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # it prints the server's URL
+            viewer = meshcat.Visualizer()  # starts meshcat's local server (127.0.0.1)
+    except (RuntimeError, OSError) as exc:
+        raise OutputError(f"cannot start meshcat's server for the HTML replay: {exc}") from exc
     try:
         viz = MeshcatVisualizer(pin_model, visual, visual)
         viz.initViewer(viewer=viewer)
@@ -439,7 +444,7 @@ def replay_html(
         viz.display(run.q[0])
         line = g.LineBasicMaterial(color=0x333333, linewidth=2)
         viewer["desired"].set_object(
-            g.Line(g.PointsGeometry(run.desired_position[::10].T.astype(np.float32)), line)
+            g.Line(g.PointsGeometry(desired_points(run)[0][::10].T.astype(np.float32)), line)
         )
         viewer["traced"].set_object(
             g.Line(g.PointsGeometry(run.position[::10].T.astype(np.float32)),
@@ -467,8 +472,6 @@ def write_replay(
     obstacles: Sequence[Obstacle] = (),
 ) -> Path:
     """Write the HTML replay of a URDF arm's run to `path` atomically; return the path."""
-    from clikqp.report import write_text_atomic
-
     visual = visual_model(urdf, _pinocchio_model(run.model, "an HTML replay"), package_dirs)
     html = replay_html(run, visual, obstacles)
     write_text_atomic(path, html)
