@@ -507,9 +507,10 @@ def animate_scenario(
 ) -> list[Path]:
     """Write animation.gif (and .mp4 with ffmpeg, replay.html for a URDF arm) into `out`."""
     obstacles = scenario.collision.obstacles if scenario.collision is not None else ()
-    if not mpl_animation.writers.is_available("ffmpeg"):
+    ffmpeg = mpl_animation.writers.is_available("ffmpeg")
+    if not ffmpeg:
         say("ffmpeg not found: the animation is written as GIF only (no MP4)")
-    rendered = render(runs, out / "animation.gif", obstacles, view, progress=progress)
+    rendered = render(runs, out / "animation.gif", obstacles, view, progress=progress, mp4=ffmpeg)
     written = [rendered.path] + ([rendered.mp4] if rendered.mp4 else [])
     source = scenario_urdf(scenario.raw, Path(scenario.path))
     if source is not None:
