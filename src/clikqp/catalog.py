@@ -22,6 +22,8 @@ from clikqp.objectives.manipulability import ManipulabilityObjective, task_rows
 from clikqp.registry import Parameter, Registry
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.projected_gradient import ProjectedGradient
+from clikqp.resolvers.sns import SaturationInNullSpace
+from clikqp.resolvers.weighted_least_norm import WeightedLeastNorm
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.orientation import ORIENTATION_ERRORS, OrientationTask
 from clikqp.tasks.pose import PoseTask
@@ -154,4 +156,21 @@ RESOLVERS.register(
     ),
     (),
     "strict priorities, one QP per level (`levels`)",
+)
+RESOLVERS.register(
+    "sns",
+    lambda stack, p: SaturationInNullSpace(
+        stack.tasks, stack.all_objectives, stack.limits, relax_bounds=stack.relax,
+        rank_tolerance=p["rank_tolerance"],
+    ),
+    (Parameter("rank_tolerance", 1e-9, minimum=0.0, exclusive_minimum=True, maximum=0.5,
+               summary="SNS: smallest relative singular value of the unsaturated task"),),
+    "saturation in the null space: saturate critical joints at the limits' box, scale the task",
+)
+RESOLVERS.register(
+    "weighted_least_norm",
+    lambda stack, p: WeightedLeastNorm(stack.tasks, damping=p["damping"],
+                                       objectives=stack.all_objectives, limits=stack.limits),
+    (Parameter("damping", 0.0, minimum=0.0, summary="damped least squares (0: pseudoinverse)"),),
+    "Chan and Dubey: joints weighted 1 + |dH/dq| on their way into a limit",
 )

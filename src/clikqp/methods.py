@@ -21,11 +21,13 @@ from clikqp.simulation import RunResult, simulate
 from clikqp.tasks.base import Task
 
 NUMPY_SOLVER = "numpy"
+# Resolvers that solve their step with numpy alone (no QP solver).
+NUMPY_RESOLVERS = ("projected_gradient", "sns", "weighted_least_norm")
 
 
 def method_solvers(scenario: Scenario, spec: MethodSpec) -> tuple[str, ...]:
-    """Return the solvers a method runs with: its own, the scenario's, or numpy for PG."""
-    if spec.resolver == "projected_gradient":
+    """Return the solvers a method runs with: its own, the scenario's, or numpy (no QP)."""
+    if spec.resolver in NUMPY_RESOLVERS:
         return (NUMPY_SOLVER,)
     return (spec.solver,) if spec.solver else scenario.solvers
 

@@ -26,6 +26,7 @@ METRIC_KEYS = (
     "min_manipulability",
     "min_distance_m",
     "collision_steps",
+    "min_task_scale",
 )
 
 # A reversal counts as chatter when the joint speed on both sides of it exceeds this (deg/s)
@@ -42,6 +43,9 @@ def compute_metrics(run: RunResult, collision: CollisionGeometry | None = None) 
     smallest Yoshikawa measure of the primary task's frame rows (None without them);
     min_distance_m (m, negative = penetration) and collision_steps come from `collision`, the
     robot's and the world's geometry (None without it), whether or not the run avoided it.
+    min_task_scale is the smallest task scale s (J qdot = s v) the resolver applied, from its
+    "task_scaled" events: 1.0 for a run never scaled, and for every resolver other than sns,
+    which never scales the task (a bounded QP gives up task error instead).
     """
     q = run.joint_positions
     error = run.position_error
@@ -70,7 +74,14 @@ def compute_metrics(run: RunResult, collision: CollisionGeometry | None = None) 
         "step_time_p95_us": float(np.percentile(run.step_time, 95) * 1e6),
         "min_manipulability": min_manipulability(run),
         **distance_metrics(collision, run.q),
+        "min_task_scale": min_task_scale(run.events),
     }
+
+
+def min_task_scale(events: list[dict]) -> float:
+    """Return the smallest "scale" of the run's "task_scaled" events, 1.0 if there is none."""
+    scales = [float(e["scale"]) for e in events if e.get("kind") == "task_scaled"]
+    return min(scales, default=1.0)
 
 
 def min_manipulability(run: RunResult) -> float | None:

@@ -713,8 +713,9 @@ def _read_method(
                 "limits", f"unknown limit; expected a subset of {list(LIMITS.names())}", limit
             )
     spec.limits = tuple(limits)
-    if spec.limits and spec.resolver == "projected_gradient":
-        raise m.fail("limits", "the projected-gradient method has no hard bounds; use a QP")
+    if spec.limits and spec.resolver in ("projected_gradient", "weighted_least_norm"):
+        method = "projected-gradient" if spec.resolver == "projected_gradient" else "WLN"
+        raise m.fail("limits", f"the {method} method has no hard bounds; use a QP")
     # Every declared parameter, read (and checked) whether or not the row's entries use it,
     # so that a bad value in [defaults] is caught whatever the row.
     spec.params = {
@@ -722,6 +723,10 @@ def _read_method(
     }
     spec.solver = m.get("solver", str, None)
     spec.posture_gain = m.number("posture_gain", 0.0, nonneg=True)
+    if spec.resolver == "weighted_least_norm":
+        for key, given in (("objective", spec.objectives), ("posture_gain", spec.posture_gain)):
+            if given:
+                raise m.fail(key, "the WLN method has no objectives: its joint weights do that")
     levels = m.get("levels", list, [], "a list of levels, each a list of names")
     allowed = {"task", "objective", "posture", *task_names}
     for i, level in enumerate(levels):

@@ -1,0 +1,51 @@
+"""The stacked task of the non-QP resolvers (SNS, weighted least norm): one J and v per step."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from clikqp.configuration import Configuration
+from clikqp.errors import ModelInputError
+from clikqp.limits.base import Limit
+from clikqp.resolvers.base import active_tasks, stack_tasks
+from clikqp.tasks.base import Task
+
+
+class StackedTask:
+    """The active tasks' rows stacked into one task, with buffers kept per set of tasks."""
+
+    def __init__(self, tasks: Sequence[Task]) -> None:
+        self.tasks = tuple(tasks)
+        self._active: tuple[Task, ...] | None = None
+        self._n = -1
+
+    def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray] | None:
+        """Return (J (m, nv), v (m,)) of the active tasks, or None when no task is active.
+
+        The arrays may be the resolver's buffers (several tasks) or a task's own (one task):
+        read them before the next call.
+        """
+        active = active_tasks(self.tasks)
+        if not active:
+            return None
+        if len(active) == 1:
+            return active[0].compute(config)
+        if active != self._active or config.nv != self._n:
+            self._active, self._n = active, config.nv
+            rows = sum(task.dim for task in active)
+            self._jacobian, self._v = np.empty((rows, config.nv)), np.empty(rows)
+        stack_tasks(active, config, self._jacobian, self._v)
+        return self._jacobian, self._v
+
+
+def refuse_row_limits(resolver: str, limits: Sequence[Limit]) -> None:
+    """Raise ModelInputError naming the limits that give inequality rows (boxes only here)."""
+    rows = [limit for limit in limits if type(limit).inequalities is not Limit.inequalities]
+    if rows:
+        names = ", ".join(getattr(limit, "name", type(limit).__name__) for limit in rows)
+        raise ModelInputError(
+            f"{resolver}: limits must be joint boxes (position, velocity); {names} gives "
+            "inequality rows, which only the QP resolvers (weighted_qp, hierarchical_qp) honour"
+        )

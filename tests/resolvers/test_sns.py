@@ -1,0 +1,215 @@
+"""SNS: the bounds hold, the task is met or scaled along its direction, its scale against an LP."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from clikqp.catalog import RESOLVERS
+from clikqp.configuration import Configuration
+from clikqp.errors import InfeasibleQPError, ModelInputError, NonFiniteError
+from clikqp.limits.collision import CollisionLimit
+from clikqp.limits.position import PositionLimit
+from clikqp.limits.velocity import VelocityLimit
+from clikqp.methods import run_method
+from clikqp.metrics import min_task_scale
+from clikqp.objectives.joint_range import LiegeoisObjective
+from clikqp.resolvers.base import ObjectiveTerm
+from clikqp.resolvers.projected_gradient import ProjectedGradient
+from clikqp.resolvers.sns import SaturationInNullSpace, largest_scales
+from clikqp.scenario import load_scenario
+from clikqp.tasks.position import PositionTask
+from tests.helpers import paper_planar_arm, paper_spatial_arm, random_configuration
+
+DT = 1e-3
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _lp_scale(jacobian, v, lower, upper):
+    """Return max s in [0, 1] s.t. J qdot = s v, lower <= qdot <= upper (scipy's HiGHS LP)."""
+    m, n = jacobian.shape
+    cost = np.zeros(n + 1)
+    cost[-1] = -1.0
+    equality = np.hstack((jacobian, -v[:, None]))
+    bounds = [(lo, hi) for lo, hi in zip(lower, upper, strict=True)] + [(0.0, 1.0)]
+    result = linprog(cost, A_eq=equality, b_eq=np.zeros(m), bounds=bounds, method="highs")
+    assert result.status == 0
+    return float(result.x[-1])
+
+
+def _setup(make_arm, k0=250.0):
+    arm = make_arm()
+    axes = ("x", "y") if arm.nq == 3 else ("x", "z")
+    task = PositionTask(axes=axes, gain=100.0)
+    term = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), k0)
+    return arm, task, term
+
+
+def _random_box(rng, n):
+    """A random box containing 0 (some joints tight, as near a limit or a low velocity limit)."""
+    lower = -rng.uniform(0.0, 2.0, n) * (rng.random(n) < 0.8)
+    upper = rng.uniform(0.0, 2.0, n) * (rng.random(n) < 0.8)
+    return lower, upper
+
+
+@pytest.mark.parametrize("make_arm", [paper_planar_arm, paper_spatial_arm])
+def test_solve_keeps_the_box_meets_or_scales_the_task_and_is_at_most_the_lp_optimum(make_arm):
+    arm, task, term = _setup(make_arm)
+    sns = SaturationInNullSpace([task], [term])
+    rng = np.random.default_rng(11)
+    scaled = equal = 0
+    gaps = []
+    for _ in range(300):
+        config = Configuration(arm, random_configuration(arm, rng))
+        # Targets near and far (unreachable: 2 m from the base of a 1.2 m arm).
+        task.set_target(rng.uniform(-2.0, 2.0, 3), rng.uniform(-1.0, 1.0, 3))
+        jacobian, v = task.compute(config)
+        lower, upper = _random_box(rng, arm.nv)
+        qdot0 = term.descent_velocity(config)
+        qdot, scale, _ = sns.solve(jacobian, v, qdot0, lower, upper)
+        assert np.all(qdot >= lower) and np.all(qdot <= upper)
+        assert 0.0 <= scale <= 1.0
+        np.testing.assert_allclose(jacobian @ qdot, scale * v, atol=1e-9 * (1 + np.abs(v).max()))
+        optimum = _lp_scale(jacobian, v, lower, upper)
+        assert scale <= optimum + 1e-7
+        if optimum > 1.0 - 1e-9 and scale == 1.0:
+            continue
+        scaled += 1
+        equal += scale >= optimum - 1e-7
+        gaps.append(optimum - scale)
+    # Enough saturated states to mean something; how often basic SNS reaches the LP optimum
+    # (measured: 204 and 105 of 300, gaps below 0.017; the module docstring quotes them).
+    assert scaled > 50
+    print(f"{make_arm.__name__}: {scaled} scaled, {equal} at the LP optimum, "
+          f"largest gap {max(gaps):.3g}")
+    assert equal >= 0.3 * scaled and max(gaps) < 0.05
+
+
+def test_feasible_task_is_met_exactly_and_unbounded_sns_is_the_projected_gradient():
+    arm, task, term = _setup(paper_planar_arm)
+    wide = [PositionLimit(arm.lower, arm.upper), VelocityLimit(np.full(3, 1e6))]
+    sns = SaturationInNullSpace([task], [term], wide)
+    free = SaturationInNullSpace([task], [term])
+    pg = ProjectedGradient([task], [term])
+    rng = np.random.default_rng(12)
+    compared = 0
+    for _ in range(200):
+        q = rng.uniform(arm.lower + 0.2, arm.upper - 0.2)
+        config = Configuration(arm, q)
+        task.set_target(config.frame_position(task.frame) + rng.normal(0, 0.01, 3))
+        expected = pg.velocity(config, 0.0, DT)
+        jacobian, v = task.compute(config)
+        np.testing.assert_allclose(free.velocity(config, 0.0, DT), expected, atol=1e-9)
+        qdot = sns.velocity(config, 0.0, DT)
+        lower, upper = sns._bounds.box(config, DT)
+        if np.all(expected > lower) and np.all(expected < upper):
+            np.testing.assert_allclose(qdot, expected, atol=1e-9)
+            compared += 1
+        np.testing.assert_allclose(jacobian @ qdot, v, atol=1e-9)
+        assert sns.last_scale == 1.0
+    assert compared > 150 and not sns.events
+
+
+def test_saturated_but_feasible_task_is_met_exactly_with_a_joint_at_its_bound():
+    arm, task, _ = _setup(paper_planar_arm, k0=0.0)
+    sns = SaturationInNullSpace([task])
+    config = Configuration(arm, np.deg2rad([180.0, -90.0, -90.0]))
+    task.set_target(config.frame_position(task.frame), [0.3, 0.0, 0.0])
+    jacobian, v = task.compute(config)
+    unbounded = np.linalg.pinv(jacobian) @ v
+    i = int(np.argmax(np.abs(unbounded)))
+    upper = np.full(3, 10.0)
+    upper[i] = lower_i = 0.5 * abs(unbounded[i])
+    lower = -upper
+    lower[i] = -lower_i
+    qdot, scale, _ = sns.solve(jacobian, v, np.zeros(3), lower, upper)
+    assert scale == 1.0
+    np.testing.assert_allclose(jacobian @ qdot, v, atol=1e-12)
+    assert abs(qdot[i]) == pytest.approx(lower_i, abs=1e-12)
+
+
+def test_infeasible_task_is_scaled_along_its_direction_and_recorded_once_per_run():
+    arm, task, _ = _setup(paper_planar_arm)
+    sns = SaturationInNullSpace([task], limits=[VelocityLimit(np.full(3, 0.2))])
+    config = Configuration(arm, np.deg2rad([180.0, -90.0, -90.0]))
+    task.set_target([1.5, 0.0, 0.0])  # far: K e asks for ~ 170 m/s
+    for k in range(5):
+        qdot = sns.velocity(config, k * DT, DT)
+        jacobian, v = task.compute(config)
+        s = sns.last_scale
+        assert 0.0 < s < 1.0 and np.all(np.abs(qdot) <= 0.2)
+        achieved = jacobian @ qdot
+        np.testing.assert_allclose(achieved, s * v, atol=1e-10)
+        assert achieved @ v / (np.linalg.norm(achieved) * np.linalg.norm(v)) > 1 - 1e-12
+        assert s <= _lp_scale(jacobian, v, -np.full(3, 0.2), np.full(3, 0.2)) + 1e-9
+        config.integrate(qdot, DT)
+    (event,) = sns.events
+    assert event["kind"] == "task_scaled" and event["steps"] == 5 and event["time"] == 0.0
+    assert min_task_scale(sns.events) == event["scale"] <= s
+    task.set_target(config.frame_position(task.frame))
+    sns.velocity(config, 1.0, DT)  # met: the run of scaled steps ends
+    task.set_target([1.5, 0.0, 0.0])
+    sns.velocity(config, 2.0, DT)
+    assert [e["time"] for e in sns.events] == [0.0, 2.0]
+    sns.reset()
+    assert sns.events == [] and min_task_scale(sns.events) == 1.0
+
+
+@pytest.mark.parametrize("make_arm", [paper_planar_arm, paper_spatial_arm])
+def test_stepping_towards_unreachable_targets_never_leaves_the_limits(make_arm):
+    arm, task, term = _setup(make_arm)
+    speed = np.deg2rad(180.0)
+    limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(np.full(arm.nv, speed))]
+    sns = SaturationInNullSpace([task], [term], limits)
+    rng = np.random.default_rng(13)
+    for _ in range(6):
+        config = Configuration(arm, random_configuration(arm, rng))
+        task.set_target(rng.uniform(-3.0, 3.0, 3), rng.uniform(-2.0, 2.0, 3))
+        for k in range(300):
+            qdot = sns.velocity(config, k * DT, DT)
+            assert np.all(np.abs(qdot) <= speed)
+            config.integrate(qdot, DT)
+            assert np.all(config.q >= arm.lower) and np.all(config.q <= arm.upper)
+
+
+def test_bad_parameters_and_row_limits_are_refused_by_name():
+    arm, task, _ = _setup(paper_planar_arm)
+    for bad in (0.0, 1.0, -1e-3, float("nan"), "1e-9", True):
+        with pytest.raises(ModelInputError, match="rank_tolerance"):
+            SaturationInNullSpace([task], rank_tolerance=bad)
+    collision = CollisionLimit.__new__(CollisionLimit)
+    with pytest.raises(ModelInputError, match=r"collision.*rows"):
+        SaturationInNullSpace([task], limits=[collision])
+    with pytest.raises(ModelInputError, match="objectives"):
+        SaturationInNullSpace([task], ["om_a"])  # type: ignore[list-item]
+    stretched = Configuration(arm, np.zeros(3))
+    task.set_target([3.0, 0.0, 0.0])
+    with pytest.raises(NonFiniteError, match="singular"):
+        SaturationInNullSpace([task], limits=[VelocityLimit(np.ones(3))]).velocity(
+            stretched, 0.0, DT)
+    outside = Configuration(arm, np.deg2rad([0.0, -170.0, 0.0]))
+    with pytest.raises(InfeasibleQPError, match="conflict"):
+        SaturationInNullSpace([task], limits=[
+            PositionLimit(arm.lower, arm.upper), VelocityLimit(np.full(3, 0.01))
+        ]).velocity(outside, 0.0, DT)
+
+
+def test_largest_scales_matches_its_definition():
+    a = np.array([2.0, -2.0, 0.0, 1.0, 0.5])
+    b = np.array([0.0, 0.0, 0.0, 2.0, 0.0])
+    lower, upper = -np.ones(5), np.ones(5)
+    np.testing.assert_allclose(largest_scales(a, b, lower, upper), [0.5, 0.5, 1.0, 0.0, 1.0])
+
+
+@pytest.mark.parametrize("file", ["paper_planar3.toml", "paper_spatial4.toml"])
+def test_scenario_row_keeps_every_joint_in_range_and_reports_the_error(file):
+    scenario = load_scenario(ROOT / "tasks" / file)
+    spec = next(m for m in scenario.methods if m.name == "SNS OM A + bounds")
+    assert spec.resolver == "sns" and RESOLVERS.entry("sns")
+    run, metrics = run_method(scenario, spec, "numpy")
+    assert max(metrics["violation_deg"]) == 0.0 and metrics["min_margin"] >= 0.0
+    speed = np.abs(np.diff(run.joint_positions, axis=0)) / run.dt
+    assert np.all(speed <= scenario.model.velocity_limit + 1e-9)
+    assert metrics["max_error_m"] < 1e-3
+    assert 0.0 < metrics["min_task_scale"] <= 1.0
