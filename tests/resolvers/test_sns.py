@@ -1,5 +1,6 @@
 """SNS: the bounds hold, the task is met or scaled along its direction, its scale against an LP."""
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from clikqp.errors import InfeasibleQPError, ModelInputError, NonFiniteError
 from clikqp.limits.collision import CollisionLimit
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
-from clikqp.methods import run_method
+from clikqp.methods import build_resolver, run_method
 from clikqp.metrics import min_task_scale
 from clikqp.objectives.joint_range import LiegeoisObjective
 from clikqp.resolvers.base import ObjectiveTerm
@@ -213,3 +214,72 @@ def test_scenario_row_keeps_every_joint_in_range_and_reports_the_error(file):
     assert np.all(speed <= scenario.model.velocity_limit + 1e-9)
     assert metrics["max_error_m"] < 1e-3
     assert 0.0 < metrics["min_task_scale"] <= 1.0
+
+
+def _projection(jacobian, v, qdot0, lower, upper):
+    """Return the qdot nearest qdot0 with J qdot = v inside the box, by trying every active set
+    (None if the task is infeasible)."""
+    n = qdot0.size
+    best, distance = None, np.inf
+    for pattern in itertools.product((None, 0, 1), repeat=n):
+        qdot = qdot0.copy()
+        free = [i for i, side in enumerate(pattern) if side is None]
+        for i, side in enumerate(pattern):
+            if side is not None:
+                qdot[i] = (lower, upper)[side][i]
+        if np.linalg.matrix_rank(jacobian[:, free]) < jacobian.shape[0]:
+            continue
+        qdot[free] += np.linalg.pinv(jacobian[:, free]) @ (v - jacobian @ qdot)
+        if np.all(qdot >= lower - 1e-9) and np.all(qdot <= upper + 1e-9):
+            if np.linalg.norm(qdot - qdot0) < distance:
+                best, distance = qdot, np.linalg.norm(qdot - qdot0)
+    return best
+
+
+@pytest.mark.parametrize("make_arm", [paper_planar_arm, paper_spatial_arm])
+def test_met_task_with_saturation_against_the_exact_projection_of_qdot0(make_arm):
+    """Where the task is met, qdot is feasible and no nearer qdot_0 than the exact projection;
+    it is the projection whenever the greedy saturation picks its active set (measured:
+    always on case A's bound-active steps; 100 of 110 and 55 of 91 random states here)."""
+    arm, task, term = _setup(make_arm)
+    sns = SaturationInNullSpace([task], [term])
+    rng = np.random.default_rng(14)
+    met = same = 0
+    for _ in range(200):
+        config = Configuration(arm, random_configuration(arm, rng))
+        task.set_target(config.frame_position(task.frame) + rng.normal(0, 0.005, 3))
+        jacobian, v = task.compute(config)
+        qdot0 = term.descent_velocity(config)
+        lower, upper = _random_box(rng, arm.nv)
+        lower, upper = lower + 0.3 * np.minimum(qdot0, 0), upper + 0.3 * np.maximum(qdot0, 0)
+        qdot, scale, _ = sns.solve(jacobian, v, qdot0, lower, upper)
+        exact = _projection(jacobian, v, qdot0, lower, upper)
+        if scale < 1.0 or exact is None:
+            continue
+        met += 1
+        assert np.linalg.norm(qdot - qdot0) >= np.linalg.norm(exact - qdot0) - 1e-9
+        same += bool(np.allclose(qdot, exact, atol=1e-9))
+    print(f"{make_arm.__name__}: {met} met, {same} equal to the projection")
+    assert met > 50 and same >= 0.5 * met
+
+
+def test_case_a_bound_active_steps_are_the_exact_projection():
+    scenario = load_scenario(ROOT / "tasks" / "paper_planar3.toml")
+    spec = next(m for m in scenario.methods if m.name == "SNS OM A + bounds")
+    run, _ = run_method(scenario, spec, "numpy")
+    tasks, trackings = scenario.make_tasks()
+    sns = build_resolver(scenario, spec, "numpy", tasks)
+    active = 0
+    for k in range(run.t.size - 1):
+        config = Configuration(scenario.model, run.q[k])
+        for tracking in trackings:
+            tracking.update(run.t[k])
+        qdot = sns.velocity(config, run.t[k], scenario.dt)
+        lower, upper = (bound.copy() for bound in sns._bounds.box(config, scenario.dt))
+        if not np.any(np.isclose(qdot, lower, atol=1e-9) | np.isclose(qdot, upper, atol=1e-9)):
+            continue
+        active += 1
+        jacobian, v = tasks[0].compute(config)
+        exact = _projection(jacobian, v, sns._qdot0, lower, upper)
+        np.testing.assert_allclose(qdot, exact, atol=1e-12)
+    assert active > 100

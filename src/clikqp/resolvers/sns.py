@@ -6,7 +6,8 @@ objectives' descent velocity, as in the paper's method). While some joint leaves
 intersection of the position and velocity limits' bounds, `Constraints.box`, as in the QPs):
 
 1. write qdot(s) = s a + b with a = (J W)# v, and find for every free joint the largest
-   s in [0, 1] that keeps it in its box; the joint with the smallest is the most critical;
+   s in [0, 1] that keeps it in its box; of the joints outside their box at s = 1, the one
+   with the smallest is the most critical;
 2. remember the saturation set with the largest such s found so far (the best scale);
 3. saturate the critical joint: W_jj = 0 and qdot_N,j = its bound, and re-solve the task
    with the remaining joints;
@@ -14,15 +15,19 @@ intersection of the position and velocity limits' bounds, `Constraints.box`, as 
    scale the task by its s: J qdot = s v, the task direction kept.
 
 The variant shipped is this basic SNS with best-scale memory (the algorithm of sns_ik's
-`snsIk_vel_rr.m`). sns_ik's optimal variant (`snsIk_vel_opt.m`) adds one step: once two or more
-joints are saturated it releases a saturated joint whose multiplier -(I - (J W)# J)^T qdot has
-the sign of moving back inside, and iterates again. Its aim is the largest scale; in our tests
-against a linear program (max s s.t. J qdot = s v, lower <= qdot <= upper) the basic SNS
-reaches the LP's optimum on most random saturated states and stays below it on the others (the
-test reports how often and by how much); on the paper's cases the task is scaled on few or no
-steps (see docs/constrained_methods.md), so the release step was left out to keep the step's
-cost and its termination argument (at most n saturations, each iteration saturates one more
-joint) simple.
+`snsIk_vel_rr.m`). sns_ik's optimal variant (`snsIk_vel_opt.m`) adds one step: it releases a
+saturated joint whose multiplier -(I - (J W)# J)^T qdot has the sign of moving back inside, and
+iterates again; but it does so only while more than two joints are saturated (sum(diag W) <
+n - 2), and a saturation set that still meets the task leaves at least m joints free, so on the
+paper's arms (n = 3 and 4, m = 2) and a 6-row pose task on a 7-joint arm that step can never
+fire: the two variants give the same steps there, and the basic one was kept. Against the
+largest scale of a linear program (max s s.t. J qdot = s v, lower <= qdot <= upper; the tests
+use scipy's HiGHS) basic SNS reaches the optimum on 204 of 300 (planar) and 105 of 300
+(spatial) random saturated states and is below it on the others by less than 0.017. Where the
+task is met, qdot is never nearer qdot_0 than the exact projection of qdot_0 onto {J qdot = v,
+box} and equals it when the greedy saturation finds its active set: on every bound-active step
+of case A (to 5e-15), but not in case B's first 0.1 s, where qdot_0 is 4 to 5 times the
+velocity limit and SNS saturates a second joint that the projection leaves free.
 
 If the null-space velocity itself cannot be kept in the box at any scale (a saturated set
 whose s = 0 still leaves a free joint outside), the step is solved again with qdot_0 = 0 (its
@@ -219,10 +224,13 @@ class SaturationInNullSpace(Resolver):
             if np.all((qdot >= lower - BOUND_TOLERANCE) & (qdot <= upper + BOUND_TOLERANCE)):
                 return qdot, 1.0, True
             scales = largest_scales(a, b_free, lower[free], upper[free])
-            critical = int(np.argmin(scales))
-            if scales[critical] > largest:
-                largest = float(scales[critical])
+            if scales.min() > largest:
+                largest = float(scales.min())
                 best = (free.copy(), nominal.copy(), largest)
+            # Saturate only a joint outside its box at s = 1, so that it is fixed at a bound
+            # (a large qdot_0 can make s_i = 0 for a joint that the full task keeps inside).
+            outside = (qdot[free] < lower[free]) | (qdot[free] > upper[free])
+            critical = int(np.argmin(np.where(outside, scales, np.inf)))
             joint = int(np.flatnonzero(free)[critical])
             free[joint] = False
             nominal[joint] = min(max(qdot[joint], lower[joint]), upper[joint])
