@@ -73,7 +73,7 @@ def test_hard_bounds_keep_every_qp_method_in_range(case, request):
     for name, record in request.getfixturevalue(case).items():
         if "bounds" in name:
             assert max(record["violation_deg"]) < 1e-9, name  # rounding of q + qdot dt
-            if name != "QP free + bounds":
+            if "free" not in name:  # task-only rows are trapped at the limits (README)
                 assert record["max_error_m"] < 1e-3, name
 
 

@@ -157,8 +157,24 @@ def keeps_joint_ranges(spec: MethodSpec) -> bool:
 SINGULAR_CROSSING = {("paper_spatial4.toml", "OM B p=2")}
 
 
+# Rows kept in the files for the comparison they show (docs/constrained_methods.md), whose
+# long runs at dt = 1e-2 s measurably break one of the rules above: strict xfails.
+KNOWN_FAILURES = {
+    ("paper_planar3.toml", "SNS free + bounds"):
+        "task-only SNS settles slowly: drift 5.5e-5 deg at period 10, round-off from period 30",
+    ("paper_spatial4.toml", "SNS free + bounds"):
+        "task-only SNS, held at scale 0 in a corner, ends on an orbit drifting 0.05 deg/period",
+    ("paper_planar3.toml", "WLN"):
+        "WLN leaves case A's joint range and at dt = 1e-2 s reaches a singularity at t = 4.55 s",
+}
+SOAK_PARAMS = [
+    pytest.param(case, marks=pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[case]))
+    if case in KNOWN_FAILURES else case for case in CASES
+]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("case", CASES, ids=CASE_IDS)
+@pytest.mark.parametrize("case", SOAK_PARAMS, ids=CASE_IDS)
 def test_a_hundred_periods_stay_finite_within_bounds_and_settle(case, soaks):
     result = soaks[case].result()
     spec = result.spec
