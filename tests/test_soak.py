@@ -165,7 +165,7 @@ KNOWN_FAILURES = {
     ("paper_spatial4.toml", "SNS free + bounds"):
         "task-only SNS, held at scale 0 in a corner, ends on an orbit drifting 0.05 deg/period",
     ("paper_planar3.toml", "WLN"):
-        "WLN leaves case A's joint range and at dt = 1e-2 s reaches a singularity at t = 4.55 s",
+        "WLN leaves case A's joint range; at dt = 1e-2 s a 206 deg step trips the guard at 4.55 s",
 }
 SOAK_PARAMS = [
     pytest.param(case, marks=pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[case]))

@@ -26,8 +26,8 @@ use scipy's HiGHS) basic SNS reaches the optimum on 204 of 300 (planar) and 105 
 (spatial) random saturated states and is below it on the others by less than 0.017. Where the
 task is met, qdot is never nearer qdot_0 than the exact projection of qdot_0 onto {J qdot = v,
 box} and equals it when the greedy saturation finds its active set: on every bound-active step
-of case A (to 5e-15), but not in case B's first 0.1 s, where qdot_0 is 4 to 5 times the
-velocity limit and SNS saturates a second joint that the projection leaves free.
+of case A (to 5e-15), but not on every one of case B (at t = 0.042 s, with qdot_0 4 to 5 times
+the velocity limit, SNS saturates a second joint that the projection leaves free).
 
 If the null-space velocity itself cannot be kept in the box at any scale (a saturated set
 whose s = 0 still leaves a free joint outside), the step is solved again with qdot_0 = 0 (its
