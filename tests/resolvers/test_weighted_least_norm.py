@@ -127,3 +127,4 @@ def test_case_a_stays_in_range_through_the_first_period_then_two_joints_reach_th
     outside = np.flatnonzero(np.any((run.q < lower) | (run.q > upper), axis=1))
     assert run.t[outside[0]] == pytest.approx(3.896, abs=0.01)
     assert metrics["max_error_m"] < 1e-3
+    assert metrics["min_task_scale"] == 1.0  # only sns scales the task
