@@ -9,6 +9,8 @@ Builders take:
   limits      (scenario, params) -> Limit, `scenario` its `.model` and scenario-wide tables
   resolvers   (stack, params) -> Resolver, `stack` a `methods.Stack`
 where `params` maps each declared parameter's name to its value (radians for angles).
+A resolver declares its capabilities: "qp_solver" (it runs on a QP solver; else numpy),
+"limits" (it honours hard limits), "objectives" (it descends objectives), "levels".
 """
 
 from __future__ import annotations
@@ -137,6 +139,7 @@ RESOLVERS.register(
                                        limits=stack.limits),
     (Parameter("damping", 0.0, minimum=0.0, summary="damped least squares (0: pseudoinverse)"),),
     "the paper's method: pseudoinverse plus projected objective gradient",
+    capabilities=("objectives",),
 )
 RESOLVERS.register(
     "weighted_qp",
@@ -147,6 +150,7 @@ RESOLVERS.register(
     (Parameter("regularization", 1e-6, minimum=0.0, exclusive_minimum=True,
                summary="lambda: velocity damping and the objectives' weight"),),
     "one QP: tasks and objectives as costs, limits as constraints",
+    capabilities=("qp_solver", "limits", "objectives"),
 )
 RESOLVERS.register(
     "hierarchical_qp",
@@ -156,6 +160,7 @@ RESOLVERS.register(
     ),
     (),
     "strict priorities, one QP per level (`levels`)",
+    capabilities=("qp_solver", "limits", "objectives", "levels"),
 )
 RESOLVERS.register(
     "sns",
@@ -166,6 +171,7 @@ RESOLVERS.register(
     (Parameter("rank_tolerance", 1e-9, minimum=0.0, exclusive_minimum=True, maximum=0.5,
                summary="SNS: smallest relative singular value of the unsaturated task"),),
     "saturation in the null space: saturate critical joints at the limits' box, scale the task",
+    capabilities=("limits", "objectives"),
 )
 RESOLVERS.register(
     "weighted_least_norm",
@@ -173,4 +179,5 @@ RESOLVERS.register(
                                        objectives=stack.all_objectives, limits=stack.limits),
     (Parameter("damping", 0.0, minimum=0.0, summary="damped least squares (0: pseudoinverse)"),),
     "Chan and Dubey: joints weighted 1 + |dH/dq| on their way into a limit",
+    capabilities=(),
 )

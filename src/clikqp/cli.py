@@ -34,7 +34,7 @@ from clikqp.errors import (
     SolverNotAvailableError,
     UsageError,
 )
-from clikqp.methods import method_solvers
+from clikqp.methods import method_solvers, uses_qp_solver
 from clikqp.plots import (
     plot_joint_comparison,
     plot_method_joints,
@@ -191,7 +191,7 @@ def _bench_jobs(args: argparse.Namespace, scenarios: list[Scenario]) -> list[Job
     for scenario in scenarios:
         for spec in _select(scenario, args.methods):
             solvers = method_solvers(scenario, spec)
-            if args.solvers and spec.resolver != "projected_gradient":
+            if args.solvers and uses_qp_solver(spec):
                 solvers = tuple(dict.fromkeys(args.solvers))
             jobs += [(scenario, spec, solver) for solver in solvers]
     return jobs

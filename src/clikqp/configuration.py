@@ -87,8 +87,7 @@ class Configuration:
             return
         if not kernels.euler_step(self._q, qdot, dt):  # q += qdot dt unless not finite
             raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
-        self._version += 1
-        self._kinematics(self._q, self.position, self.rotation, self.jacobian)
+        self._refresh()
 
     def _refresh(self) -> None:
         self._version += 1

@@ -21,13 +21,16 @@ from clikqp.simulation import RunResult, simulate
 from clikqp.tasks.base import Task
 
 NUMPY_SOLVER = "numpy"
-# Resolvers that solve their step with numpy alone (no QP solver).
-NUMPY_RESOLVERS = ("projected_gradient", "sns", "weighted_least_norm")
+
+
+def uses_qp_solver(spec: MethodSpec) -> bool:
+    """Return True if the method's resolver runs on a QP solver (its catalog entry says)."""
+    return RESOLVERS.entry(spec.resolver).can("qp_solver")
 
 
 def method_solvers(scenario: Scenario, spec: MethodSpec) -> tuple[str, ...]:
     """Return the solvers a method runs with: its own, the scenario's, or numpy (no QP)."""
-    if spec.resolver in NUMPY_RESOLVERS:
+    if not uses_qp_solver(spec):
         return (NUMPY_SOLVER,)
     return (spec.solver,) if spec.solver else scenario.solvers
 

@@ -63,6 +63,13 @@ class Entry:
     build: Callable[..., Any]
     parameters: tuple[Parameter, ...] = ()
     summary: str = ""
+    # What the kind can take, for the readers that must know (a resolver's "qp_solver",
+    # "limits", "objectives", "levels"), so that no reader lists kinds by name.
+    capabilities: frozenset[str] = frozenset()
+
+    def can(self, capability: str) -> bool:
+        """Return True if the entry declares `capability`."""
+        return capability in self.capabilities
 
 
 class Registry:
@@ -78,11 +85,12 @@ class Registry:
         build: Callable[..., Any],
         parameters: tuple[Parameter, ...] = (),
         summary: str = "",
+        capabilities: tuple[str, ...] = (),
     ) -> Entry:
         """Add an entry and return it; a name registered twice is a programming error."""
         if name in self._entries:
             raise ValueError(f"{self.kind} {name!r} is registered twice")
-        entry = Entry(name, build, tuple(parameters), summary)
+        entry = Entry(name, build, tuple(parameters), summary, frozenset(capabilities))
         self._entries[name] = entry
         return entry
 

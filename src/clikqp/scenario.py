@@ -713,9 +713,9 @@ def _read_method(
                 "limits", f"unknown limit; expected a subset of {list(LIMITS.names())}", limit
             )
     spec.limits = tuple(limits)
-    if spec.limits and spec.resolver in ("projected_gradient", "weighted_least_norm"):
-        method = "projected-gradient" if spec.resolver == "projected_gradient" else "WLN"
-        raise m.fail("limits", f"the {method} method has no hard bounds; use a QP")
+    resolver = RESOLVERS.entry(spec.resolver)
+    if spec.limits and not resolver.can("limits"):
+        raise m.fail("limits", f"the {spec.resolver} resolver has no hard bounds; use a QP")
     # Every declared parameter, read (and checked) whether or not the row's entries use it,
     # so that a bad value in [defaults] is caught whatever the row.
     spec.params = {
@@ -723,10 +723,10 @@ def _read_method(
     }
     spec.solver = m.get("solver", str, None)
     spec.posture_gain = m.number("posture_gain", 0.0, nonneg=True)
-    if spec.resolver == "weighted_least_norm":
+    if not resolver.can("objectives"):
         for key, given in (("objective", spec.objectives), ("posture_gain", spec.posture_gain)):
             if given:
-                raise m.fail(key, "the WLN method has no objectives: its joint weights do that")
+                raise m.fail(key, f"the {spec.resolver} resolver takes no objectives")
     levels = m.get("levels", list, [], "a list of levels, each a list of names")
     allowed = {"task", "objective", "posture", *task_names}
     for i, level in enumerate(levels):
@@ -735,8 +735,8 @@ def _read_method(
         ):
             raise m.fail(f"levels[{i}]", f"expected a non-empty list of {sorted(allowed)}", level)
     spec.levels = tuple(tuple(level) for level in levels)
-    if spec.levels and spec.resolver != "hierarchical_qp":
-        raise m.fail("levels", "only the hierarchical_qp resolver has levels")
+    if spec.levels and not resolver.can("levels"):
+        raise m.fail("levels", f"the {spec.resolver} resolver has no levels")
     spec.on_failure = m.choice("on_failure", ("raise", "fallback_solver", "hold"), "raise")
     spec.fallback_solver = m.get("fallback_solver", str, None)
     if spec.on_failure == "fallback_solver" and spec.fallback_solver is None:

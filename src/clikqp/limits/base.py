@@ -44,6 +44,11 @@ class Limit(ABC):
         """Return rows (G (r, nv), h (r,)) with G qdot <= h, or None when none is active."""
         return None
 
+    @property
+    def gives_rows(self) -> bool:
+        """Return True if the limit may give inequality rows (it overrides `inequalities`)."""
+        return type(self).inequalities is not Limit.inequalities
+
     def check_model(self, nv: int) -> None:  # noqa: B027 - limits without sizes need not check
         """Raise ModelInputError if the limit was built for a model of another size."""
 

@@ -288,7 +288,7 @@ class Constraints:
         self._others: tuple[Limit, ...] = tuple(boxes[1:])
         self.row_limits = tuple(
             limit for limit in self.limits
-            if type(limit).inequalities is not Limit.inequalities
+            if limit.gives_rows
         )
         self.bounds = np.vstack((np.full(n, -np.inf), np.full(n, np.inf)))
         self.lower, self.upper = self.bounds[0], self.bounds[1]

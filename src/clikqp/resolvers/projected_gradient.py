@@ -14,12 +14,11 @@ from clikqp.resolvers.base import (
     ObjectiveCost,
     ObjectiveTerm,
     Resolver,
-    active_tasks,
     check_dt,
     check_stack,
     check_stack_items,
-    stack_tasks,
 )
+from clikqp.resolvers.stacked import StackedTask
 from clikqp.tasks.base import Task
 
 
@@ -62,44 +61,30 @@ class ProjectedGradient(Resolver):
         self.objectives = tuple(objectives)
         self.events: list[dict] = []
         self.damping2 = float(damping) ** 2
-        self._active: tuple[Task, ...] = ()
+        self._stack = StackedTask(self.tasks)
         self._objective: ObjectiveCost | None = None
+        self._rhs = np.empty((0, 2), order="F")
         self._n = -1
         self._dt = np.nan
 
-    def _allocate(self, config: Configuration, active: tuple[Task, ...]) -> None:
+    def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
+        """Return qdot (nv,) rad/s from the stacked tasks and the projected objective gradient."""
         if config.nv != self._n:
             check_stack(self.name, config, self.tasks, self.objectives)
             self._n = config.nv
-            self._objective = ObjectiveCost(self.objectives, self._n, scale=1.0, diagonal=1.0)
-            self._qdot0 = np.empty(self._n)
-        self._active = active
-        self.dim = sum(task.dim for task in active)
-        self._stacked = np.empty((self.dim, self._n))
-        self._v = np.empty(self.dim)
-        self._rhs = np.empty((self.dim, 2), order="F")
-
-    def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
-        """Return qdot (nv,) rad/s from the stacked tasks and the projected objective gradient."""
-        active = self._active
-        if config.nv != self._n or any(not task.active for task in active) or (
-            len(active) != len(self.tasks) and active != active_tasks(self.tasks)
-        ):
-            self._allocate(config, active_tasks(self.tasks))
-            active = self._active
         if dt != self._dt:
             self._dt = check_dt(dt)
         qdot0 = self.descent_velocity(config, dt)
-        if not active:
+        stacked = self._stack.compute(config)
+        if stacked is None:  # no active task: the objectives' descent alone
             return qdot0.copy()
-        if len(active) == 1:
-            jacobian, v = active[0].compute(config)
-        else:
-            jacobian, v = self._stacked, self._v
-            stack_tasks(active, config, jacobian, v)
+        jacobian, v = stacked
+        rows = v.shape[0]
         gram = jacobian @ jacobian.T
         if self.damping2:
-            gram.flat[:: self.dim + 1] += self.damping2
+            gram.flat[:: rows + 1] += self.damping2
+        if self._rhs.shape[0] != rows:
+            self._rhs = np.empty((rows, 2), order="F")
         # One factorisation serves both the particular and the homogeneous part.
         rhs = self._rhs
         rhs[:, 0] = v

@@ -42,7 +42,7 @@ class StackedTask:
 
 def refuse_row_limits(resolver: str, limits: Sequence[Limit]) -> None:
     """Raise ModelInputError naming the limits that give inequality rows (boxes only here)."""
-    rows = [limit for limit in limits if type(limit).inequalities is not Limit.inequalities]
+    rows = [limit for limit in limits if limit.gives_rows]
     if rows:
         names = ", ".join(getattr(limit, "name", type(limit).__name__) for limit in rows)
         raise ModelInputError(
