@@ -268,7 +268,7 @@ class AccelerationResolution(Resolver):
         self.name = self.inner.name
         self.events: list[dict] = []
         self._dt = np.nan
-        self._qddot = np.empty(0)
+        self._qddot: np.ndarray = np.empty(0)
 
     def initial_velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
         """Return the first joint velocity (nv,) rad/s: the velocity-level solution at t."""
