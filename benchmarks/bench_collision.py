@@ -35,13 +35,13 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from clikqp.collision_geometry import PinocchioGeometry
+from clikqp.app.methods import objective_terms
+from clikqp.app.scenario import load_scenario
+from clikqp.collision.bodies import PinocchioGeometry
 from clikqp.configuration import Configuration
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
-from clikqp.methods import objective_terms
 from clikqp.resolvers.weighted_qp import WeightedQP
-from clikqp.scenario import load_scenario
 
 SCENARIO = Path(__file__).resolve().parents[1] / "tasks" / "panda_obstacle.toml"
 METHOD = "WQP OM A + bounds + collision"

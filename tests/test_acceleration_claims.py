@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from clikqp.methods import method_solvers, run_method
-from clikqp.scenario import load_scenario
+from clikqp.app.methods import method_solvers, run_method
+from clikqp.app.scenario import load_scenario
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 FILES = ("paper_planar3.toml", "paper_spatial4.toml", "panda_pose.toml")

@@ -21,6 +21,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from clikqp.app.scenario import load_scenario, parse_scenario
 from clikqp.configuration import Configuration
 from clikqp.errors import (
     ClikqpError,
@@ -39,7 +40,6 @@ from clikqp.qp import available_solvers
 from clikqp.resolvers.base import ObjectiveTerm, Resolver
 from clikqp.resolvers.fallback import FallbackResolver
 from clikqp.resolvers.weighted_qp import WeightedQP
-from clikqp.scenario import load_scenario, parse_scenario
 from clikqp.simulation import simulate
 from tests.bad_inputs._common import (
     BASE,

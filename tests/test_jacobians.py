@@ -19,9 +19,9 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from clikqp.collision_geometry import make_collision_geometry
+from clikqp.collision.bodies import make_collision_geometry
+from clikqp.collision.shapes import Box, Sphere
 from clikqp.configuration import Configuration
-from clikqp.geometry import Box, Sphere
 from clikqp.limits.base import Limit
 from clikqp.limits.collision import CollisionLimit
 from clikqp.models.base import RobotModel

@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from clikqp.methods import method_solvers, run_method
-from clikqp.scenario import load_scenario
+from clikqp.app.methods import method_solvers, run_method
+from clikqp.app.scenario import load_scenario
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 

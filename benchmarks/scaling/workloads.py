@@ -21,6 +21,7 @@ import pinocchio as pin
 from benchmarks.scaling.chain import JOINT_VELOCITY, TIP_FRAME, chain_start, write_chain
 from benchmarks.step.floor.spec import Targets
 from benchmarks.step.problem import sample_targets
+from clikqp.app.scenario import load_scenario
 from clikqp.configuration import Configuration
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
@@ -30,7 +31,6 @@ from clikqp.resolvers.base import ObjectiveTerm, Resolver
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.resolvers.weighted_qp import WeightedQP
-from clikqp.scenario import load_scenario
 from clikqp.tasks.base import Task
 from clikqp.tasks.position import PositionTask
 from clikqp.tasks.posture import PostureTask

@@ -9,8 +9,8 @@ import numpy as np
 from benchmarks.step.floor import AccelerationFloor, Floor, make_floor
 from benchmarks.step.floor.spec import FloorProblem
 from benchmarks.step.problem import Case, make_clikqp
+from clikqp.app.methods import uses_qp_solver
 from clikqp.configuration import Configuration
-from clikqp.methods import uses_qp_solver
 
 CHECK_TOLERANCE = 1e-6  # floor vs clikqp qdot (qddot), inf-norm relative to max(1, |qdot|)
 

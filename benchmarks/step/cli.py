@@ -35,9 +35,9 @@ from benchmarks.step.report import (
     warn_loudly,
 )
 from clikqp import kernels
-from clikqp.methods import run_method, uses_qp_solver
+from clikqp.app.methods import run_method, uses_qp_solver
+from clikqp.app.scenario import load_scenario
 from clikqp.qp import available_solvers
-from clikqp.scenario import load_scenario
 
 FULL_RUN_REPEATS = 5
 Record = dict[str, Any]

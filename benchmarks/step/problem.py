@@ -30,8 +30,9 @@ from benchmarks.step.floor.spec import (
     Targets,
     TaskSpec,
 )
+from clikqp.app.methods import build_resolver
+from clikqp.app.scenario import MethodSpec, Scenario, load_scenario
 from clikqp.configuration import Configuration
-from clikqp.methods import build_resolver
 from clikqp.models.base import RobotModel
 from clikqp.models.dh import DHTableArm
 from clikqp.models.pinocchio_arm import PinocchioArm
@@ -40,7 +41,6 @@ from clikqp.resolvers.base import Resolver
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.sns import SaturationInNullSpace
 from clikqp.resolvers.weighted_qp import WeightedQP
-from clikqp.scenario import MethodSpec, Scenario, load_scenario
 from clikqp.tracking import Tracking
 from clikqp.trajectories import Trajectory
 

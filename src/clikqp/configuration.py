@@ -19,6 +19,8 @@ from clikqp.errors import ModelInputError, NonFiniteError
 from clikqp.models.base import RobotModel
 from clikqp.models.dh import DHTableArm
 
+__all__ = ["Configuration"]
+
 Reference = Literal["world", "local"]
 
 

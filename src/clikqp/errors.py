@@ -2,6 +2,21 @@
 
 from __future__ import annotations
 
+__all__ = [
+    "ClikqpError",
+    "FailedRunsError",
+    "InfeasibleQPError",
+    "ModelInputError",
+    "NonFiniteError",
+    "OutputError",
+    "ScenarioError",
+    "SolverFailureError",
+    "SolverNotAvailableError",
+    "StartOutsideLimitsError",
+    "StepError",
+    "UsageError",
+]
+
 
 class ClikqpError(Exception):
     """Base class of every error clikqp raises on purpose."""

@@ -21,6 +21,8 @@ from clikqp.resolvers.base import ObjectiveTerm
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.base import Task
 
+__all__ = ["solve_ik"]
+
 #: How many distinct stacks keep their resolver (least recently used ones are dropped).
 CACHE_SIZE = 16
 

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from clikqp.collision_geometry import CollisionGeometry, distance_metrics
+from clikqp.collision.bodies import CollisionGeometry, distance_metrics
 from clikqp.errors import ModelInputError
 from clikqp.objectives.manipulability import manipulability_series
 from clikqp.simulation import STEP_TOLERANCE, RunResult
+
+__all__ = ["compute_metrics"]
 
 METRIC_KEYS = (
     "max_error_m",

@@ -7,6 +7,8 @@ import numpy as np
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 
+__all__ = ["PostureReference"]
+
 
 class PostureReference:
     """A reference configuration q_ref (n,) rad that a task or an objective attracts q to.

@@ -18,6 +18,8 @@ from clikqp.models.base import RobotModel
 from clikqp.resolvers.base import Resolver
 from clikqp.tracking import Tracking, as_trackings
 
+__all__ = ["RunResult", "simulate"]
+
 # A run stores every sample: past this many steps it would not fit in memory.
 MAX_STEPS = 10**8
 # Default refusal threshold of simulate's memory estimate (bytes): 2 GiB.

@@ -11,6 +11,8 @@ from clikqp.errors import ModelInputError
 from clikqp.tasks.base import Task
 from clikqp.trajectories import Trajectory
 
+__all__ = ["Tracking"]
+
 
 @dataclass(frozen=True)
 class Tracking:

@@ -13,6 +13,8 @@ from clikqp.errors import ModelInputError
 from clikqp.models.base import Vector
 from clikqp.rotations import skew
 
+__all__ = ["ClosedCurve", "Sample", "Trajectory"]
+
 
 @dataclass
 class Sample:

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
-from clikqp.cli import main
+from clikqp.app.cli import main
+from clikqp.app.methods import method_solvers, run_method
+from clikqp.app.scenario import load_scenario
 from clikqp.errors import ClikqpError
-from clikqp.methods import method_solvers, run_method
 from clikqp.models.planar import PlanarArm
-from clikqp.scenario import load_scenario
 from clikqp.tasks.position import PositionTask
 from clikqp.trajectories import ClosedCurve
 from tests.bad_inputs.cases import captured_streams

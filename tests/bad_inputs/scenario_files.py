@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from clikqp.app.methods import run_method
+from clikqp.app.scenario import load_scenario
 from clikqp.errors import (
     ClikqpError,
     ModelInputError,
@@ -17,9 +19,7 @@ from clikqp.errors import (
     SolverNotAvailableError,
     StartOutsideLimitsError,
 )
-from clikqp.methods import run_method
 from clikqp.qp import daqp_backend
-from clikqp.scenario import load_scenario
 from tests.bad_inputs._common import PLANAR_TEXT, edited, run_file
 from tests.bad_inputs.cases import Case, register
 

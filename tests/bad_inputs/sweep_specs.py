@@ -6,9 +6,9 @@ from __future__ import annotations
 from functools import partial
 from pathlib import Path
 
-from clikqp.cli import main
+from clikqp.app.cli import main
+from clikqp.app.sweep.spec import load_spec
 from clikqp.errors import ClikqpError, ScenarioError, SolverNotAvailableError
-from clikqp.sweep.spec import load_spec
 from tests.bad_inputs._common import TASKS, one_error_line
 from tests.bad_inputs.cases import Case, captured_streams, register
 

@@ -14,12 +14,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from clikqp import kernels
+from clikqp.app.methods import run_method
+from clikqp.app.scenario import load_scenario
 from clikqp.kernels import _compiled, reference  # an unbuilt extension fails here, loudly
 from clikqp.kernels.active_set import polish_rounds
-from clikqp.methods import run_method
 from clikqp.models.base import SerialDrift
 from clikqp.rotations import exp3, log3
-from clikqp.scenario import load_scenario
 from tests.qp.test_reference_solver import random_qp, reference_solve
 
 TASKS = Path(__file__).resolve().parents[2] / "tasks"

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from clikqp.catalog import LIMITS
+from clikqp.app.catalog import LIMITS
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits import AccelerationLimit
@@ -194,9 +194,9 @@ def test_sns_with_the_braking_bound_keeps_every_joint_able_to_stop_on_case_a():
     """Issue 11, item 1: with "acceleration" in its limits, SNS moves each joint no faster
     than it can brake before its limit, sqrt(2 A d). The task-only row drives q2 and q3 into
     their limits: without the bound it arrives 2.8 rad/s too fast to stop at 1000 deg/s^2."""
-    from clikqp.methods import run_method
-    from clikqp.scenario import load_scenario
-    from tests.test_cli import PLANAR
+    from clikqp.app.methods import run_method
+    from clikqp.app.scenario import load_scenario
+    from tests.app.test_cli import PLANAR
 
     scenario = load_scenario(PLANAR)
     spec = next(spec for spec in scenario.methods if spec.name == "SNS free + bounds")

@@ -8,16 +8,16 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from clikqp.collision_geometry import (
+from clikqp.collision.bodies import (
     CapsuleArmGeometry,
     CollisionGeometry,
     PinocchioGeometry,
     distance_metrics,
     make_collision_geometry,
 )
+from clikqp.collision.shapes import Box, Capsule, Sphere
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
-from clikqp.geometry import Box, Capsule, Sphere
 from clikqp.limits.collision import CollisionLimit
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
@@ -155,7 +155,7 @@ def _unmerged_panda_distance() -> float:
     """Return link7's first cylinder-and-spheres distance to the sphere, from the raw URDF."""
     import pinocchio as pin
 
-    from clikqp.collision_geometry import example_robot_collision_files
+    from clikqp.collision.bodies import example_robot_collision_files
 
     urdf, _, package_dir = example_robot_collision_files("panda")
     model = panda().model

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from clikqp.app.scenario import load_scenario
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
@@ -37,7 +38,6 @@ from clikqp.objectives.manipulability import ManipulabilityObjective, manipulabi
 from clikqp.resolvers.base import ObjectiveTerm
 from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.resolvers.weighted_qp import WeightedQP
-from clikqp.scenario import load_scenario
 from clikqp.simulation import RunResult, simulate
 from tests.objectives.derivative_check import tangent_differences
 

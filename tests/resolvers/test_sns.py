@@ -7,19 +7,19 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from clikqp.catalog import RESOLVERS
+from clikqp.app.catalog import RESOLVERS
+from clikqp.app.methods import build_resolver, run_method
+from clikqp.app.scenario import load_scenario
 from clikqp.configuration import Configuration
 from clikqp.errors import InfeasibleQPError, ModelInputError, NonFiniteError
 from clikqp.limits.collision import CollisionLimit
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
-from clikqp.methods import build_resolver, run_method
 from clikqp.metrics import min_task_scale
 from clikqp.objectives.joint_range import LiegeoisObjective
 from clikqp.resolvers.base import ObjectiveTerm
 from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.resolvers.sns import SaturationInNullSpace, largest_scales
-from clikqp.scenario import load_scenario
 from clikqp.tasks.position import PositionTask
 from tests.helpers import paper_planar_arm, paper_spatial_arm, random_configuration
 

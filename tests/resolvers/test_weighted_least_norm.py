@@ -5,10 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from clikqp.app.methods import run_method
+from clikqp.app.scenario import load_scenario
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError, NonFiniteError
 from clikqp.limits.velocity import VelocityLimit
-from clikqp.methods import run_method
 from clikqp.objectives.joint_range import LiegeoisObjective
 from clikqp.resolvers.base import ObjectiveTerm
 from clikqp.resolvers.weighted_least_norm import (
@@ -16,7 +17,6 @@ from clikqp.resolvers.weighted_least_norm import (
     WeightedLeastNorm,
     wln_weights,
 )
-from clikqp.scenario import load_scenario
 from clikqp.tasks.position import PositionTask
 from tests.helpers import paper_planar_arm, paper_spatial_arm, random_configuration
 from tests.objectives.derivative_check import check_objective_derivatives, tangent_differences

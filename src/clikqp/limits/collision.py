@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from clikqp.collision_geometry import CollisionGeometry
+from clikqp.collision.bodies import CollisionGeometry
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit
