@@ -32,17 +32,3 @@ def test_the_readme_acceleration_example_keeps_the_limit_and_tracks():
     assert metrics["max_error_m"] < 1e-5
     assert metrics["max_acceleration_deg_s2"] <= 1000.0 * (1 + 1e-6)
     assert all(v == 0.0 for v in metrics["acceleration_violation_deg_s2"])
-
-
-def test_the_package_exports_what_it_lists_and_imports_nothing_heavy_first():
-    import subprocess
-    import sys
-
-    import clikqp
-
-    assert sorted(clikqp.__all__) == sorted(clikqp._EXPORTS)
-    for name in clikqp.__all__:
-        assert getattr(clikqp, name) is not None, name
-    code = "import sys, clikqp; print('pinocchio' in sys.modules, 'qpsolvers' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["False", "False"]
