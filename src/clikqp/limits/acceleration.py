@@ -36,7 +36,7 @@ from clikqp.models.base import RobotModel
 
 
 class AccelerationLimit(Limit):
-    """|qddot| <= acceleration_limit (nv,) rad/s^2 (inf: none), as a braking-distance box on
+    """``|qddot| <= acceleration_limit`` (nv,) rad/s^2 (inf: none), as a braking-distance box on
     qdot at the velocity level.
 
     The position limits are `lower` and `upper` (nv,) rad when given, else those of the

@@ -85,7 +85,7 @@ class LiegeoisObjective(_NormalisedDistance):
 class PNormObjective(_NormalisedDistance):
     """OM B: Phi(q) = || (q - qbar) / range ||_p, p >= 2; p -> inf approaches the max.
 
-    Value, gradient and Hessian are computed in scaled form, r = |u| / max|u| (so that
+    Value, gradient and Hessian are computed in scaled form, ``r = |u| / max|u|`` (so that
     sum r^p lies in [1, n]), which neither underflows nor overflows for any finite p >= 2.
     """
 
@@ -119,7 +119,7 @@ class PNormObjective(_NormalisedDistance):
         return largest * total ** (1.0 / self.p)
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        """Return grad Phi = sign(u) (|u| / ||u||_p)^(p-1) / range, shape (n,); 0 at u = 0."""
+        """Return ``grad Phi = sign(u) (|u| / ||u||_p)^(p-1) / range``, shape (n,); 0 at u = 0."""
         scaled = self._scaled(q)
         if scaled is None:
             return np.zeros(self.range.size)

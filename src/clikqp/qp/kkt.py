@@ -146,7 +146,7 @@ def kkt_residuals(
     """Return {"stationarity", "primal", "dual", "complementarity"}: infinity norms (floats >= 0).
 
     With no multipliers given (y, z, z_box all None), they are recovered by non-negative least
-    squares over the constraints within ``active_tol`` (relative to max(1, |bound|)) of being
+    squares over the constraints within ``active_tol`` (relative to ``max(1, |bound|)``) of being
     tight, so the check does not trust any solver's duals.
     """
     if not np.isfinite(x).all():
@@ -180,7 +180,7 @@ def polish(
 ) -> Array | None:
     """Return the exact minimiser (n,) of `qp` near x, certified by the KKT conditions, or None.
 
-    The constraints within ``guess_tol`` (relative to 1 + |bound|) of being tight at x, an
+    The constraints within ``guess_tol`` (relative to ``1 + |bound|``) of being tight at x, an
     approximate solution, are taken as the active set; the equality-constrained QP on it is
     solved exactly; then a violated constraint is added, or one with a negative multiplier
     dropped, until the point is primal feasible with non-negative multipliers, which proves it

@@ -38,10 +38,12 @@ LOW_RANK_ACTIVE_SET_MIN_JOINTS = 40
 
 
 class WeightedQP(Resolver):
-    """min_qdot  sum_t w_t/2 ||J_t qdot - v_t||^2 + lambda/2 ||qdot||^2
-                 + lambda sum_o k0_o (grad Phi_o^T qdot + [order 2] dt/2 qdot^T H_o qdot)
-       s.t.      lower <= qdot <= upper   (the intersection of the limits' boxes)
-                 G qdot <= h              (the limits' rows, e.g. collision avoidance)
+    """The weighted QP: one QP per step in the joint velocity qdot (rad/s)::
+
+        min_qdot  sum_t w_t/2 ||J_t qdot - v_t||^2 + lambda/2 ||qdot||^2
+                  + lambda sum_o k0_o (grad Phi_o^T qdot + [order 2] dt/2 qdot^T H_o qdot)
+        s.t.      lower <= qdot <= upper   (the intersection of the limits' boxes)
+                  G qdot <= h              (the limits' rows, e.g. collision avoidance)
 
     lambda (`regularization`) is the weight of the velocity damping; the objective terms
     share it, so that in the task's null space the step is qdot_N = -k0 grad Phi exactly as
