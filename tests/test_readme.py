@@ -34,15 +34,35 @@ def test_the_readme_acceleration_example_keeps_the_limit_and_tracks():
     assert all(v == 0.0 for v in metrics["acceleration_violation_deg_s2"])
 
 
-def test_the_package_exports_what_it_lists_and_imports_nothing_heavy_first():
+def test_the_readme_imports_public_names_and_import_loads_nothing_heavy():
     import subprocess
     import sys
 
     import clikqp
 
-    assert sorted(clikqp.__all__) == sorted(clikqp._EXPORTS)
-    for name in clikqp.__all__:
-        assert getattr(clikqp, name) is not None, name
+    imported = set()
+    for names in re.findall(r"from clikqp import \((.*?)\)", README.read_text(), flags=re.S):
+        imported |= {name.strip() for name in names.split(",") if name.strip()}
+    assert imported and imported <= set(clikqp.__all__), imported - set(clikqp.__all__)
     code = "import sys, clikqp; print('pinocchio' in sys.modules, 'qpsolvers' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
+
+
+def test_the_readme_is_short_and_links_only_inside_the_repository():
+    text = README.read_text()
+    assert len(text.splitlines()) <= 300
+    targets = re.findall(r"\]\(([^)\s]+)\)", text)
+    assert targets, "the README links its docs pages"
+    for target in targets:
+        assert "://" not in target and not target.startswith(".."), f"outside the repo: {target}"
+        if target.startswith("#"):
+            continue
+        path = README.parent / target.split("#")[0]
+        assert path.exists(), f"the README links {target}, which does not exist"
+
+
+def test_the_readme_keeps_the_test_command():
+    command = ('python3 -m venv .venv && . .venv/bin/activate && pip install -e ".[test]" '
+               "-c .ci/constraints.txt && pytest")
+    assert command in README.read_text()

@@ -75,7 +75,7 @@ class RunResult:
 
     @property
     def joint_positions(self) -> np.ndarray:
-        """The joint positions q, shape (N+1, nv) in rad, with continuous joints' angles unwrapped."""
+        """The joint positions q, shape (N+1, nv) in rad; continuous joints' angles unwrapped."""
         return self.q if self.unwrapped is None else self.unwrapped
 
 
