@@ -4,7 +4,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
+import inspect
 import re
 import runpy
 from pathlib import Path
@@ -60,3 +62,68 @@ def test_the_check_sees_a_name_left_out():
     assert "clikqp.tasks.PoseTask" not in names_in(edited)
     assert "clikqp.tasks.PositionTask" in names_in(edited)
     assert names_in(".. autoclass:: clikqp.tasks.PoseTask\n") == {"clikqp.tasks.PoseTask"}
+
+
+def undocumented_arguments(obj: object) -> list[str]:
+    """Return the parameters of a public class or function that its docstring's ``Args:``
+    section does not name (a class: its docstring and its ``__init__``'s together)."""
+    if inspect.isclass(obj):
+        if "__init__" not in obj.__dict__ or dataclasses.is_dataclass(obj):
+            return []  # a dataclass documents its fields as attributes
+        function, doc = obj.__init__, (obj.__doc__ or "") + (obj.__init__.__doc__ or "")
+    elif callable(obj):
+        function, doc = obj, obj.__doc__ or ""
+    else:
+        return []
+    names = [p for p in inspect.signature(function).parameters if p not in ("self", "cls")]
+    section = doc.partition("Args:")[2].partition("Returns:")[0] if "Args:" in doc else ""
+    return [n for n in names if not re.search(rf"^\s+{n}( \(.*\))?:", section, re.M)]
+
+
+# Public callables whose docstrings do not give Args yet (a known gap, to shrink: the test
+# fails when one of them gets its Args, so that it leaves this list).
+ARGS_NOT_YET = {
+    "clikqp.objectives.ManipulabilityObjective", "clikqp.objectives.equilibrium_reference",
+    "clikqp.limits.acceleration_limit_of", "clikqp.limits.viable_acceleration_bounds",
+    "clikqp.resolvers.FallbackResolver", "clikqp.resolvers.SaturationInNullSpace",
+    "clikqp.resolvers.WeightedLeastNorm", "clikqp.qp.QPBackend", "clikqp.qp.check_qp",
+    "clikqp.qp.kkt_residuals",
+}
+
+
+def test_public_docstrings_name_every_argument():
+    missing, done = {}, []
+    for module in clikqp.PUBLIC_MODULES:
+        mod = importlib.import_module(module)
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            if inspect.isclass(obj) and issubclass(obj, Exception):
+                continue
+            gaps = undocumented_arguments(obj)
+            key = f"{module}.{name}"
+            if gaps and key not in ARGS_NOT_YET:
+                missing[key] = gaps
+            if not gaps and key in ARGS_NOT_YET:
+                done.append(key)
+    assert not missing, f"public docstrings without these Args: {missing}"
+    assert not done, f"documented now, remove from ARGS_NOT_YET: {done}"
+
+
+def test_the_args_check_sees_a_missing_argument():
+    def documented(a: int, b: int) -> None:
+        """Do.
+
+        Args:
+            a: one.
+            b (int): two.
+        """
+
+    def half(a: int, b: int) -> None:
+        """Do.
+
+        Args:
+            a: one.
+        """
+
+    assert undocumented_arguments(documented) == []
+    assert undocumented_arguments(half) == ["b"]

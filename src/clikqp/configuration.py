@@ -48,6 +48,11 @@ class Configuration:
     model has continuous joints (then their angles atan2(sin, cos)).
     `velocity` (nv,) rad/s, read-only, is the joint velocity qdot (zeros unless set by
     `update`, `set_velocity` or `integrate_acceleration`); velocity-level resolvers ignore it.
+
+    Args:
+        model: the robot model.
+        q: the joint vector (nq,) rad (m for prismatic joints), copied.
+        velocity: the joint velocity (nv,) rad/s; None: zeros.
     """
 
     def __init__(

@@ -43,6 +43,18 @@ def solve_ik(
 
     With no active task the step descends the objectives (zero motion without any).
     Integrate it with `configuration.integrate(qdot, dt)`.
+
+    Args:
+        configuration: the robot's current configuration (not changed).
+        tasks: the tasks, with their targets set.
+        dt: the step (s, > 0), used by the position limits and second-order objectives.
+        limits: hard limits (joint boxes and rows); none by default.
+        objectives: objective terms descended in the redundancy.
+        solver: the QP solver's name (see :func:`~clikqp.qp.available_solvers`).
+        regularization: lambda (> 0), the velocity damping and the objectives' weight.
+
+    Returns:
+        The joint velocity qdot, shape (nv,), rad/s (m/s for prismatic joints).
     """
     if not isinstance(configuration, Configuration):
         raise ModelInputError(f"configuration must be a Configuration, got {configuration!r}")

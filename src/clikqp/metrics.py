@@ -58,6 +58,14 @@ def compute_metrics(run: RunResult, collision: CollisionGeometry | None = None) 
     "task_scaled" events: 1.0 for a run never scaled, and for every resolver other than sns,
     which never scales the task (a bounded QP gives up task error instead). The velocity,
     acceleration and jerk metrics are those of `motion_metrics`.
+
+    Args:
+        run: the result of :func:`~clikqp.simulation.simulate`.
+        collision: the geometry whose distances the metrics report; None: no distance metrics.
+
+    Returns:
+        A dict from metric name (``max_error_m``, ``drift_deg``, ``min_margin``,
+        ``step_time_median_us``, ...) to a float, a per-joint or per-period list, or None.
     """
     q = run.joint_positions
     error = run.position_error

@@ -16,6 +16,9 @@ class PostureReference:
     One reference can be shared: a `PostureTask` and a `PostureObjective` built on the same
     object follow every `set` of it. `version` counts the changes, so that users of the
     reference can cache what they derive from it.
+
+    Args:
+        reference: q_ref (n,) rad.
     """
 
     def __init__(self, reference: np.ndarray) -> None:

@@ -125,6 +125,21 @@ def simulate(
     qdot += dt qddot (Configuration.integrate_acceleration), from qdot = the resolver's
     `initial_velocity` at t = 0 (the velocity-level solution: the arm starts already moving
     along the curve). The guard applies to the step's motion dt qdot + dt^2/2 qddot.
+
+    Args:
+        model: the robot model.
+        resolver: the step's resolver, holding the tasks that the trackings feed.
+        q0: the start configuration (nq,) rad.
+        tracking: one :class:`~clikqp.tracking.Tracking` or several (the first is the primary).
+        duration: the run's length (s), a whole number of steps.
+        dt: the step (s, > 0).
+        allow_start_outside_limits: accept a start outside the joint limits.
+        max_memory_bytes: the largest memory (bytes) the run's arrays may take.
+        progress: show a progress bar on stderr (None: on a terminal for long runs).
+        max_joint_step: the largest joint motion in one step (rad or m; inf: no guard).
+
+    Returns:
+        The run's time series: N + 1 samples for N = duration / dt steps.
     """
     trackings = as_trackings(tracking)
     primary = trackings[0]

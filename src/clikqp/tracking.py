@@ -16,7 +16,13 @@ __all__ = ["Tracking"]
 
 @dataclass(frozen=True)
 class Tracking:
-    """A task following a trajectory: at time t the task's target is the trajectory's."""
+    """A task following a trajectory: at time t the task's target is the trajectory's.
+
+    Args:
+        task: the task whose target the trajectory sets (its position and/or rotation).
+        trajectory: the trajectory (:class:`~clikqp.trajectories.ClosedCurve` or any
+            :class:`~clikqp.trajectories.Trajectory`).
+    """
 
     task: Task
     trajectory: Trajectory

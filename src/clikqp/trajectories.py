@@ -68,6 +68,15 @@ class ClosedCurve(Trajectory):
 
     p(t) = center + sum_k cos_k cos(k w t) + sin_k sin(k w t), w = 2 pi / period;
     R(t) = R0 exp(axis * amplitude * sin(w t)). Velocities and accelerations in closed form.
+
+    Args:
+        period: T (s, > 0).
+        center: the constant term (3,) m.
+        cos: the cosine coefficients cos_k (3,) m for k = 1, 2, ...
+        sin: the sine coefficients sin_k (3,) m for k = 1, 2, ...
+        rotation: R0 (3, 3); None: the identity.
+        rotation_axis: the swing's axis (3,), normalised.
+        rotation_amplitude: the swing's amplitude (rad).
     """
 
     def __init__(

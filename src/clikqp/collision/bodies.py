@@ -466,6 +466,19 @@ def make_collision_geometry(
 
     For a URDF arm without `urdf`, the model's name must be an example-robot-data robot,
     whose collision URDF and SRDF are then used (see :func:`example_robot_collision_files`).
+
+    Args:
+        model: the robot model.
+        obstacles: the obstacles fixed in the world.
+        self_collision: check the robot's own pairs (URDF arms: those the SRDF allows).
+        link_radius: the capsules' radius (m) on planar and DH links.
+        urdf: a URDF with collision geometry; None: the example robot's.
+        srdf: the SRDF filtering the self pairs; None: the example robot's, or none (every
+            pair) for a given URDF.
+        package_dirs: folders where the URDF's ``package://`` meshes are looked up.
+
+    Returns:
+        The collision geometry, for :class:`~clikqp.limits.CollisionLimit` and the metrics.
     """
     if isinstance(model, DHTableArm):
         return CapsuleArmGeometry(model, obstacles, link_radius, self_collision)

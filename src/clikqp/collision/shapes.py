@@ -85,7 +85,13 @@ class Obstacle(ABC):
 
 
 class Sphere(Obstacle):
-    """A ball of the given centre (3,) m and radius (m)."""
+    """A ball of the given centre (3,) m and radius (m).
+
+    Args:
+        center: the centre (3,) m.
+        radius: the radius (m, > 0).
+        name: a label for reports.
+    """
 
     def __init__(self, center: object, radius: object, name: str = "sphere") -> None:
         self.center = _point(center, "sphere center")
@@ -109,7 +115,14 @@ class Sphere(Obstacle):
 
 
 class Capsule(Obstacle):
-    """The points within `radius` (m) of the segment from `start` to `end` (3,) m."""
+    """The points within `radius` (m) of the segment from `start` to `end` (3,) m.
+
+    Args:
+        start: one end of the segment (3,) m.
+        end: the other end (3,) m.
+        radius: the radius (m, > 0).
+        name: a label for reports.
+    """
 
     def __init__(self, start: object, end: object, radius: object, name: str = "capsule") -> None:
         self.start = _point(start, "capsule start")
@@ -137,7 +150,14 @@ class Capsule(Obstacle):
 
 
 class Box(Obstacle):
-    """A box of centre (3,) m, half side lengths (3,) m along the columns of `rotation`."""
+    """A box of centre (3,) m, half side lengths (3,) m along the columns of `rotation`.
+
+    Args:
+        center: the centre (3,) m.
+        half_extents: half the side lengths (3,) m, each > 0.
+        rotation: the box axes as the columns of a rotation (3, 3); None: the world's.
+        name: a label for reports.
+    """
 
     def __init__(
         self,

@@ -42,6 +42,11 @@ class AccelerationLimit(Limit):
     The position limits are `lower` and `upper` (nv,) rad when given, else those of the
     configuration's model (`config.model.lower` and `.upper`, cached until the model's arrays
     are replaced, as `set_limits` does; an array changed in place is not seen).
+
+    Args:
+        acceleration_limit: the bounds of ``|qddot|`` (nv,) rad/s^2 (inf: none).
+        lower: joint lower limits (nv,) rad, default the configuration's model's.
+        upper: joint upper limits (nv,) rad, default the configuration's model's.
     """
 
     name = "acceleration"

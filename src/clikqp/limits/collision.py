@@ -36,6 +36,13 @@ class CollisionLimit(Limit):
     safety_distance d_s (m, >= 0) is the distance the pairs keep, influence_distance d_i
     (m, > d_s) where a pair starts to count, gain xi (m/s, > 0) the approach speed allowed
     at d_i. `distances(config)` and `min_distance(config)` give the metrics' view.
+
+    Args:
+        geometry: the bodies and obstacles to keep apart
+            (:func:`~clikqp.collision.make_collision_geometry`).
+        safety_distance: d_s (m, >= 0), the distance every pair keeps.
+        influence_distance: d_i (m, > d_s), the distance below which a pair has a row.
+        gain: xi (m/s, > 0), the approach speed allowed at d_i.
     """
 
     name = "collision"

@@ -29,6 +29,12 @@ class PositionLimit(Limit):
     infinite limit (a continuous or unbounded joint) gives an infinite bound: none that side.
     Limits and bounds are per velocity coordinate (nv,), against the configuration's
     joint positions (q itself unless the model has continuous joints).
+
+    Args:
+        lower: joint lower limits (nv,) rad (m for prismatic joints; -inf: none).
+        upper: joint upper limits (nv,) rad (m; inf: none).
+        gain: fraction in (0, 1] of the remaining distance one step may cover.
+        margin: distance (rad, >= 0) the joints keep inside their limits.
     """
 
     name = "position"

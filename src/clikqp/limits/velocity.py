@@ -12,7 +12,12 @@ from clikqp.limits.position import joint_vector
 
 
 class VelocityLimit(Limit):
-    """-scale v_max <= qdot <= scale v_max (rad/s)."""
+    """-scale v_max <= qdot <= scale v_max (rad/s).
+
+    Args:
+        velocity_limit: v_max (nv,) rad/s (m/s for prismatic joints; inf: none).
+        scale: factor (> 0) applied to v_max.
+    """
 
     name = "velocity"
 

@@ -97,8 +97,13 @@ def _limit_vector(value: object, what: str, n: int | None) -> np.ndarray:
 class ViableBounds:
     """The viable acceleration box of each joint (module docstring), with its step constants.
 
-    lower, upper (nv,) rad, velocity_limit (nv,) rad/s and acceleration_limit (nv,) rad/s^2;
-    an infinite entry means no limit (lower -inf, upper +inf, the others +inf).
+    An infinite entry means no limit (lower -inf, upper +inf, the others +inf).
+
+    Args:
+        lower: joint lower limits (nv,) rad.
+        upper: joint upper limits (nv,) rad.
+        velocity_limit: joint velocity limits (nv,) rad/s.
+        acceleration_limit: joint acceleration limits (nv,) rad/s^2.
     """
 
     def __init__(

@@ -14,7 +14,15 @@ from clikqp.models.base import RobotModel, Vector
 
 @dataclass(frozen=True)
 class DHLink:
-    """One row of a modified DH table: alpha_{i-1} (rad), a_{i-1} (m), d_i (m), theta offset."""
+    """One row of a modified DH table: alpha_{i-1} (rad), a_{i-1} (m), d_i (m), theta offset.
+
+    Args:
+        alpha: alpha_{i-1} (rad), the twist about the previous x axis.
+        a: a_{i-1} (m), the length along the previous x axis.
+        d: d_i (m), the offset along z (the joint variable of a prismatic joint, added to it).
+        theta_offset: constant added to the joint angle theta_i (rad).
+        prismatic: True for a prismatic joint (the variable is d_i, m), else revolute.
+    """
 
     alpha: float
     a: float
@@ -130,7 +138,16 @@ class DHTableArm(RobotModel):
 
 
 class ModifiedDHArm(DHTableArm):
-    """T_{i-1,i} = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i) TransZ(d_i), then the tool."""
+    """T_{i-1,i} = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i) TransZ(d_i), then the tool.
+
+    Args:
+        links: the DH rows, one per joint.
+        lower: joint lower limits (n,) rad (m for prismatic joints).
+        upper: joint upper limits (n,) rad (m).
+        tool: the tool frame's offset (3,) m in the last link's frame.
+        velocity_limit: joint velocity limits (n,) rad/s; None: inf.
+        name: the model's name.
+    """
 
     def __init__(
         self,

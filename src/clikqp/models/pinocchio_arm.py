@@ -33,6 +33,12 @@ class PinocchioArm(RobotModel):
     (cos, sin) in q and one velocity: nq > nv, its position limits are -inf and inf, and q
     moves through :meth:`integrate` (Pinocchio's) so that the angle can pass +-pi.
     Joints that do not move the end frame (another branch of a tree) get zero Jacobian columns.
+
+    Args:
+        model: a fixed-base Pinocchio model of 1-DoF joints (:func:`load_urdf_model`,
+            :func:`lock_joints`).
+        end_frame: the name of the frame that the tasks use by default.
+        name: the model's name; None: the Pinocchio model's.
     """
 
     def __init__(self, model: pin.Model, end_frame: str, name: str | None = None) -> None:
@@ -364,7 +370,14 @@ EXAMPLE_ARMS: dict[str, ArmDefaults] = {
 
 
 def load_urdf_model(path: str | PathLike[str]) -> pin.Model:
-    """Return the fixed-base kinematic Pinocchio model of a URDF file (no geometry, no mimic)."""
+    """Return the fixed-base kinematic Pinocchio model of a URDF file (no geometry, no mimic).
+
+    Args:
+        path: the URDF file.
+
+    Returns:
+        The Pinocchio model.
+    """
     urdf = Path(path)
     if not urdf.is_file():
         raise ModelInputError(f"URDF file not found: {urdf}")
@@ -377,7 +390,16 @@ def load_urdf_model(path: str | PathLike[str]) -> pin.Model:
 def lock_joints(
     model: pin.Model, joints: Sequence[str], values: Mapping[str, float] | None = None
 ) -> pin.Model:
-    """Return ``model`` with ``joints`` fixed at ``values`` (rad or m; default: neutral)."""
+    """Return ``model`` with ``joints`` fixed at ``values`` (rad or m; default: neutral).
+
+    Args:
+        model: the Pinocchio model.
+        joints: the names of the joints to fix.
+        values: each locked joint's value (rad or m); None or a missing name: neutral.
+
+    Returns:
+        The reduced model.
+    """
     values = dict(values or {})
     known = [str(n) for n in list(model.names)[1:]]
     unknown = [j for j in [*joints, *values] if j not in known]

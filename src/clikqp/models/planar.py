@@ -13,6 +13,13 @@ class PlanarArm(DHTableArm):
     """n revolute joints about the world z axis, links of the given lengths (m) along x.
 
     Frames as for every DH-table arm: "base", "link1" ... "linkN" (joint i's centre), "tool".
+
+    Args:
+        link_lengths: the link lengths (n,) m.
+        lower: joint lower limits (n,) rad.
+        upper: joint upper limits (n,) rad.
+        velocity_limit: joint velocity limits (n,) rad/s; None: inf.
+        name: the model's name.
     """
 
     def __init__(

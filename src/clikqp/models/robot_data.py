@@ -42,7 +42,14 @@ def list_example_robots() -> list[str]:
 
 
 def example_robot_urdf(name: str) -> Path:
-    """Return the absolute path of the URDF file of the example robot called ``name``."""
+    """Return the absolute path of the URDF file of the example robot called ``name``.
+
+    Args:
+        name: a short name of :func:`list_example_robots` (e.g. "panda").
+
+    Returns:
+        The URDF's absolute path.
+    """
     if name not in EXAMPLE_ROBOTS:
         raise ModelInputError(
             f"unknown example robot {name!r}; known robots: {', '.join(sorted(EXAMPLE_ROBOTS))}"

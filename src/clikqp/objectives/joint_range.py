@@ -53,7 +53,12 @@ class _NormalisedDistance(Objective):
 
 
 class LiegeoisObjective(_NormalisedDistance):
-    """OM A: Phi(q) = (1/n) sum_i ((q_i - qbar_i) / (q_iM - q_im))^2."""
+    """OM A: Phi(q) = (1/n) sum_i ((q_i - qbar_i) / (q_iM - q_im))^2.
+
+    Args:
+        lower: joint lower limits q_im (n,) rad.
+        upper: joint upper limits q_iM (n,) rad; qbar is the middle of each range.
+    """
 
     name = "om_a"
     constant_hessian = True
@@ -87,6 +92,11 @@ class PNormObjective(_NormalisedDistance):
 
     Value, gradient and Hessian are computed in scaled form, ``r = |u| / max|u|`` (so that
     sum r^p lies in [1, n]), which neither underflows nor overflows for any finite p >= 2.
+
+    Args:
+        lower: joint lower limits (n,) rad.
+        upper: joint upper limits (n,) rad; qbar is the middle of each range.
+        p: the norm's exponent, >= 2 (finite).
     """
 
     name = "om_b"

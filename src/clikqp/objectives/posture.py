@@ -14,6 +14,9 @@ class PostureObjective(Objective):
     """Phi(q) = 1/2 ||q - q_ref||^2 (rad^2); with gain k_p its descent is -k_p (q - q_ref).
 
     `reference` is an array (n,) rad or a `PostureReference` shared with a `PostureTask`.
+
+    Args:
+        reference: q_ref, an array (n,) rad or a shared :class:`~clikqp.posture.PostureReference`.
     """
 
     name = "posture"

@@ -231,7 +231,15 @@ def _backend_class(path: str) -> type[QPBackend]:
 
 def make_backend(solver: str, fast: bool = True) -> QPBackend:
     """Return a backend for `solver` (case-insensitive): its native one when `fast`, else the
-    general qpsolvers one; raise SolverNotAvailableError listing the installed solvers."""
+    general qpsolvers one; raise SolverNotAvailableError listing the installed solvers.
+
+    Args:
+        solver: the solver's name (case-insensitive; see :func:`available_solvers`).
+        fast: True for the solver's native backend, False for the qpsolvers path.
+
+    Returns:
+        A backend whose ``solve(P, q, G, h, A, b, lb, ub)`` returns x.
+    """
     info = lookup(solver)
     if fast:
         return _backend_class(info.backend)()

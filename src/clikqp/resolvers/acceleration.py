@@ -229,6 +229,14 @@ class AccelerationResolution(Resolver):
     (default: `build` of the original stack) gives the first velocity, `initial_velocity`.
     `self_motion_gain` K_N (1/s): the null-space velocity's rate toward qdot_0; default the
     largest K_D of the tasks (2 K: the tasks' own damping). K_N dt must be <= 1.
+
+    Args:
+        build: ``(tasks, objectives, limits) -> Resolver``, a velocity-level resolver factory.
+        tasks: the tasks, asked for J qddot = xddot_d + K_D (xdot_d - J qdot) + K_P e - Jdot qdot.
+        objectives: the objective terms giving the self-motion's target velocity qdot_0.
+        limits: position, velocity and acceleration limits (the viable box) and others.
+        self_motion_gain: K_N (1/s) of the damped self-motion; None: the tasks' largest K_D.
+        initial: the resolver of the velocity at t = 0; None: ``build`` of the original stack.
     """
 
     level = "acceleration"

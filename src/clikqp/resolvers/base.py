@@ -22,6 +22,11 @@ class ObjectiveTerm:
 
     order 1 uses the gradient only (the paper); order 2 adds the Hessian, so that the step
     minimises the second-order model of Phi(q + qdot dt) and cannot overshoot the minimum.
+
+    Args:
+        objective: the function Phi(q) to descend.
+        gain: k0 (1/s, >= 0).
+        order: 1 (gradient) or 2 (gradient and Hessian).
     """
 
     objective: Objective

@@ -44,6 +44,16 @@ class HierarchicalQP(Resolver):
     `limits` constrain every level. A limit placed inside a level (as OpenSoT's iHQP places
     inequalities) constrains that level and every level below it, not the ones above: a
     higher-priority task is solved without it. Tasks of weight 0 are left out.
+
+    Args:
+        levels: the priority levels, highest first; each a sequence of tasks, objective terms
+            and limits (a limit inside a level binds that level and the ones below).
+        limits: hard limits binding every level.
+        solver: the QP solver's name (see :func:`~clikqp.qp.available_solvers`).
+        level_regularization: damping (> 0) added to each level's Hessian diagonal.
+        rank_tolerance: relative singular value below which a preserved row counts as dependent.
+        fast: True for the solver's native backend, False for the general qpsolvers path.
+        relax_bounds: as for :class:`WeightedQP`.
     """
 
     name = "hierarchical_qp"

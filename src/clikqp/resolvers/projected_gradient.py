@@ -36,6 +36,13 @@ class ProjectedGradient(Resolver):
     The method has no constraints: it cannot honour hard limits (joint boxes, collision
     rows); passing any raises ModelInputError naming them (use a QP resolver). Tasks of
     weight 0 are left out; with no task left the step is qdot_0 itself.
+
+    Args:
+        tasks: the tasks, stacked into one J and v.
+        objectives: the objective terms whose descent qdot_0 moves in the null space.
+        damping: the damped-least-squares factor (>= 0, in the task rows' units; 0: the
+            pseudoinverse).
+        limits: must be empty: the method has no constraints (given ones raise ModelInputError).
     """
 
     name = "projected_gradient"

@@ -50,6 +50,17 @@ class WeightedQP(Resolver):
     in the projected-gradient method (divided by 1 + k0 dt h for the second-order model).
     Tasks of weight 0 are left out; with no task left the step descends the objectives
     (zero motion without objectives), within the limits.
+
+    Args:
+        tasks: the tasks whose rows the QP weighs (by their weights and costs).
+        objectives: the objective terms descended in the redundancy.
+        limits: hard limits: joint boxes, rows G qdot <= h, or both.
+        solver: the QP solver's name (see :func:`~clikqp.qp.available_solvers`).
+        regularization: lambda (> 0), the velocity damping and the objectives' weight.
+        fast: True for the solver's native backend, False for the general qpsolvers path.
+        relax_bounds: where the position and velocity boxes conflict (a start outside the
+            limits), move both bounds to the one nearer zero and record a "relaxed_bounds"
+            event, instead of an infeasible QP.
     """
 
     name = "weighted_qp"

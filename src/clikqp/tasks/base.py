@@ -31,6 +31,11 @@ class Task(ABC):
     `cost` (>= 0, a scalar or one value per row) weights each row's residual: the task's
     rows are multiplied by sqrt(cost), which changes a weighted QP's trade-offs but not the
     solutions of the rows when they can all be met.
+
+    Args:
+        gain: K (1/s), a scalar or one value per row (m,).
+        weight: scale (>= 0) of the whole task's residual in weighted QPs; 0 disables the task.
+        cost: weight (>= 0) of each row's squared residual, a scalar or (m,).
     """
 
     dim: int

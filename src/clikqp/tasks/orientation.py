@@ -113,7 +113,16 @@ def check_error_kind(error: str) -> str:
 
 
 class OrientationTask(Task):
-    """Bring a frame's orientation to a target rotation, 3 task rows (rad)."""
+    """Bring a frame's orientation to a target rotation, 3 task rows (rad).
+
+    Args:
+        frame: the frame to orient; None is the model's end frame.
+        gain: K (1/s), a scalar or (3,).
+        weight: scale (>= 0) of the task's squared residual in weighted QPs; 0 disables it.
+        cost: weight (>= 0) of each row's squared residual, a scalar or (3,).
+        error: "log" (the SO(3) logarithm log(R_d R^T), default) or "euler" (the paper's ZYX
+            Euler-angle difference with the analytical Jacobian).
+    """
 
     dim = 3
     frame_rows = ("rx", "ry", "rz")

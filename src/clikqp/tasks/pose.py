@@ -36,6 +36,15 @@ class PoseTask(Task):
 
     `position_cost` and `orientation_cost` (scalars or 3 values) weight the two kinds of
     rows apart in weighted QPs (rad against m), as pink's and mink's frame tasks do.
+
+    Args:
+        frame: the frame to place; None is the model's end frame.
+        position_gain: K of the 3 position rows (1/s).
+        orientation_gain: K of the 3 orientation rows (1/s).
+        weight: scale (>= 0) of the task's squared residual in weighted QPs; 0 disables it.
+        position_cost: weight (>= 0) of the position rows' squared residuals, scalar or (3,).
+        orientation_cost: weight (>= 0) of the orientation rows' squared residuals, scalar or (3,).
+        error: "log" (default) or "euler", as for :class:`OrientationTask`.
     """
 
     dim = 6

@@ -32,6 +32,13 @@ class PositionTask(Task):
     The paper's tasks are the x-y (case A) and x-z (case B) positions of the end frame.
     The target starts as NaN: set it (`set_target`, `set_target_from_configuration`, or a
     trajectory through `feed`) before the first step.
+
+    Args:
+        frame: the frame whose origin moves; None is the model's end frame.
+        axes: the world axes of the rows, a non-empty subset of ("x", "y", "z").
+        gain: K (1/s), a scalar or one value per axis.
+        weight: scale (>= 0) of the task's squared residual in weighted QPs; 0 disables it.
+        cost: weight (>= 0) of each row's squared residual, a scalar or one value per axis.
     """
 
     def __init__(

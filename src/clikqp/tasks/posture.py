@@ -13,6 +13,12 @@ class PostureTask(Task):
     """n rows J = I, v = v_ref + K (q_ref - q) (rad/s); a regulariser or a low-priority task.
 
     `reference` is an array (n,) rad or a `PostureReference` shared with other users.
+
+    Args:
+        reference: q_ref, an array (n,) rad or a shared :class:`~clikqp.posture.PostureReference`.
+        gain: K (1/s), a scalar or (n,).
+        weight: scale (>= 0) of the task's squared residual in weighted QPs; 0 disables it.
+        cost: weight (>= 0) of each row's squared residual, a scalar or (n,).
     """
 
     def __init__(
