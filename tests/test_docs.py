@@ -83,11 +83,7 @@ def undocumented_arguments(obj: object) -> list[str]:
 # Public callables whose docstrings do not give Args yet (a known gap, to shrink: the test
 # fails when one of them gets its Args, so that it leaves this list).
 ARGS_NOT_YET = {
-    "clikqp.objectives.ManipulabilityObjective", "clikqp.objectives.equilibrium_reference",
-    "clikqp.limits.acceleration_limit_of", "clikqp.limits.viable_acceleration_bounds",
-    "clikqp.resolvers.FallbackResolver", "clikqp.resolvers.SaturationInNullSpace",
-    "clikqp.resolvers.WeightedLeastNorm", "clikqp.qp.QPBackend", "clikqp.qp.check_qp",
-    "clikqp.qp.kkt_residuals",
+    "clikqp.resolvers.SaturationInNullSpace", "clikqp.resolvers.WeightedLeastNorm",
 }
 
 

@@ -118,7 +118,15 @@ class AccelerationLimit(Limit):
 
 def acceleration_limit_of(model: RobotModel, where: str = "") -> AccelerationLimit:
     """Return the AccelerationLimit of a model's `acceleration_limit`, or raise
-    ModelInputError when the model declares none (every joint inf)."""
+    ModelInputError when the model declares none (every joint inf).
+
+    Args:
+        model: the robot model, with its `acceleration_limit` (nv,) rad/s^2.
+        where: a prefix for the error message (e.g. the file and the method).
+
+    Returns:
+        The limit, with the model's position limits.
+    """
     limit = getattr(model, "acceleration_limit", None)
     if limit is None or not np.isfinite(limit).any():
         prefix = f"{where}: " if where else ""

@@ -214,6 +214,19 @@ def viable_acceleration_bounds(
 
     One-off form of `ViableBounds(lower, upper, velocity_limit, acceleration_limit).write`,
     which a control loop should build once (it holds the scratch arrays).
+
+    Args:
+        q: joint positions (nv,) rad.
+        qdot: joint velocities (nv,) rad/s.
+        lower: joint lower limits (nv,) rad.
+        upper: joint upper limits (nv,) rad.
+        velocity_limit: joint velocity limits (nv,) rad/s.
+        acceleration_limit: joint acceleration limits (nv,) rad/s^2.
+        dt: the step (s, > 0).
+        out: the (2, nv) array written.
+
+    Returns:
+        The mask (nv,) of the joints whose box was empty.
     """
     bounds = ViableBounds(lower, upper, velocity_limit, acceleration_limit)
     q = _limit_vector(q, "q", bounds.size)

@@ -114,6 +114,11 @@ class ManipulabilityObjective(Objective):
     frame None is the model's end frame; rows are axis names ("x", "y", "z", "rx", "ry",
     "rz") or indices 0..5 of the world-aligned Jacobian; damping (unit of the rows, m for
     position rows) >= 0 keeps Phi finite at singularities. Minimising Phi maximises w.
+
+    Args:
+        frame: the frame whose Jacobian rows count; None: the model's end frame.
+        rows: the rows, axis names ("x", "y", "z", "rx", "ry", "rz") or indices 0..5.
+        damping: the damping (>= 0, in the rows' units) that keeps Phi finite.
     """
 
     name = "manipulability"

@@ -63,6 +63,14 @@ def equilibrium_reference(
     q_ref = start + sum (k0 / k_p) grad Phi(start). The combined objective is strictly convex
     (the posture term is, the joint-limit objectives are convex), so the start is its unique
     minimum: the self-motion settles back on it whenever the task returns to its start pose.
+
+    Args:
+        start: the start configuration (n,) rad.
+        posture_gain: k_p (1/s, > 0), the posture term's gain.
+        others: the other objectives with their gains k0 (1/s).
+
+    Returns:
+        q_ref, shape (n,), rad.
     """
     reference = np.array(start, dtype=float)
     for objective, gain in others:

@@ -41,6 +41,11 @@ class QPBackend(ABC):
     ``_solver`` is the live solver object (None: the next attempt is cold); subclasses whose
     solver objects depend on more than the layout (which bound entries are finite) set
     ``keyed`` and define ``_structure_key``.
+
+    Args:
+        settings: the solver's settings; None: its registry entry's (the accurate ones).
+        polish: polish each answer on its active set; None: as the registry entry says.
+        name: the solver's registry name, for a backend class shared by several solvers.
     """
 
     name: str

@@ -148,6 +148,24 @@ def kkt_residuals(
     With no multipliers given (y, z, z_box all None), they are recovered by non-negative least
     squares over the constraints within ``active_tol`` (relative to ``max(1, |bound|)``) of being
     tight, so the check does not trust any solver's duals.
+
+    Args:
+        x: the candidate solution (n,).
+        P: the cost's Hessian (n, n), symmetric positive semidefinite.
+        q: the cost's linear term (n,).
+        G: inequality rows G x <= h (m, n), or None.
+        h: their right-hand side (m,), or None.
+        A: equality rows A x = b (p, n), or None.
+        b: their right-hand side (p,), or None.
+        lb: lower bounds on x (n,) (-inf: none), or None.
+        ub: upper bounds on x (n,) (inf: none), or None.
+        y: the equality rows' multipliers (p,), or None.
+        z: the inequality rows' multipliers (m,), >= 0, or None.
+        z_box: the bounds' multipliers (n,): positive at an upper bound, negative at a lower.
+        active_tol: the relative distance within which a constraint counts as tight.
+
+    Returns:
+        The four residuals by name, each an infinity norm (>= 0; NaN for a non-finite x).
     """
     if not np.isfinite(x).all():
         nan = float("nan")

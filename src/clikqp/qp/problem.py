@@ -144,6 +144,20 @@ def check_qp(
     Raise ModelInputError for a wrong shape or dtype (naming the argument, the expected and
     the actual shape), SolverFailureError for NaN or inf data (NaN in a bound), and
     InfeasibleQPError for bounds that no x satisfies (lb_i > ub_i, lb_i = +inf, ub_i = -inf).
+
+    Args:
+        solver: the solver's name, for the messages.
+        P: the cost's Hessian (n, n), symmetric positive semidefinite.
+        q: the cost's linear term (n,).
+        G: inequality rows G x <= h (m, n), or None.
+        h: their right-hand side (m,), or None.
+        A: equality rows A x = b (p, n), or None.
+        b: their right-hand side (p,), or None.
+        lb: lower bounds on x (n,) (-inf: none), or None.
+        ub: upper bounds on x (n,) (inf: none), or None.
+
+    Returns:
+        The checked :class:`QP`.
     """
     q_array = _real_array(q, "q", solver)
     if q_array.ndim != 1:

@@ -35,6 +35,11 @@ class FallbackResolver(Resolver):
     The step index is not known here; the simulation can add it. :meth:`reset` resets both
     resolvers and starts a new, empty events list, since a reset marks the start of a new run
     (``simulate`` calls it first); a list taken from an earlier run keeps its events.
+
+    Args:
+        primary: the resolver that solves each step first.
+        fallback: the resolver that solves a step the primary failed; None: none.
+        mode: ``"fallback_solver"`` (re-raise when no fallback succeeds) or ``"hold"``.
     """
 
     def __init__(
