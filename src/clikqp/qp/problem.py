@@ -147,14 +147,14 @@ def check_qp(
 
     Args:
         solver: the solver's name, for the messages.
-        P: the cost's Hessian (n, n), symmetric positive semidefinite.
-        q: the cost's linear term (n,).
-        G: inequality rows G x <= h (m, n), or None.
-        h: their right-hand side (m,), or None.
-        A: equality rows A x = b (p, n), or None.
-        b: their right-hand side (p,), or None.
-        lb: lower bounds on x (n,) (-inf: none), or None.
-        ub: upper bounds on x (n,) (inf: none), or None.
+        P: (n, n) array-like, the Hessian.
+        q: (n,) array-like, the linear cost.
+        G: (m, n) inequality rows, or None.
+        h: (m,) their bounds, or None.
+        A: (p, n) equality rows, or None.
+        b: (p,) their values, or None.
+        lb: (n,) lower bounds (-inf: none), or None.
+        ub: (n,) upper bounds (inf: none), or None.
 
     Returns:
         The checked :class:`QP`.
