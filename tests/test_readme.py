@@ -66,3 +66,17 @@ def test_the_readme_keeps_the_test_command():
     command = ('python3 -m venv .venv && . .venv/bin/activate && pip install -e ".[test]" '
                "-c .ci/constraints.txt && pytest")
     assert command in README.read_text()
+
+
+def test_the_readme_first_result_names_methods_of_its_scenario():
+    import shlex
+
+    from clikqp.app.scenario import tomllib
+
+    line = next(line for line in README.read_text().splitlines()
+                if line.startswith("clikqp run ") and "--methods" in line)
+    words = shlex.split(line)
+    scenario = README.parent / words[2]
+    methods = words[words.index("--methods") + 1:words.index("--no-plots")]
+    names = {m["name"] for m in tomllib.loads(scenario.read_text())["methods"]}
+    assert methods and set(methods) <= names, set(methods) - names
