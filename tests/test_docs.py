@@ -123,3 +123,15 @@ def test_the_args_check_sees_a_missing_argument():
 
     assert undocumented_arguments(documented) == []
     assert undocumented_arguments(half) == ["b"]
+
+
+def test_the_paths_the_pages_name_exist():
+    root = DOCS.parent
+    pages = [root / "README.md", *(p for p in DOCS.rglob("*.md") if "_build" not in p.parts)]
+    missing = []
+    for page in pages:
+        for path in re.findall(r"`((?:tests|src|benchmarks|docs|tasks|examples)/[\w./-]*)`",
+                               page.read_text(encoding="utf-8")):
+            if not (root / path).exists() and "<" not in path:
+                missing.append(f"{page.relative_to(root)}: {path}")
+    assert not missing, missing
