@@ -36,12 +36,17 @@ from clikqp.models.base import RobotModel
 
 
 class AccelerationLimit(Limit):
-    """|qddot| <= acceleration_limit (nv,) rad/s^2 (inf: none), as a braking-distance box on
+    """``|qddot| <= acceleration_limit`` (nv,) rad/s^2 (inf: none), as a braking-distance box on
     qdot at the velocity level.
 
     The position limits are `lower` and `upper` (nv,) rad when given, else those of the
     configuration's model (`config.model.lower` and `.upper`, cached until the model's arrays
     are replaced, as `set_limits` does; an array changed in place is not seen).
+
+    Args:
+        acceleration_limit: the bounds of ``|qddot|`` (nv,) rad/s^2 (inf: none).
+        lower: joint lower limits (nv,) rad, default the configuration's model's.
+        upper: joint upper limits (nv,) rad, default the configuration's model's.
     """
 
     name = "acceleration"
@@ -113,7 +118,15 @@ class AccelerationLimit(Limit):
 
 def acceleration_limit_of(model: RobotModel, where: str = "") -> AccelerationLimit:
     """Return the AccelerationLimit of a model's `acceleration_limit`, or raise
-    ModelInputError when the model declares none (every joint inf)."""
+    ModelInputError when the model declares none (every joint inf).
+
+    Args:
+        model: the robot model, with its `acceleration_limit` (nv,) rad/s^2.
+        where: a prefix for the error message (e.g. the file and the method).
+
+    Returns:
+        The limit, with the model's position limits.
+    """
     limit = getattr(model, "acceleration_limit", None)
     if limit is None or not np.isfinite(limit).any():
         prefix = f"{where}: " if where else ""

@@ -97,8 +97,13 @@ def _limit_vector(value: object, what: str, n: int | None) -> np.ndarray:
 class ViableBounds:
     """The viable acceleration box of each joint (module docstring), with its step constants.
 
-    lower, upper (nv,) rad, velocity_limit (nv,) rad/s and acceleration_limit (nv,) rad/s^2;
-    an infinite entry means no limit (lower -inf, upper +inf, the others +inf).
+    An infinite entry means no limit (lower -inf, upper +inf, the others +inf).
+
+    Args:
+        lower: joint lower limits (nv,) rad.
+        upper: joint upper limits (nv,) rad.
+        velocity_limit: joint velocity limits (nv,) rad/s.
+        acceleration_limit: joint acceleration limits (nv,) rad/s^2.
     """
 
     def __init__(
@@ -209,6 +214,19 @@ def viable_acceleration_bounds(
 
     One-off form of `ViableBounds(lower, upper, velocity_limit, acceleration_limit).write`,
     which a control loop should build once (it holds the scratch arrays).
+
+    Args:
+        q: joint positions (nv,) rad.
+        qdot: joint velocities (nv,) rad/s.
+        lower: joint lower limits (nv,) rad.
+        upper: joint upper limits (nv,) rad.
+        velocity_limit: joint velocity limits (nv,) rad/s.
+        acceleration_limit: joint acceleration limits (nv,) rad/s^2.
+        dt: the step (s, > 0).
+        out: the (2, nv) array written.
+
+    Returns:
+        The mask (nv,) of the joints whose box was empty.
     """
     bounds = ViableBounds(lower, upper, velocity_limit, acceleration_limit)
     q = _limit_vector(q, "q", bounds.size)

@@ -53,7 +53,12 @@ class _NormalisedDistance(Objective):
 
 
 class LiegeoisObjective(_NormalisedDistance):
-    """OM A: Phi(q) = (1/n) sum_i ((q_i - qbar_i) / (q_iM - q_im))^2."""
+    """OM A: Phi(q) = (1/n) sum_i ((q_i - qbar_i) / (q_iM - q_im))^2.
+
+    Args:
+        lower: joint lower limits q_im (n,) rad.
+        upper: joint upper limits q_iM (n,) rad; qbar is the middle of each range.
+    """
 
     name = "om_a"
     constant_hessian = True
@@ -85,8 +90,13 @@ class LiegeoisObjective(_NormalisedDistance):
 class PNormObjective(_NormalisedDistance):
     """OM B: Phi(q) = || (q - qbar) / range ||_p, p >= 2; p -> inf approaches the max.
 
-    Value, gradient and Hessian are computed in scaled form, r = |u| / max|u| (so that
+    Value, gradient and Hessian are computed in scaled form, ``r = |u| / max|u|`` (so that
     sum r^p lies in [1, n]), which neither underflows nor overflows for any finite p >= 2.
+
+    Args:
+        lower: joint lower limits (n,) rad.
+        upper: joint upper limits (n,) rad; qbar is the middle of each range.
+        p: the norm's exponent, >= 2 (finite).
     """
 
     name = "om_b"
@@ -119,7 +129,7 @@ class PNormObjective(_NormalisedDistance):
         return largest * total ** (1.0 / self.p)
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        """Return grad Phi = sign(u) (|u| / ||u||_p)^(p-1) / range, shape (n,); 0 at u = 0."""
+        """Return ``grad Phi = sign(u) (|u| / ||u||_p)^(p-1) / range``, shape (n,); 0 at u = 0."""
         scaled = self._scaled(q)
         if scaled is None:
             return np.zeros(self.range.size)

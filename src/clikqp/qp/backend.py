@@ -41,6 +41,11 @@ class QPBackend(ABC):
     ``_solver`` is the live solver object (None: the next attempt is cold); subclasses whose
     solver objects depend on more than the layout (which bound entries are finite) set
     ``keyed`` and define ``_structure_key``.
+
+    Args:
+        settings: the solver's settings; None: its registry entry's (the accurate ones).
+        polish: polish each answer on its active set; None: as the registry entry says.
+        name: the solver's registry name, for a backend class shared by several solvers.
     """
 
     name: str
@@ -231,7 +236,15 @@ def _backend_class(path: str) -> type[QPBackend]:
 
 def make_backend(solver: str, fast: bool = True) -> QPBackend:
     """Return a backend for `solver` (case-insensitive): its native one when `fast`, else the
-    general qpsolvers one; raise SolverNotAvailableError listing the installed solvers."""
+    general qpsolvers one; raise SolverNotAvailableError listing the installed solvers.
+
+    Args:
+        solver: the solver's name (case-insensitive; see :func:`available_solvers`).
+        fast: True for the solver's native backend, False for the qpsolvers path.
+
+    Returns:
+        A backend whose ``solve(P, q, G, h, A, b, lb, ub)`` returns x.
+    """
     info = lookup(solver)
     if fast:
         return _backend_class(info.backend)()

@@ -144,6 +144,20 @@ def check_qp(
     Raise ModelInputError for a wrong shape or dtype (naming the argument, the expected and
     the actual shape), SolverFailureError for NaN or inf data (NaN in a bound), and
     InfeasibleQPError for bounds that no x satisfies (lb_i > ub_i, lb_i = +inf, ub_i = -inf).
+
+    Args:
+        solver: the solver's name, for the messages.
+        P: (n, n) array-like, the Hessian.
+        q: (n,) array-like, the linear cost.
+        G: (m, n) inequality rows, or None.
+        h: (m,) their bounds, or None.
+        A: (p, n) equality rows, or None.
+        b: (p,) their values, or None.
+        lb: (n,) lower bounds (-inf: none), or None.
+        ub: (n,) upper bounds (inf: none), or None.
+
+    Returns:
+        The checked :class:`QP`.
     """
     q_array = _real_array(q, "q", solver)
     if q_array.ndim != 1:

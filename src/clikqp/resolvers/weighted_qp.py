@@ -38,16 +38,29 @@ LOW_RANK_ACTIVE_SET_MIN_JOINTS = 40
 
 
 class WeightedQP(Resolver):
-    """min_qdot  sum_t w_t/2 ||J_t qdot - v_t||^2 + lambda/2 ||qdot||^2
-                 + lambda sum_o k0_o (grad Phi_o^T qdot + [order 2] dt/2 qdot^T H_o qdot)
-       s.t.      lower <= qdot <= upper   (the intersection of the limits' boxes)
-                 G qdot <= h              (the limits' rows, e.g. collision avoidance)
+    """The weighted QP: one QP per step in the joint velocity qdot (rad/s)::
+
+        min_qdot  sum_t w_t/2 ||J_t qdot - v_t||^2 + lambda/2 ||qdot||^2
+                  + lambda sum_o k0_o (grad Phi_o^T qdot + [order 2] dt/2 qdot^T H_o qdot)
+        s.t.      lower <= qdot <= upper   (the intersection of the limits' boxes)
+                  G qdot <= h              (the limits' rows, e.g. collision avoidance)
 
     lambda (`regularization`) is the weight of the velocity damping; the objective terms
     share it, so that in the task's null space the step is qdot_N = -k0 grad Phi exactly as
     in the projected-gradient method (divided by 1 + k0 dt h for the second-order model).
     Tasks of weight 0 are left out; with no task left the step descends the objectives
     (zero motion without objectives), within the limits.
+
+    Args:
+        tasks: the tasks whose rows the QP weighs (by their weights and costs).
+        objectives: the objective terms descended in the redundancy.
+        limits: hard limits: joint boxes, rows G qdot <= h, or both.
+        solver: the QP solver's name (see :func:`~clikqp.qp.available_solvers`).
+        regularization: lambda (> 0), the velocity damping and the objectives' weight.
+        fast: True for the solver's native backend, False for the general qpsolvers path.
+        relax_bounds: where the position and velocity boxes conflict (a start outside the
+            limits), move both bounds to the one nearer zero and record a "relaxed_bounds"
+            event, instead of an infeasible QP.
     """
 
     name = "weighted_qp"
