@@ -19,7 +19,7 @@ from clikqp.metrics import min_task_scale
 from clikqp.objectives.joint_range import LiegeoisObjective
 from clikqp.resolvers.base import ObjectiveTerm
 from clikqp.resolvers.projected_gradient import ProjectedGradient
-from clikqp.resolvers.sns import SaturationInNullSpace, largest_scales
+from clikqp.resolvers.sns import SaturationInNullSpace, scale_intervals
 from clikqp.tasks.position import PositionTask
 from tests.helpers import paper_planar_arm, paper_spatial_arm, random_configuration
 
@@ -58,6 +58,7 @@ def _random_box(rng, n):
 def test_solve_keeps_the_box_meets_or_scales_the_task_and_is_at_most_the_lp_optimum(make_arm):
     arm, task, term = _setup(make_arm)
     sns = SaturationInNullSpace([task], [term])
+    optimal = SaturationInNullSpace([task], [term], variant="optimal")
     rng = np.random.default_rng(11)
     scaled = equal = 0
     gaps = []
@@ -74,17 +75,23 @@ def test_solve_keeps_the_box_meets_or_scales_the_task_and_is_at_most_the_lp_opti
         np.testing.assert_allclose(jacobian @ qdot, scale * v, atol=1e-9 * (1 + np.abs(v).max()))
         optimum = _lp_scale(jacobian, v, lower, upper)
         assert scale <= optimum + 1e-7
+        best, best_scale, dropped = optimal.solve(jacobian, v, qdot0, lower, upper)
+        assert abs(best_scale - optimum) <= 1e-9 and not dropped
+        assert np.all(best >= lower) and np.all(best <= upper)
+        np.testing.assert_allclose(jacobian @ best, best_scale * v,
+                                   atol=1e-9 * (1 + np.abs(v).max()))
         if optimum > 1.0 - 1e-9 and scale == 1.0:
             continue
         scaled += 1
         equal += scale >= optimum - 1e-7
         gaps.append(optimum - scale)
     # Enough saturated states to mean something; how often basic SNS reaches the LP optimum
-    # (measured: 204 and 105 of 300, gaps below 0.017; the module docstring quotes them).
+    # (measured: 273 and 228 of 300, gaps below 0.0021 and 0.0077; the module docstring
+    # quotes them), while the optimal variant is at it every time.
     assert scaled > 50
     print(f"{make_arm.__name__}: {scaled} scaled, {equal} at the LP optimum, "
           f"largest gap {max(gaps):.3g}")
-    assert equal >= 0.3 * scaled and max(gaps) < 0.05
+    assert equal >= 0.7 * scaled and max(gaps) < 0.02
 
 
 def test_feasible_task_is_met_exactly_and_unbounded_sns_is_the_projected_gradient():
@@ -179,6 +186,9 @@ def test_bad_parameters_and_row_limits_are_refused_by_name():
     for bad in (0.0, 1.0, -1e-3, float("nan"), "1e-9", True):
         with pytest.raises(ModelInputError, match="rank_tolerance"):
             SaturationInNullSpace([task], rank_tolerance=bad)
+    for bad in ("best", "Optimal", None, 1):
+        with pytest.raises(ModelInputError, match=r"variant.*\['basic', 'optimal'\]"):
+            SaturationInNullSpace([task], variant=bad)  # type: ignore[arg-type]
     collision = CollisionLimit.__new__(CollisionLimit)
     with pytest.raises(ModelInputError, match=r"collision.*rows"):
         SaturationInNullSpace([task], limits=[collision])
@@ -186,9 +196,10 @@ def test_bad_parameters_and_row_limits_are_refused_by_name():
         SaturationInNullSpace([task], ["om_a"])  # type: ignore[list-item]
     stretched = Configuration(arm, np.zeros(3))
     task.set_target([3.0, 0.0, 0.0])
-    with pytest.raises(NonFiniteError, match="singular"):
-        SaturationInNullSpace([task], limits=[VelocityLimit(np.ones(3))]).velocity(
-            stretched, 0.0, DT)
+    for variant in ("basic", "optimal"):
+        with pytest.raises(NonFiniteError, match="singular"):
+            SaturationInNullSpace([task], limits=[VelocityLimit(np.ones(3))],
+                                  variant=variant).velocity(stretched, 0.0, DT)
     outside = Configuration(arm, np.deg2rad([0.0, -170.0, 0.0]))
     with pytest.raises(InfeasibleQPError, match="conflict"):
         SaturationInNullSpace([task], limits=[
@@ -196,11 +207,17 @@ def test_bad_parameters_and_row_limits_are_refused_by_name():
         ]).velocity(outside, 0.0, DT)
 
 
-def test_largest_scales_matches_its_definition():
-    a = np.array([2.0, -2.0, 0.0, 1.0, 0.5])
-    b = np.array([0.0, 0.0, 0.0, 2.0, 0.0])
-    lower, upper = -np.ones(5), np.ones(5)
-    np.testing.assert_allclose(largest_scales(a, b, lower, upper), [0.5, 0.5, 1.0, 0.0, 1.0])
+def test_scale_intervals_match_a_scan_of_s_and_keep_both_ends():
+    a = np.array([2.0, -2.0, 0.0, 1.0, 0.5, 0.0, -1.0, 4.0])
+    b = np.array([0.0, 0.0, 0.0, 2.0, 0.0, 3.0, 1.5, -3.0])
+    lower, upper = -np.ones(8), np.ones(8)
+    low, high = scale_intervals(a, b, lower, upper)
+    # Joint 6 starts above its box and enters it for s in [0.5, 2.5]; joint 7 below, [0.5, 1].
+    np.testing.assert_allclose(low, [-0.5, -0.5, -np.inf, -3.0, -2.0, np.inf, 0.5, 0.5])
+    np.testing.assert_allclose(high, [0.5, 0.5, np.inf, -1.0, 2.0, -np.inf, 2.5, 1.0])
+    s = np.linspace(-4.0, 4.0, 8001)[:, None]
+    inside = np.abs(s * a + b) <= 1.0 + 1e-12
+    np.testing.assert_array_equal(inside, (s >= low - 1e-12) & (s <= high + 1e-12))
 
 
 @pytest.mark.parametrize("file", ["paper_planar3.toml", "paper_spatial4.toml"])
@@ -240,11 +257,13 @@ def _projection(jacobian, v, qdot0, lower, upper):
 def test_met_task_with_saturation_against_the_exact_projection_of_qdot0(make_arm):
     """Where the task is met, qdot is feasible and no nearer qdot_0 than the exact projection;
     it is the projection whenever the greedy saturation picks its active set (measured:
-    always on case A's bound-active steps; 100 of 110 and 55 of 91 random states here)."""
+    always on case A's bound-active steps; 100 of 119 and 68 of 104 random states here).
+    The optimal variant is the projection wherever the task can be met."""
     arm, task, term = _setup(make_arm)
     sns = SaturationInNullSpace([task], [term])
+    optimal = SaturationInNullSpace([task], [term], variant="optimal")
     rng = np.random.default_rng(14)
-    met = same = 0
+    met = same = projected = 0
     for _ in range(200):
         config = Configuration(arm, random_configuration(arm, rng))
         task.set_target(config.frame_position(task.frame) + rng.normal(0, 0.005, 3))
@@ -254,13 +273,18 @@ def test_met_task_with_saturation_against_the_exact_projection_of_qdot0(make_arm
         lower, upper = lower + 0.3 * np.minimum(qdot0, 0), upper + 0.3 * np.maximum(qdot0, 0)
         qdot, scale, _ = sns.solve(jacobian, v, qdot0, lower, upper)
         exact = _projection(jacobian, v, qdot0, lower, upper)
+        best, best_scale, _ = optimal.solve(jacobian, v, qdot0, lower, upper)
+        if exact is not None:
+            assert best_scale == 1.0
+            np.testing.assert_allclose(best, exact, atol=1e-9)
+            projected += 1
         if scale < 1.0 or exact is None:
             continue
         met += 1
         assert np.linalg.norm(qdot - qdot0) >= np.linalg.norm(exact - qdot0) - 1e-9
         same += bool(np.allclose(qdot, exact, atol=1e-9))
     print(f"{make_arm.__name__}: {met} met, {same} equal to the projection")
-    assert met > 50 and same >= 0.5 * met
+    assert met > 50 and same >= 0.5 * met and projected >= met
 
 
 def test_case_a_bound_active_steps_are_the_exact_projection():

@@ -27,6 +27,7 @@ from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
 from clikqp.objectives.manipulability import ManipulabilityObjective, task_rows
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.projected_gradient import ProjectedGradient
+from clikqp.resolvers.sns import VARIANTS as SNS_VARIANTS
 from clikqp.resolvers.sns import SaturationInNullSpace
 from clikqp.resolvers.weighted_least_norm import WeightedLeastNorm
 from clikqp.resolvers.weighted_qp import WeightedQP
@@ -201,10 +202,13 @@ RESOLVERS.register(
     "sns",
     lambda stack, p: SaturationInNullSpace(
         stack.tasks, stack.all_objectives, stack.limits, relax_bounds=stack.relax,
-        rank_tolerance=p["rank_tolerance"],
+        rank_tolerance=p["rank_tolerance"], variant=p["sns_variant"],
     ),
     (Parameter("rank_tolerance", 1e-9, minimum=0.0, exclusive_minimum=True, maximum=0.5,
                summary="SNS: smallest relative singular value of the unsaturated task"),
+     Parameter("sns_variant", "basic", kind="string", choices=SNS_VARIANTS,
+               summary="SNS: 'basic' (greedy saturation, best scale kept) or 'optimal' "
+                       "(the LP's largest scale, the nearest qdot_0 at it)"),
      _SELF_MOTION_GAIN),
     "saturation in the null space: saturate critical joints at the limits' box, scale the task",
     capabilities=("limits", "objectives", "acceleration"),

@@ -62,34 +62,60 @@ from clikqp.resolvers.base import (
     check_stack_items,
 )
 from clikqp.resolvers.stacked import StackedTask, refuse_row_limits
+from clikqp.resolvers.task_scale import largest_task_scale, nearest_at_scale
 from clikqp.tasks.base import Task
 
 # A box is met when every joint is within this of its bounds (rad/s); the final clip removes it.
 BOUND_TOLERANCE = 1e-10
 # Below this scale a step counts as unscaled (s = 1 up to rounding).
 SCALED_BELOW = 1.0 - 1e-12
+# A saturation set's scale interval counts as non-empty up to this rounding.
+SCALE_TOLERANCE = 1e-12
+# The optimal variant's projection must meet J qdot = s v to this (relative to |v|).
+TASK_TOLERANCE = 1e-10
+VARIANTS = ("basic", "optimal")
 
 
-def largest_scales(
+def _inside(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Return True if qdot is inside the box up to `BOUND_TOLERANCE`."""
+    return bool(np.all((qdot >= lower - BOUND_TOLERANCE) & (qdot <= upper + BOUND_TOLERANCE)))
+
+
+def scale_intervals(
     a: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray
-) -> np.ndarray:
-    """Return per joint the largest s in [0, 1] with lower <= s a + b <= upper (0 if none).
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return per joint the interval [low, high] of the s with lower <= s a + b <= upper.
 
-    Shapes (k,); a joint whose b is already outside its box gets 0.
+    Shapes (k,). Both ends count: a joint whose b lies outside its box enters it for s in an
+    interval away from 0 (low > 0). A joint with a = 0 gets (-inf, inf) if b is in its box
+    (to `BOUND_TOLERANCE`), else the empty (inf, -inf).
     """
     with np.errstate(divide="ignore", invalid="ignore"):
-        to_upper = np.where(a > 0.0, (upper - b) / a, np.inf)
-        to_lower = np.where(a < 0.0, (lower - b) / a, np.inf)
-    scales = np.minimum(np.minimum(to_upper, to_lower), 1.0)
-    inside = (b >= lower - BOUND_TOLERANCE) & (b <= upper + BOUND_TOLERANCE)
-    return np.where(inside, np.maximum(scales, 0.0), 0.0)
+        to_lower = (lower - b) / a
+        to_upper = (upper - b) / a
+    low = np.where(a > 0.0, to_lower, to_upper)
+    high = np.where(a > 0.0, to_upper, to_lower)
+    still = a == 0.0
+    if still.any():
+        inside = (b >= lower - BOUND_TOLERANCE) & (b <= upper + BOUND_TOLERANCE)
+        low = np.where(still, np.where(inside, -np.inf, np.inf), low)
+        high = np.where(still, np.where(inside, np.inf, -np.inf), high)
+    return low, high
 
 
 class SaturationInNullSpace(Resolver):
     """SNS: saturate the most critical joint, re-solve with the others, scale the task if needed.
 
-    `rank_tolerance` is the smallest singular value of J W, relative to J's largest, at which
-    the remaining joints still count as able to meet the task.
+    Args:
+        tasks: the tasks, stacked into one set of rows J qdot = v (weights scale rows).
+        objectives: the objective terms whose descent velocity is qdot_0.
+        limits: joint boxes only (position, velocity, acceleration); rows are refused.
+        relax_bounds: widen an empty box rather than raise (see `Constraints`).
+        rank_tolerance: the smallest singular value of J W, relative to J's largest, at
+            which the remaining joints still count as able to meet the task.
+        variant: "basic" (the greedy SNS with best-scale memory) or "optimal" (the largest
+            feasible scale, by a linear program, and the nearest qdot to qdot_0 at it); see
+            the module docstring for what each guarantees.
     """
 
     name = "sns"
@@ -101,12 +127,17 @@ class SaturationInNullSpace(Resolver):
         limits: Sequence[Limit] = (),
         relax_bounds: bool = False,
         rank_tolerance: float = 1e-9,
+        variant: str = "basic",
     ) -> None:
         if isinstance(rank_tolerance, bool) or not isinstance(
             rank_tolerance, int | float | np.floating
         ) or not (0.0 < rank_tolerance < 1.0):
             raise ModelInputError(
                 f"sns: rank_tolerance must be a number in (0, 1), got {rank_tolerance!r}"
+            )
+        if not isinstance(variant, str) or variant not in VARIANTS:
+            raise ModelInputError(
+                f"sns: variant must be one of {list(VARIANTS)}, got {variant!r}"
             )
         check_stack_items(self.name, tasks, objectives, limits)
         refuse_row_limits(self.name, limits)
@@ -115,6 +146,7 @@ class SaturationInNullSpace(Resolver):
         self.limits = tuple(limits)
         self.relax_bounds = bool(relax_bounds)
         self.rank_tolerance = float(rank_tolerance)
+        self.variant = variant
         self.events: list[dict] = []
         self.last_scale = 1.0
         self._open: dict | None = None  # the event of the current run of scaled steps
@@ -157,22 +189,61 @@ class SaturationInNullSpace(Resolver):
         self, jacobian: np.ndarray, v: np.ndarray, qdot0: np.ndarray,
         lower: np.ndarray, upper: np.ndarray,
     ) -> tuple[np.ndarray, float, bool]:
-        """Return (qdot (n,) rad/s, task scale s in [0, 1], whether qdot_0 was dropped).
+        """Return one step of the chosen variant.
 
-        J (m, n), v (m,), qdot0 (n,) and the box lower, upper (n,); J qdot = s v.
+        Args:
+            jacobian: J (m, n), the stacked task rows.
+            v: the task velocity (m,).
+            qdot0: the null-space velocity qdot_0 (n,) rad/s.
+            lower, upper: the joint box (n,) rad/s.
+
+        Returns:
+            (qdot (n,) rad/s inside the box, the task scale s in [0, 1] with J qdot = s v,
+            whether qdot_0 was dropped). If no s in [0, 1] is feasible at all (0 outside
+            the box), qdot is the box point nearest 0 and s = 0 (then J qdot != 0).
         """
         qdot = self._projected_step(jacobian, v, qdot0)
-        if qdot is not None and np.all(
-            (qdot >= lower - BOUND_TOLERANCE) & (qdot <= upper + BOUND_TOLERANCE)
-        ):
+        if qdot is not None and _inside(qdot, lower, upper):
             np.clip(qdot, lower, upper, out=qdot)
             return qdot, 1.0, False
+        if self.variant == "optimal":
+            return self._optimal(jacobian, v, qdot0, lower, upper)
         qdot, scale, feasible = self._saturate(jacobian, v, qdot0, lower, upper)
         dropped = not feasible
         if dropped:
-            qdot, scale, _ = self._saturate(jacobian, v, np.zeros_like(qdot0), lower, upper)
+            qdot, scale, feasible = self._saturate(jacobian, v, np.zeros_like(qdot0), lower,
+                                                   upper)
+            if not feasible:
+                qdot, scale = np.zeros_like(qdot0), 0.0
         np.clip(qdot, lower, upper, out=qdot)
         return qdot, scale, dropped
+
+    def _optimal(
+        self, jacobian: np.ndarray, v: np.ndarray, qdot0: np.ndarray,
+        lower: np.ndarray, upper: np.ndarray,
+    ) -> tuple[np.ndarray, float, bool]:
+        """Return (qdot, s, False): the LP's largest scale s and the qdot nearest qdot_0 at it."""
+        self._require_rank(jacobian)
+        solution = largest_task_scale(jacobian, v, lower, upper)
+        if solution is None:
+            return np.clip(np.zeros_like(qdot0), lower, upper), 0.0, False
+        target = solution.scale * v
+        qdot = nearest_at_scale(jacobian, target, qdot0, lower, upper, solution)
+        if qdot is None or not _inside(qdot, lower, upper) or np.abs(
+            jacobian @ qdot - target
+        ).max() > TASK_TOLERANCE * (1.0 + np.abs(v).max()):
+            qdot = solution.qdot.copy()  # rounding defeated the projection: the LP's vertex
+        np.clip(qdot, lower, upper, out=qdot)
+        return qdot, solution.scale, False
+
+    def _require_rank(self, jacobian: np.ndarray) -> None:
+        """Raise NonFiniteError if J (all joints free) has lost rank."""
+        _, rank_ok = self._pinv(jacobian, 0.0)
+        if not rank_ok:
+            raise NonFiniteError(
+                "sns: singular task Jacobian: the task cannot be met by any joint "
+                "velocity here (no scale applies); move away from the singularity"
+            )
 
     def _projected_step(
         self, jacobian: np.ndarray, v: np.ndarray, qdot0: np.ndarray
@@ -191,7 +262,7 @@ class SaturationInNullSpace(Resolver):
         self, jacobian: np.ndarray, v: np.ndarray, qdot0: np.ndarray,
         lower: np.ndarray, upper: np.ndarray,
     ) -> tuple[np.ndarray, float, bool]:
-        """Return (qdot, s, inside the box) of the SNS iteration from null-space velocity qdot0."""
+        """Return (qdot, s, whether a feasible set was found) of basic SNS from qdot0."""
         n = jacobian.shape[1]
         free = np.ones(n, dtype=bool)
         nominal = qdot0.copy()  # qdot_N: qdot_0 on free joints, the bound on saturated ones
@@ -203,34 +274,32 @@ class SaturationInNullSpace(Resolver):
             if reference == 0.0:
                 reference = self._largest_singular
                 if not rank_ok:
-                    raise NonFiniteError(
-                        "sns: singular task Jacobian: the task cannot be met by any joint "
-                        "velocity here (no scale applies); move away from the singularity"
-                    )
+                    self._require_rank(jacobian)
             if not rank_ok:
-                assert best is not None
+                if best is None:  # no saturation set had a feasible scale
+                    return nominal, 0.0, False
                 free, nominal, scale = best
                 pinv, _ = self._pinv(jacobian[:, free], reference)
                 qdot = nominal.copy()
                 qdot[free] += pinv @ (scale * v - jacobian @ nominal)
-                inside = bool(np.all((qdot >= lower - BOUND_TOLERANCE)
-                                     & (qdot <= upper + BOUND_TOLERANCE)))
-                return qdot, scale, inside
+                return qdot, scale, True
             a = pinv @ v
             qdot = nominal.copy()
             qdot[free] -= pinv @ (jacobian @ nominal)  # b = qdot(0)
             b_free = qdot[free]
             qdot[free] += a
-            if np.all((qdot >= lower - BOUND_TOLERANCE) & (qdot <= upper + BOUND_TOLERANCE)):
+            if _inside(qdot, lower, upper):
                 return qdot, 1.0, True
-            scales = largest_scales(a, b_free, lower[free], upper[free])
-            if scales.min() > largest:
-                largest = float(scales.min())
-                best = (free.copy(), nominal.copy(), largest)
-            # Saturate only a joint outside its box at s = 1, so that it is fixed at a bound
-            # (a large qdot_0 can make s_i = 0 for a joint that the full task keeps inside).
+            low, high = scale_intervals(a, b_free, lower[free], upper[free])
+            # The set's scale: the largest s in [0, 1] inside every free joint's interval.
+            top = min(float(high.min()), 1.0)
+            if max(float(low.max()), 0.0) <= top + SCALE_TOLERANCE and top > largest:
+                largest = top
+                best = (free.copy(), nominal.copy(), max(top, 0.0))
+            # The most critical joint: of those outside their box at s = 1 (so that it is
+            # fixed at the bound it crosses), the one whose interval ends first.
             outside = (qdot[free] < lower[free]) | (qdot[free] > upper[free])
-            critical = int(np.argmin(np.where(outside, scales, np.inf)))
+            critical = int(np.argmin(np.where(outside, high, np.inf)))
             joint = int(np.flatnonzero(free)[critical])
             free[joint] = False
             nominal[joint] = min(max(qdot[joint], lower[joint]), upper[joint])
