@@ -80,19 +80,43 @@ def test_the_velocity_level_rows_accelerations_are_reported_beside_them(case):
         assert record["max_acceleration_deg_s2"] <= limit.max() * (1 + 1e-7)
 
 
-def test_sns_at_the_acceleration_level_scales_the_task_where_the_qps_meet_it(tmp_path):
-    """The documented trade-off (docs/acceleration.md): basic SNS keeps the damped self-motion
-    nominal, far outside the acceleration box, and scales case A's task; no row ships it."""
-    text = (TASKS / "paper_planar3.toml").read_text() + (
+def _acceleration_sns(tmp_path, file_name, variant, extra=""):
+    """Return the record of an acceleration-level SNS OM A row with the three limits."""
+    text = (TASKS / file_name).read_text() + (
         '\n[[methods]]\nname = "acc SNS OM A + bounds"\nresolver = "sns"\nobjective = "om_a"\n'
         'order = 2\nlimits = ["position", "velocity", "acceleration"]\n'
-        'resolution = "acceleration"\n'
+        f'resolution = "acceleration"\nsns_variant = "{variant}"\n{extra}'
     )
-    path = tmp_path / "paper_planar3_sns.toml"
+    path = tmp_path / f"{variant}_{len(extra)}_{file_name}"
     path.write_text(text)
     scenario = load_scenario(path)
     spec = scenario.methods[-1]
     _, record = run_method(scenario, spec, method_solvers(scenario, spec)[0])
-    assert record["min_task_scale"] < 0.1 and record["max_error_m"] > 0.01
-    assert record["violation_deg"] == [0.0] * 3
-    assert record["acceleration_violation_deg_s2"] == [0.0] * 3
+    assert record["violation_deg"] == [0.0] * scenario.model.nv
+    assert record["acceleration_violation_deg_s2"] == [0.0] * scenario.model.nv
+    return record
+
+
+def test_sns_at_the_acceleration_level_meets_case_a_and_scales_case_b_optimally(tmp_path):
+    """The documented trade-off (docs/acceleration.md): with the damped self-motion far outside
+    the acceleration box, basic SNS meets case A's task; on case B the optimal variant takes
+    the largest feasible scale of every step and tracks within 1 mm; no row ships either."""
+    record = _acceleration_sns(tmp_path, "paper_planar3.toml", "basic")
+    assert record["min_task_scale"] == 1.0 and record["max_error_m"] < 1e-5
+    optimal = _acceleration_sns(tmp_path, "paper_spatial4.toml", "optimal")
+    assert 0.1 < optimal["min_task_scale"] < 1.0 and optimal["max_error_m"] < 1e-3
+
+
+@pytest.mark.slow
+def test_basic_sns_at_the_acceleration_level_scales_case_b_down_to_zero(tmp_path):
+    """Its greedy order fixes joints at the bound their nominal motion exceeds: on case B it
+    stops the task where the optimal variant keeps a scale above 0.1 (4 s of saturated steps);
+    with K_N = 5/s it tracks both cases."""
+    basic = _acceleration_sns(tmp_path, "paper_spatial4.toml", "basic")
+    assert basic["min_task_scale"] < 0.01 and basic["max_error_m"] > 0.01
+    # A slower self-motion (K_N = 5/s) lets it track both cases.
+    slow = "self_motion_gain = 5.0\n"
+    record = _acceleration_sns(tmp_path, "paper_planar3.toml", "basic", slow)
+    assert record["min_task_scale"] == 1.0 and record["max_error_m"] < 1e-5
+    record = _acceleration_sns(tmp_path, "paper_spatial4.toml", "basic", slow)
+    assert 0.2 < record["min_task_scale"] < 1.0 and record["max_error_m"] < 5e-4

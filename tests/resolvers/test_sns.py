@@ -287,23 +287,65 @@ def test_met_task_with_saturation_against_the_exact_projection_of_qdot0(make_arm
     assert met > 50 and same >= 0.5 * met and projected >= met
 
 
-def test_case_a_bound_active_steps_are_the_exact_projection():
-    scenario = load_scenario(ROOT / "tasks" / "paper_planar3.toml")
+def _bound_active_steps(file):
+    """Yield (basic SNS, its optimal twin, config, t, dt, qdot, lower, upper) at every step of the
+    file's OM A row where basic SNS's qdot has a joint at a bound of its box."""
+    scenario = load_scenario(ROOT / "tasks" / file)
     spec = next(m for m in scenario.methods if m.name == "SNS OM A + bounds")
     run, _ = run_method(scenario, spec, "numpy")
     tasks, trackings = scenario.make_tasks()
     sns = build_resolver(scenario, spec, "numpy", tasks)
-    active = 0
+    spec.params = {**spec.params, "sns_variant": "optimal"}
+    optimal = build_resolver(scenario, spec, "numpy", tasks)
+    assert (sns.variant, optimal.variant) == ("basic", "optimal")
     for k in range(run.t.size - 1):
         config = Configuration(scenario.model, run.q[k])
         for tracking in trackings:
             tracking.update(run.t[k])
         qdot = sns.velocity(config, run.t[k], scenario.dt)
         lower, upper = (bound.copy() for bound in sns._bounds.box(config, scenario.dt))
-        if not np.any(np.isclose(qdot, lower, atol=1e-9) | np.isclose(qdot, upper, atol=1e-9)):
-            continue
+        if np.any(np.isclose(qdot, lower, atol=1e-9) | np.isclose(qdot, upper, atol=1e-9)):
+            yield sns, optimal, config, run.t[k], scenario.dt, qdot, lower, upper
+
+
+def test_case_a_bound_active_steps_are_the_exact_projection():
+    active = 0
+    for sns, _, config, _, _, qdot, lower, upper in _bound_active_steps("paper_planar3.toml"):
         active += 1
-        jacobian, v = tasks[0].compute(config)
+        jacobian, v = sns.tasks[0].compute(config)
         exact = _projection(jacobian, v, sns._qdot0, lower, upper)
         np.testing.assert_allclose(qdot, exact, atol=1e-12)
     assert active > 100
+
+
+def test_case_b_bound_active_steps_are_the_optimal_variants():
+    """Along case B's OM A row, where qdot_0 is several times the velocity limit, basic SNS's
+    step is on every bound-active step the optimal variant's (the point of {J qdot = v, box}
+    nearest qdot_0, tested against every active set on random problems)."""
+    active = 0
+    for sns, optimal, config, t, dt, qdot, _, _ in _bound_active_steps("paper_spatial4.toml"):
+        active += 1
+        np.testing.assert_allclose(qdot, optimal.velocity(config, t, dt), atol=1e-12)
+        assert sns.last_scale == 1.0
+    print(f"case B: {active} bound-active steps")
+    assert active > 100
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("file", ["paper_planar3.toml", "paper_spatial4.toml"])
+def test_task_only_rows_are_the_same_with_the_optimal_variant(file):
+    """docs/constrained_methods.md: the task-only rows stop in their corner (scale down to 0)
+    with either variant, so the largest feasible scale is 0 there, and the runs are one."""
+    scenario = load_scenario(ROOT / "tasks" / file)
+    spec = next(m for m in scenario.methods if m.name == "SNS free + bounds")
+    runs = {}
+    for variant in ("basic", "optimal"):
+        spec.params = {**spec.params, "sns_variant": variant}
+        runs[variant] = run_method(scenario, spec, "numpy")
+    (basic, basic_record), (optimal, optimal_record) = runs["basic"], runs["optimal"]
+    assert basic_record["min_task_scale"] == optimal_record["min_task_scale"] == 0.0
+    np.testing.assert_allclose(basic.q, optimal.q, rtol=0, atol=1e-12)
+    steps = sum(e["steps"] for e in basic_record["events"] if e["kind"] == "task_scaled")
+    assert steps == sum(e["steps"] for e in optimal_record["events"]
+                        if e["kind"] == "task_scaled")
+    print(f"{file}: {steps} steps scaled, error {basic_record['max_error_m'] * 1e3:.1f} mm")

@@ -179,7 +179,9 @@ class SaturationInNullSpace:
         if not _inside(qdot, lb, ub):
             qdot, inside = self._saturate(jacobian, v, qdot0, lb, ub)
             if not inside:
-                qdot, _ = self._saturate(jacobian, v, np.zeros_like(qdot0), lb, ub)
+                qdot, inside = self._saturate(jacobian, v, np.zeros_like(qdot0), lb, ub)
+                if not inside:  # no scale fits the box: its point nearest 0
+                    qdot = np.zeros_like(qdot0)
         return np.clip(qdot, lb, ub)
 
     def _saturate(self, jacobian: Array, v: Array, qdot0: Array, lb: Array, ub: Array
@@ -193,8 +195,10 @@ class SaturationInNullSpace:
         while True:
             pinv = self._pinv(jacobian[:, free], m, reference)
             if pinv is None:  # the free joints cannot meet the task: scale it
-                if best is None:
+                if free.all():  # the whole J has lost rank
                     raise ValueError("singular task Jacobian")
+                if best is None:  # no set had a feasible scale
+                    return nominal, False
                 free, nominal, scale = best
                 pinv = self._pinv(jacobian[:, free], m, reference)
                 assert pinv is not None
@@ -208,11 +212,14 @@ class SaturationInNullSpace:
             qdot[free] += a
             if _inside(qdot, lb, ub):
                 return qdot, True
-            scales = _largest_scales(a, b, lb[free], ub[free])
-            if best is None or scales.min() > best[2]:
-                best = (free.copy(), nominal.copy(), float(scales.min()))
+            enter, leave = _scale_window(a, b, lb[free], ub[free])
+            scale = min(float(leave.min()), 1.0)
+            if max(float(enter.max()), 0.0) <= scale + 1e-12 and (
+                best is None or scale > best[2]
+            ):
+                best = (free.copy(), nominal.copy(), max(scale, 0.0))
             outside = (qdot[free] < lb[free]) | (qdot[free] > ub[free])
-            joint = int(np.flatnonzero(free)[np.argmin(np.where(outside, scales, np.inf))])
+            joint = int(np.flatnonzero(free)[np.argmin(np.where(outside, leave, np.inf))])
             free[joint] = False
             nominal[joint] = min(max(qdot[joint], lb[joint]), ub[joint])
 
@@ -226,18 +233,21 @@ class SaturationInNullSpace:
         return (vt.T / singular) @ u.T
 
 
-def _largest_scales(a: Array, b: Array, lb: Array, ub: Array) -> Array:
-    """Return per joint the largest s in [0, 1] with lb <= s a + b <= ub (0 if b is out).
+def _scale_window(a: Array, b: Array, lb: Array, ub: Array) -> tuple[Array, Array]:
+    """Return per joint the s at which s a + b enters and leaves [lb, ub] (enter > leave: never
+    inside).
 
-    Moving along a, joint i meets the bound ahead of it (ub_i if a_i > 0, lb_i if a_i < 0)
-    at s = (bound - b_i) / a_i; a_i = 0 never meets one.
+    Moving along a, joint i enters through the bound behind it and leaves through the one
+    ahead (ub_i if a_i > 0, lb_i if a_i < 0), at s = (bound - b_i) / a_i; with a_i = 0 it is
+    inside for every s or for none.
     """
-    ahead = np.where(a > 0.0, ub, lb)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        reach = np.where(a != 0.0, (ahead - b) / a, 1.0)
-    reach = np.clip(reach, 0.0, 1.0)
-    reach[(b < lb - SNS_BOUND_TOLERANCE) | (b > ub + SNS_BOUND_TOLERANCE)] = 0.0
-    return reach
+    ahead, behind = np.where(a > 0.0, ub, lb), np.where(a > 0.0, lb, ub)
+    moving = a != 0.0
+    safe = np.where(moving, a, 1.0)
+    still_in = (b >= lb - SNS_BOUND_TOLERANCE) & (b <= ub + SNS_BOUND_TOLERANCE)
+    enter = np.where(moving, (behind - b) / safe, np.where(still_in, -np.inf, np.inf))
+    leave = np.where(moving, (ahead - b) / safe, np.where(still_in, np.inf, -np.inf))
+    return enter, leave
 
 
 class WeightedLeastNorm:

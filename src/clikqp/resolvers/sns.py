@@ -1,39 +1,61 @@
 """Saturation in the Null Space (SNS) at the velocity level, with task scaling.
 
 Flacco, De Luca and Khatib (ICRA 2012; IEEE T-RO 2015). Each step starts from the
-projected-gradient step qdot = qdot_N + (J W)# (v - J qdot_N), W = I and qdot_N = qdot_0 (the
-objectives' descent velocity, as in the paper's method). While some joint leaves its box (the
-intersection of the position and velocity limits' bounds, `Constraints.box`, as in the QPs):
+projected-gradient step qdot = qdot_0 + J# (v - J qdot_0), qdot_0 the objectives' descent
+velocity (the null-space velocity), and returns it when it lies in the box (the intersection
+of the position and velocity limits' bounds, `Constraints.box`, as in the QPs). Otherwise
+one of two variants, chosen by `variant` (scenario files: `sns_variant`):
 
-1. write qdot(s) = s a + b with a = (J W)# v, and find for every free joint the largest
-   s in [0, 1] that keeps it in its box; of the joints outside their box at s = 1, the one
-   with the smallest is the most critical;
-2. remember the saturation set with the largest such s found so far (the best scale);
-3. saturate the critical joint: W_jj = 0 and qdot_N,j = its bound, and re-solve the task
-   with the remaining joints;
+**basic** (the default): the algorithm of sns_ik's `SnsVelIkBase::solve`, started from
+qdot_0 rather than 0, with a per-joint scale interval of both ends where sns_ik's rule keeps
+the bound ahead only. With W the free joints and qdot_N (qdot_0 on free joints,
+the bound on saturated ones), while some joint leaves its box:
+
+1. write qdot(s) = s a + b with a = (J W)# v, b = qdot_N - (J W)# J qdot_N; for each free
+   joint, the interval [low_i, high_i] of s for which it is inside its box (both ends: a
+   joint whose b lies outside its box can still enter it for s in an interval away from 0);
+   the set's scale is the largest s in [0, 1] inside every interval, if there is one;
+2. remember the saturation set with the largest such scale found so far (the best scale);
+3. saturate the most critical joint (of those outside their box at s = 1, the one whose
+   interval ends first): W_jj = 0 and qdot_N,j = the bound it crosses; re-solve;
 4. when J W loses rank (no joints left to meet the whole task), go back to the best set and
    scale the task by its s: J qdot = s v, the task direction kept.
 
-The variant shipped is this basic SNS with best-scale memory (the algorithm of sns_ik's
-`snsIk_vel_rr.m`). sns_ik's optimal variant (`snsIk_vel_opt.m`) adds one step: it releases a
-saturated joint whose multiplier -(I - (J W)# J)^T qdot has the sign of moving back inside, and
-iterates again; but it does so only while more than two joints are saturated (sum(diag W) <
-n - 2), and a saturation set that still meets the task leaves at least m joints free, so on the
-paper's arms (n = 3 and 4, m = 2) and a 6-row pose task on a 7-joint arm that step can never
-fire: the two variants give the same steps there, and the basic one was kept. Against the
-largest scale of a linear program (max s s.t. J qdot = s v, lower <= qdot <= upper; the tests
-use scipy's HiGHS) basic SNS reaches the optimum on 204 of 300 (planar) and 105 of 300
-(spatial) random saturated states and is below it on the others by less than 0.017. Where the
-task is met, qdot is never nearer qdot_0 than the exact projection of qdot_0 onto {J qdot = v,
-box} and equals it when the greedy saturation finds its active set: on every bound-active step
-of case A (to 5e-15), but not on every one of case B (at t = 0.042 s, with qdot_0 4 to 5 times
-the velocity limit, SNS saturates a second joint that the projection leaves free).
+What it guarantees: qdot inside the box, J qdot = s v, and s no larger than the largest
+feasible scale s* (the linear program max s s.t. J qdot = s v, lower <= qdot <= upper,
+0 <= s <= 1). It is a greedy order, not an optimiser: on 1008 random problems (2x2 to 6x7,
+boxes of +-0.2 to 1.5 rad/s, `tests/resolvers/test_sns_optimum.py`) it reaches s* on 464 of
+476 with qdot_0 = 0 (97.5 %; 348 of the 360 that saturate, 96.7 %) and on 485 of 532 with a
+random qdot_0 (91.2 %; 426 of 473, 90.1 %), at most 0.66 below it; on the paper's arms'
+saturated states (`tests/resolvers/test_sns.py`) on 273 and 228 of 300, at most 0.0021 and
+0.0077 below. Where the task is met (s = 1), qdot is never nearer qdot_0 than the exact
+projection of qdot_0 onto {J qdot = v, box} and equals it when the greedy order finds its
+active set (100 of 119 and 68 of 104 random states of the paper's arms; every bound-active
+step of case A, to 1e-12). If qdot_0 itself cannot be kept in the box at any scale (no
+saturation set has a scale), the step is solved again with qdot_0 = 0 and a
+"null_space_dropped" event is recorded.
 
-If the null-space velocity itself cannot be kept in the box at any scale (a saturated set
-whose s = 0 still leaves a free joint outside), the step is solved again with qdot_0 = 0 (its
-first iterate b = 0 is inside the box whenever 0 is, so the result is feasible) and a
-"null_space_dropped" event is recorded. The returned qdot is clipped to the box, which only
-removes rounding (below 1e-9 rad/s).
+**optimal** (the linear program above, then the null-space velocity at its optimum):
+
+1. s* = max s s.t. J qdot = s v, lower <= qdot <= upper, 0 <= s <= 1, solved exactly by a
+   bounded-variable simplex (`clikqp.resolvers.task_scale`);
+2. qdot = argmin ||qdot - qdot_0|| s.t. J qdot = s* v, lower <= qdot <= upper: of the joint
+   velocities that reach the largest scale, the one nearest qdot_0 (the joints that every
+   optimum holds at a bound, by the LP's reduced costs, are fixed; the rest is a
+   least-distance problem solved by NNLS). Where the task can be met this is the exact
+   projection of qdot_0 that basic SNS approximates; where it cannot, qdot_0 moves only
+   what the optimal face leaves free (for a generic J nothing: at s* < 1 the optimum is a
+   vertex with m - 1 joints off their bounds).
+
+It equals s* (scipy's HiGHS) to 1e-9 on all 1008 random problems and the paper arms'
+states, and its qdot equals the nearest point found by trying every active set (n <= 4).
+qdot_0 is never dropped. On the issue's example (J = [[0.6, -0.7, 0.2], [0.9, 0.8, 2.0]],
+v = [1.1, -2.0], box -1..1) both variants give s = 71/73 = 0.9726 at qdot = [0.9498, -1, -1].
+
+Both variants: a task Jacobian that has lost rank (relative singular value below
+`rank_tolerance`) raises NonFiniteError; if no s in [0, 1] fits the box at all (possible only
+when 0 is outside it), the step is the box point nearest 0 with s = 0. The returned qdot is
+clipped to the box, which only removes rounding (below 1e-9 rad/s).
 
 Events: one {"time", "kind": "task_scaled", "scale", "steps"} per run of consecutive scaled
 steps, "time" its first step, "scale" the run's smallest s, "steps" its length.
@@ -295,7 +317,7 @@ class SaturationInNullSpace(Resolver):
             top = min(float(high.min()), 1.0)
             if max(float(low.max()), 0.0) <= top + SCALE_TOLERANCE and top > largest:
                 largest = top
-                best = (free.copy(), nominal.copy(), max(top, 0.0))
+                best = (free.copy(), nominal.copy(), top if top > 0.0 else 0.0)  # not -0.0
             # The most critical joint: of those outside their box at s = 1 (so that it is
             # fixed at the bound it crosses), the one whose interval ends first.
             outside = (qdot[free] < lower[free]) | (qdot[free] > upper[free])

@@ -144,7 +144,7 @@ def largest_task_scale(
     phase2[n] = -1.0  # maximise s
     reduced = simplex.run(phase2)
     qdot = np.clip(simplex.y[:n], lower, upper)
-    scale = float(min(max(simplex.y[n], 0.0), 1.0))
+    scale = float(min(max(simplex.y[n], 0.0), 1.0)) + 0.0  # + 0.0: never -0.0
     nonbasic = np.ones(n, dtype=bool)
     nonbasic[[b for b in simplex.basis if b < n]] = False
     held = nonbasic & (np.abs(reduced[:n]) > DUAL_TOLERANCE * simplex.scale)
