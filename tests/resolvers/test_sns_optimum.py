@@ -137,6 +137,8 @@ def _nearest_by_enumeration(jacobian, target, qdot0, lower, upper):
         for i, side in enumerate(pattern):
             if side is not None:
                 qdot[i] = (lower, upper)[side][i]
+        if not np.all(np.isfinite(qdot)):
+            continue  # a joint at a bound it does not have
         rest = target - jacobian @ qdot
         if free:
             step = np.linalg.lstsq(jacobian[:, free], rest, rcond=None)[0]
@@ -195,3 +197,40 @@ def test_scenario_files_choose_the_variant_and_a_bad_name_is_refused(tmp_path):
     path.write_text(text.replace(row, row + 'sns_variant = "best"\n'))
     with pytest.raises(ScenarioError, match=r"sns_variant.*\['basic', 'optimal'\].*best"):
         load_scenario(path)
+
+
+def test_degenerate_problems_a_locked_joint_twin_columns_and_half_open_boxes():
+    """A joint that does not move the task, two joints with the same column, a joint locked
+    at 0, a joint without one of its bounds, v = 0: the optimal variant still equals HiGHS's
+    scale and the nearest point found by enumeration; basic stays feasible and below it."""
+    rng = np.random.default_rng(3)
+    basic, optimal = SaturationInNullSpace([]), SaturationInNullSpace([], variant="optimal")
+    for k in range(100):
+        m, n = (1, 3) if k % 2 else (2, 4)
+        jacobian, v = rng.normal(size=(m, n)), rng.normal(size=m) * rng.uniform(0.1, 4.0)
+        lower, upper = -rng.uniform(0.2, 1.5, n), rng.uniform(0.2, 1.5, n)
+        kind = k % 5
+        if kind == 0:
+            jacobian[:, 1] = 0.0
+        elif kind == 1:
+            jacobian[:, 2] = jacobian[:, 0]
+        elif kind == 2:
+            lower[1] = upper[1] = 0.0
+        elif kind == 3:
+            lower[0], upper[2] = -np.inf, np.inf
+        else:
+            v[:] = 0.0
+        qdot0 = rng.normal(size=n)
+        bounded = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)
+                   for lo, hi in zip(lower, upper, strict=True)]
+        result = linprog(np.r_[np.zeros(n), -1.0], A_eq=np.hstack((jacobian, -v[:, None])),
+                         b_eq=np.zeros(m), bounds=[*bounded, (0.0, 1.0)], method="highs")
+        assert result.status == 0
+        qdot, scale, _ = optimal.solve(jacobian, v, qdot0, lower, upper)
+        assert abs(scale - result.x[-1]) <= 1e-9
+        exact = _nearest_by_enumeration(jacobian, scale * v, qdot0, lower, upper)
+        np.testing.assert_allclose(qdot, exact, atol=1e-9)
+        qdot, scale, _ = basic.solve(jacobian, v, qdot0, lower, upper)
+        assert np.all(qdot >= lower) and np.all(qdot <= upper)
+        assert scale <= result.x[-1] + 1e-9
+        assert np.abs(jacobian @ qdot - scale * v).max() <= 1e-9

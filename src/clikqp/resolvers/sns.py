@@ -271,13 +271,19 @@ class SaturationInNullSpace(Resolver):
         self, jacobian: np.ndarray, v: np.ndarray, qdot0: np.ndarray
     ) -> np.ndarray | None:
         """Return qdot_0 + J# (v - J qdot_0) (n,), the unsaturated step, or None if J J^T is
-        singular (the saturation loop then decides, by its rank test)."""
+        singular (the saturation loop then decides, by its rank test). Singular in all but
+        name counts: LU may factor a rank-deficient J J^T without a zero pivot, so the step
+        must also meet the task."""
         rhs = v - jacobian @ qdot0
         _, _, y, info = dgesv(jacobian @ jacobian.T, rhs)
         if info != 0:
             return None
         qdot = jacobian.T @ y
         qdot += qdot0
+        if np.abs(jacobian @ qdot - v).max(initial=0.0) > TASK_TOLERANCE * (
+            1.0 + np.abs(v).max(initial=0.0)
+        ):
+            return None
         return qdot
 
     def _saturate(
