@@ -49,8 +49,11 @@ saturation set has a scale), the step is solved again with qdot_0 = 0 and a
 
 It equals s* (scipy's HiGHS) to 1e-9 on all 1008 random problems and the paper arms'
 states, and its qdot equals the nearest point found by trying every active set (n <= 4).
-qdot_0 is never dropped. On the issue's example (J = [[0.6, -0.7, 0.2], [0.9, 0.8, 2.0]],
-v = [1.1, -2.0], box -1..1) both variants give s = 71/73 = 0.9726 at qdot = [0.9498, -1, -1].
+qdot_0 is never dropped. It costs the same as basic where nothing saturates and 1.8 to 3.2
+times basic on the bound-active steps of the paper's cases (the simplex refactorises its
+basis at every pivot; measured on a shared machine). On the issue's example
+(J = [[0.6, -0.7, 0.2], [0.9, 0.8, 2.0]], v = [1.1, -2.0], box -1..1) both variants give
+s = 71/73 = 0.9726 at qdot = [0.9498, -1, -1].
 
 Both variants: a task Jacobian that has lost rank (relative singular value below
 `rank_tolerance`) raises NonFiniteError; if no s in [0, 1] fits the box at all (possible only
@@ -108,9 +111,17 @@ def scale_intervals(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Return per joint the interval [low, high] of the s with lower <= s a + b <= upper.
 
-    Shapes (k,). Both ends count: a joint whose b lies outside its box enters it for s in an
-    interval away from 0 (low > 0). A joint with a = 0 gets (-inf, inf) if b is in its box
-    (to `BOUND_TOLERANCE`), else the empty (inf, -inf).
+    Both ends count: a joint whose b lies outside its box enters it for s in an interval away
+    from 0 (low > 0).
+
+    Args:
+        a: the joints' velocity per unit task scale (k,) rad/s.
+        b: their velocity at s = 0 (k,) rad/s.
+        lower, upper: their box (k,) rad/s (entries may be infinite).
+
+    Returns:
+        (low, high), each (k,): the interval's ends (low > high: never inside). A joint with
+        a = 0 gets (-inf, inf) if b is in its box (to `BOUND_TOLERANCE`), else (inf, -inf).
     """
     with np.errstate(divide="ignore", invalid="ignore"):
         to_lower = (lower - b) / a

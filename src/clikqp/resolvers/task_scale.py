@@ -49,10 +49,9 @@ class _BoundedSimplex:
 
     def __init__(self, a: Array, lo: Array, hi: Array) -> None:
         m, k = a.shape
-        # A nonbasic variable sits at a finite bound (the one nearest 0), or at 0 if free.
-        y = np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0))
-        y = np.where((lo <= 0.0) & (hi >= 0.0) & np.isfinite(lo) & np.isfinite(hi)
-                     & (np.abs(hi) < np.abs(lo)), hi, y)
+        # A nonbasic variable sits at its finite bound nearest 0, or at 0 if it has none.
+        use_lower = np.isfinite(lo) & (~np.isfinite(hi) | (np.abs(lo) <= np.abs(hi)))
+        y = np.where(use_lower, lo, np.where(np.isfinite(hi), hi, 0.0))
         residual = -a @ y
         signs = np.where(residual >= 0.0, 1.0, -1.0)
         self.a = np.hstack((a, np.diag(signs)))  # artificial columns last
@@ -60,7 +59,6 @@ class _BoundedSimplex:
         self.hi = np.concatenate((hi, np.full(m, np.inf)))
         self.y = np.concatenate((y, np.abs(residual)))
         self.basis = list(range(k, k + m))
-        self.k = k
         self.scale = 1.0 + float(np.abs(a).max(initial=0.0))
 
     def run(self, cost: Array) -> Array:
