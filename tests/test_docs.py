@@ -82,9 +82,7 @@ def undocumented_arguments(obj: object) -> list[str]:
 
 # Public callables whose docstrings do not give Args yet (a known gap, to shrink: the test
 # fails when one of them gets its Args, so that it leaves this list).
-ARGS_NOT_YET = {
-    "clikqp.resolvers.SaturationInNullSpace", "clikqp.resolvers.WeightedLeastNorm",
-}
+ARGS_NOT_YET: set[str] = set()
 
 
 def test_public_docstrings_name_every_argument():

@@ -72,7 +72,17 @@ def wln_weights(gradient: np.ndarray, previous: np.ndarray | None) -> np.ndarray
 
 
 class WeightedLeastNorm(Resolver):
-    """qdot = W^-1 J^T (J W^-1 J^T + d^2 I)^-1 v, W from Chan and Dubey's rule on H (above)."""
+    """qdot = W^-1 J^T (J W^-1 J^T + d^2 I)^-1 v, W from Chan and Dubey's rule on H (above).
+
+    Args:
+        tasks: the tasks, stacked into one J (m x nv) and v (m,); every task of the stack.
+        damping: d, the damped-least-squares factor (0: the weighted pseudoinverse).
+        objectives: must be empty: the joint weights from H are this resolver's objective.
+        limits: must be empty: it has no constraints (the weights keep joints off limits).
+
+    Raises:
+        ModelInputError: objectives or limits were given.
+    """
 
     name = "weighted_least_norm"
     supports_acceleration = False  # its weights follow the direction of qdot itself
