@@ -18,7 +18,8 @@ from typing import Protocol
 from benchmarks.step.problem import Case
 from benchmarks.step.timing import Runner
 
-EXTENSIONS = ("benchmarks.step.pink_runner", "benchmarks.step.velocity_wqp")
+EXTENSIONS = ("benchmarks.step.pink_runner", "benchmarks.step.velocity_wqp",
+              "benchmarks.step.public_runner")
 
 
 class CompetitorRunner(Runner, Protocol):
