@@ -62,8 +62,8 @@ class Configuration:
         self.nq: int = model.nq  # the number of joint coordinates
         self.nv: int = model.nv  # the number of velocity coordinates (the size of qdot)
         self._q = np.empty(model.nq)
-        self.q = self._q.view()
-        self.q.flags.writeable = False
+        self._q_view = self._q.view()
+        self._q_view.flags.writeable = False
         self._positions = self._q if model.nq == model.nv else np.empty(model.nv)
         self.joint_positions = self._positions.view()
         self.joint_positions.flags.writeable = False
@@ -86,6 +86,18 @@ class Configuration:
         # follows from the frame's Jacobian, which the configuration has cached already.
         self._serial_drift = isinstance(model, DHTableArm)
         self.update(q, velocity)
+
+    @property
+    def q(self) -> np.ndarray:
+        """The joint vector (nq,) rad, a read-only view that follows the configuration."""
+        return self._q_view
+
+    @q.setter
+    def q(self, value: object) -> None:
+        raise ModelInputError(
+            "Configuration.q is read-only (assigning it would leave the kinematics at the old "
+            "q): use config.update(q) or config.integrate(qdot, dt)"
+        )
 
     def update(self, q: np.ndarray, velocity: np.ndarray | None = None) -> None:
         """Set q (rad, shape (nq,)), and qdot (nv,) rad/s unless None (then it is kept), and
@@ -119,8 +131,11 @@ class Configuration:
         The zero-order hold, exact for a constant acceleration over the step:
         q += dt qdot + dt^2/2 qddot (the model's `integrate` of that tangent step when
         nq != nv), qdot += dt qddot. A qddot that is not finite, or a step that overflows,
-        raises NonFiniteError and leaves the state as it was.
+        raises NonFiniteError and leaves the state as it was (a dt that is not a positive
+        finite number of seconds: ModelInputError).
         """
+        if dt.__class__ is not float or not 0.0 < dt < np.inf:
+            dt = _checked_step(dt)
         if qddot.__class__ is not np.ndarray or qddot.shape != self._qdot_shape:
             raise ModelInputError(
                 f"joint acceleration qddot must be an array of shape {self._qdot_shape}, got "
@@ -146,7 +161,14 @@ class Configuration:
         """Advance q by qdot (nv,) rad/s over dt s (explicit Euler) and update the kinematics.
 
         With nq != nv (continuous joints) the step is the model's `integrate` (Pinocchio's).
+
+        Raises:
+            ModelInputError: qdot not a float array (nv,), or dt not a positive finite
+                number of seconds (q is then unchanged).
+            NonFiniteError: qdot not finite (q is then unchanged).
         """
+        if dt.__class__ is not float or not 0.0 < dt < np.inf:
+            dt = _checked_step(dt)
         if qdot.__class__ is not np.ndarray or qdot.shape != self._qdot_shape:
             raise ModelInputError(
                 f"joint velocity qdot must be an array of shape {self._qdot_shape}, got "
@@ -252,6 +274,16 @@ class Configuration:
     def copy(self) -> Configuration:
         """Return an independent configuration at the same q and velocity."""
         return Configuration(self.model, self._q.copy(), self._velocity.copy())
+
+
+def _checked_step(dt: object) -> float:
+    """Return dt as a float if it is a positive, finite number of seconds, else raise."""
+    if isinstance(dt, bool) or not isinstance(dt, int | float | np.integer | np.floating):
+        raise ModelInputError(
+            f"integration step dt must be a number of seconds, got {dt!r} ({type(dt).__name__})")
+    if not 0.0 < float(dt) < np.inf:
+        raise ModelInputError(f"integration step dt must be positive and finite (s), got {dt!r}")
+    return float(dt)
 
 
 def _hold_step_problem(qddot: np.ndarray, qdot: np.ndarray, dt: float) -> str:

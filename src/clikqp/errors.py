@@ -14,6 +14,7 @@ __all__ = [
     "SolverNotAvailableError",
     "StartOutsideLimitsError",
     "StepError",
+    "TargetNotSetError",
     "UsageError",
 ]
 
@@ -41,6 +42,17 @@ class ModelInputError(ClikqpError, ValueError):
     """Wrong shape, dtype or a non-finite value in q, targets, limits or gains."""
 
     exit_code = 3
+
+
+class TargetNotSetError(ModelInputError):
+    """A task was used (computed, or solved for) before its target was ever set: names it."""
+
+    def __init__(self, task: object) -> None:
+        self.task = task
+        super().__init__(
+            f"{task!r}: its target was never set; call set_target(...), "
+            "set_target_from_configuration(config) or feed(sample) before the step"
+        )
 
 
 class StartOutsideLimitsError(ClikqpError, ValueError):

@@ -6,7 +6,8 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,7 +16,12 @@ from tqdm import tqdm
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError, NonFiniteError, StartOutsideLimitsError, StepError
 from clikqp.models.base import RobotModel
-from clikqp.resolvers.base import Resolver
+from clikqp.resolvers.base import (
+    MAX_JOINT_STEP,
+    Resolver,
+    joint_motion_error,
+    nested_resolvers,
+)
 from clikqp.tracking import Tracking, as_trackings
 
 __all__ = ["RunResult", "simulate"]
@@ -36,11 +42,6 @@ STEP_TOLERANCE = 1e-6
 PROGRESS_PROBE = 200
 PROGRESS_AFTER_S = 3.0
 PROGRESS_REFRESH_S = 0.5  # s between redraws of the bar
-# Joint-motion guard (rad, or m for a prismatic joint, per step): half a turn, beyond which a
-# revolute joint's step cannot be told from the shorter turn the other way. Tracking steps
-# stay far below it (case A: at most 0.03 rad at dt = 1 ms), the undamped pseudoinverse's
-# leaps towards an unreachable target far above (23 rad in one 1 ms step).
-MAX_JOINT_STEP = math.pi
 
 
 @dataclass
@@ -165,52 +166,53 @@ def simulate(
     position = np.empty((steps + 1, 3))
     rotation = np.empty((steps + 1, 3, 3))
     step_time = np.empty(steps)
-    resolver.reset()
-    joint_velocity = np.empty((steps + 1, model.nv)) if accelerating else None
-    if accelerating:
-        _start_moving(config, resolver, trackings, dt, guard, max_joint_step, model)
-    clock = time.perf_counter
-    bar = _Progress(steps, progress, clock())
-    tick = bar.next_tick
-    frame_position = config.frame_position
-    frame_rotation = config.frame_rotation
-    for k in range(steps + 1):
-        # Only copies in the loop: the errors are evaluated for all samples after the run.
-        q[k] = config.q
-        position[k] = frame_position(frame)
-        rotation[k] = frame_rotation(frame)
-        if joint_velocity is not None:
-            joint_velocity[k] = config.velocity
-        if k == steps:
-            break
-        start = clock()
-        try:
-            for item in trackings:
-                item.update(t[k])
-            if accelerating:
-                qddot = resolver.acceleration(config, t[k], dt)  # type: ignore[attr-defined]
-                qdot = config.velocity + (0.5 * dt) * qddot  # the step's mean velocity
-            else:
-                qdot = resolver.velocity(config, t[k], dt)
-        except StepError as exc:
-            raise exc.at(k, float(t[k])) from exc
-        if qdot.dot(qdot) > guard:
-            _check_joint_motion(model, resolver, qdot, dt, max_joint_step, k)
-        try:
-            if accelerating:
-                config.integrate_acceleration(qddot, dt)
-            else:
-                config.integrate(qdot, dt)  # leaves q unchanged if qdot is not finite
-        except NonFiniteError as exc:
-            what = "acceleration" if accelerating else "velocity"
-            value = qddot if accelerating else qdot
-            raise NonFiniteError(
-                f"resolver '{resolver.name}' returned a non-finite {what} {value.tolist()}"
-            ).at(k, float(t[k])) from exc
-        step_time[k] = clock() - start
-        if k == tick:
-            tick = bar.tick(k + 1)
-    bar.close()
+    with _resolver_guards(resolver, max_joint_step):
+        resolver.reset()
+        joint_velocity = np.empty((steps + 1, model.nv)) if accelerating else None
+        if accelerating:
+            _start_moving(config, resolver, trackings, dt, guard, max_joint_step, model)
+        clock = time.perf_counter
+        bar = _Progress(steps, progress, clock())
+        tick = bar.next_tick
+        frame_position = config.frame_position
+        frame_rotation = config.frame_rotation
+        for k in range(steps + 1):
+            # Only copies in the loop: the errors are evaluated for all samples after the run.
+            q[k] = config.q
+            position[k] = frame_position(frame)
+            rotation[k] = frame_rotation(frame)
+            if joint_velocity is not None:
+                joint_velocity[k] = config.velocity
+            if k == steps:
+                break
+            start = clock()
+            try:
+                for item in trackings:
+                    item.update(t[k])
+                if accelerating:
+                    qddot = resolver.acceleration(config, t[k], dt)  # type: ignore[attr-defined]
+                    qdot = config.velocity + (0.5 * dt) * qddot  # the step's mean velocity
+                else:
+                    qdot = resolver.velocity(config, t[k], dt)
+            except StepError as exc:
+                raise exc.at(k, float(t[k])) from exc
+            if qdot.dot(qdot) > guard:
+                _check_joint_motion(model, resolver, qdot, dt, max_joint_step, k)
+            try:
+                if accelerating:
+                    config.integrate_acceleration(qddot, dt)
+                else:
+                    config.integrate(qdot, dt)  # leaves q unchanged if qdot is not finite
+            except NonFiniteError as exc:
+                what = "acceleration" if accelerating else "velocity"
+                value = qddot if accelerating else qdot
+                raise NonFiniteError(
+                    f"resolver '{resolver.name}' returned a non-finite {what} {value.tolist()}"
+                ).at(k, float(t[k])) from exc
+            step_time[k] = clock() - start
+            if k == tick:
+                tick = bar.tick(k + 1)
+        bar.close()
     desired_positions, desired_rotations = primary.desired_many(t)
     position_error, orientation_error = primary.task.error_norms_many(
         (desired_positions, desired_rotations), position, rotation
@@ -243,6 +245,21 @@ def simulate(
         resolution="acceleration" if accelerating else "velocity",
         joint_velocity=joint_velocity,
     )
+
+
+@contextmanager
+def _resolver_guards(resolver: Resolver, max_joint_step: float) -> Iterator[None]:
+    """Give the resolvers that guard their own steps (the projected gradient) the run's
+    max_joint_step for the run, and their own back after it."""
+    guarded = [item for item in nested_resolvers(resolver) if hasattr(item, "max_joint_step")]
+    saved = [item.max_joint_step for item in guarded]  # type: ignore[attr-defined]
+    for item in guarded:
+        item.max_joint_step = max_joint_step  # type: ignore[attr-defined]
+    try:
+        yield
+    finally:
+        for item, value in zip(guarded, saved, strict=True):
+            item.max_joint_step = value  # type: ignore[attr-defined]
 
 
 def _start_moving(
@@ -325,16 +342,9 @@ def _check_joint_motion(
     model: RobotModel, resolver: Resolver, qdot: np.ndarray, dt: float, limit: float, k: int
 ) -> None:
     """Raise NonFiniteError at step k if some joint would move more than `limit` in dt (s)."""
-    i = int(np.argmax(np.abs(qdot)))
-    step = abs(float(qdot[i])) * dt
-    if step > limit:
-        raise NonFiniteError(
-            f"joint-motion guard: resolver '{resolver.name}' would move joint "
-            f"{model.joint_names[i]} by {step:.6g} rad ({np.rad2deg(step):.4g} deg) in one step"
-            f" of dt = {dt:g} s, above max_joint_step = {limit:g}; the task Jacobian is "
-            "near-singular or the target out of reach: set damping > 0 (projected gradient) or "
-            "velocity limits (QP), or raise simulate's max_joint_step"
-        ).at(k, k * dt)
+    error = joint_motion_error(model.joint_names, resolver.name, qdot, dt, limit)
+    if error is not None:
+        raise error.at(k, k * dt)
 
 
 def _stderr_is_terminal() -> bool:

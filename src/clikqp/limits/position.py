@@ -8,6 +8,7 @@ from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit, check_joint_count
+from clikqp.models.base import unbounded_as_inf
 
 
 def joint_vector(value: object, what: str) -> np.ndarray:
@@ -16,9 +17,11 @@ def joint_vector(value: object, what: str) -> np.ndarray:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ModelInputError(f"{what} must be numbers (one per joint), got {value!r}") from exc
-    if array.ndim != 1 or array.size == 0 or np.isnan(array).any():
+    if array.ndim != 1 or array.size == 0:
         raise ModelInputError(f"{what} must be a vector (n,) of numbers, got shape {array.shape}")
-    return array
+    if np.isnan(array).any():
+        raise ModelInputError(f"{what} contain NaN: {array.tolist()}")
+    return unbounded_as_inf(array)  # +-1.8e308 (Pinocchio's unlimited joints): no limit
 
 
 class PositionLimit(Limit):

@@ -75,6 +75,7 @@ import numpy as np
 from clikqp import kernels
 from clikqp.errors import ModelInputError
 from clikqp.kernels import reference
+from clikqp.models.base import unbounded_as_inf
 
 # A box emptier than this, relative to A + |v| / dt + 1 rad/s^2, is rounding, not a state
 # outside V (the bounds are differences of terms of that size).
@@ -91,7 +92,7 @@ def _limit_vector(value: object, what: str, n: int | None) -> np.ndarray:
         raise ModelInputError(f"{what} must have shape {shape}, got shape {array.shape}")
     if np.isnan(array).any():
         raise ModelInputError(f"{what} contain NaN: {array.tolist()}")
-    return array
+    return unbounded_as_inf(array)  # +-1.8e308 (Pinocchio's unlimited joints): no limit
 
 
 class ViableBounds:

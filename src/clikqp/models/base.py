@@ -48,23 +48,24 @@ class RobotModel(ABC):
         self.joint_names = tuple(names)
         n = len(self.joint_names)
         # An infinite limit means "no limit on that side" (continuous or unbounded joints).
-        self.lower = _finite_vector(lower, n, "lower limits", allow_inf=True)
-        self.upper = _finite_vector(upper, n, "upper limits", allow_inf=True)
+        self.lower = unbounded_as_inf(_finite_vector(lower, n, "lower limits", allow_inf=True))
+        self.upper = unbounded_as_inf(_finite_vector(upper, n, "upper limits", allow_inf=True))
         if np.any(self.lower >= self.upper):
             bad = [nm for nm, lo, hi in zip(names, self.lower, self.upper, strict=True) if lo >= hi]
             raise ModelInputError(f"empty joint range (lower >= upper) for joints {bad}")
         if velocity_limit is None:
             self.velocity_limit = np.full(n, np.inf)
         else:
-            self.velocity_limit = _finite_vector(velocity_limit, n, "velocity limits", True)
+            self.velocity_limit = unbounded_as_inf(
+                _finite_vector(velocity_limit, n, "velocity limits", True))
             if np.any(self.velocity_limit <= 0.0):
                 raise ModelInputError("velocity limits must be positive")
         if acceleration_limit is None:
             self.acceleration_limit = np.full(n, np.inf)
         else:
-            self.acceleration_limit = _finite_vector(
+            self.acceleration_limit = unbounded_as_inf(_finite_vector(
                 acceleration_limit, n, "acceleration limits", True
-            )
+            ))
             if np.any(self.acceleration_limit <= 0.0):
                 raise ModelInputError(
                     f"acceleration limits must be positive: {self.acceleration_limit.tolist()}"
@@ -274,7 +275,27 @@ def _before(nv: int) -> np.ndarray:
     return mask
 
 
+#: A joint limit of a larger magnitude means no limit on that side: Pinocchio writes
+#: +-1.8e308 (the largest double) for the limits of unlimited joints, and sums or
+#: differences of such numbers overflow. Every place that reads limits makes them +-inf.
+UNBOUNDED_LIMIT = 1e300
+
+
+def unbounded_as_inf(values: np.ndarray) -> np.ndarray:
+    """Return a float array with every entry of magnitude > UNBOUNDED_LIMIT as +-inf."""
+    array = np.array(values, dtype=float)
+    huge = np.abs(array) > UNBOUNDED_LIMIT
+    if huge.any():
+        array[huge] = np.copysign(np.inf, array[huge])
+    return array
+
+
 def _finite_vector(values: object, n: int, what: str, allow_inf: bool) -> np.ndarray:
+    if (values.__class__ is np.ndarray and values.shape == (n,)  # type: ignore[attr-defined]
+            and values.dtype == np.float64):  # type: ignore[attr-defined]
+        # the common case, one dot product: NaN as soon as an entry is NaN or infinite
+        if values.dot(np.zeros(n)) == 0.0:  # type: ignore[attr-defined]
+            return values.copy()  # type: ignore[attr-defined]
     try:
         raw = np.asarray(values)
     except (TypeError, ValueError) as exc:

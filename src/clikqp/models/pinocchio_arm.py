@@ -143,6 +143,8 @@ class PinocchioArm(RobotModel):
         """Return q as a float array (nq,) or raise ModelInputError; (cos, sin) pairs of unit
         norm (to 1e-6) for continuous joints."""
         q = super().check_configuration(q)
+        if not self._cos_index.size:  # no continuous joint: nothing more to check
+            return q
         norms = np.hypot(q[self._cos_index], q[self._cos_index + 1])
         bad = np.flatnonzero(np.abs(norms - 1.0) > UNIT_NORM_TOLERANCE)
         if bad.size:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from clikqp.errors import ModelInputError
+from clikqp.models.base import unbounded_as_inf
 from clikqp.objectives.base import Objective
 
 
@@ -18,7 +19,7 @@ def _limits(values: np.ndarray, name: str) -> np.ndarray:
     if array.ndim != 1 or array.size == 0:
         raise ModelInputError(f"joint-limit objectives: {name} must have shape (n,), n >= 1, "
                               f"got shape {array.shape}")
-    return array
+    return unbounded_as_inf(array)  # +-1.8e308 (Pinocchio's unlimited joints): no limit
 
 
 class _NormalisedDistance(Objective):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -10,7 +11,7 @@ import numpy as np
 
 from clikqp import kernels
 from clikqp.configuration import Configuration
-from clikqp.errors import InfeasibleQPError, ModelInputError
+from clikqp.errors import InfeasibleQPError, ModelInputError, NonFiniteError
 from clikqp.limits.base import Limit
 from clikqp.objectives.base import Objective
 from clikqp.tasks.base import Task
@@ -204,6 +205,44 @@ class Resolver(ABC):
 
     def reset(self) -> None:  # noqa: B027 - resolvers without state need not override it
         """Forget any state kept between steps (warm starts)."""
+
+
+#: Joint-motion guard (rad, or m for a prismatic joint, per step): half a turn, beyond which a
+#: revolute joint's step cannot be told from the shorter turn the other way. Tracking steps
+#: stay far below it (case A: at most 0.03 rad at dt = 1 ms), the undamped pseudoinverse's
+#: leaps towards an unreachable target far above (23 rad in one 1 ms step).
+MAX_JOINT_STEP = math.pi
+
+
+def joint_motion_error(
+    joint_names: Sequence[str], resolver: str, qdot: np.ndarray, dt: float, limit: float
+) -> NonFiniteError | None:
+    """Return the guard's error if some joint would move more than `limit` (rad or m) in one
+    step of dt (s) at qdot (nv,) rad/s, else None."""
+    i = int(np.argmax(np.abs(qdot)))
+    step = abs(float(qdot[i])) * dt
+    if not step > limit:  # a NaN step is the caller's to refuse (integrate does)
+        return None
+    return NonFiniteError(
+        f"joint-motion guard: resolver '{resolver}' would move joint "
+        f"{joint_names[i]} by {step:.6g} rad ({np.rad2deg(step):.4g} deg) in one step"
+        f" of dt = {dt:g} s, above max_joint_step = {limit:g}; the task Jacobian is "
+        "near-singular or the target out of reach: set damping > 0 (projected gradient) or "
+        "velocity limits (QP), or raise simulate's max_joint_step"
+    )
+
+
+def nested_resolvers(resolver: object) -> list[object]:
+    """Return the resolver and the resolvers it wraps (fallback, acceleration level)."""
+    found, pending = [], [resolver]
+    while pending:
+        item = pending.pop()
+        if item is None or any(item is seen for seen in found):
+            continue
+        found.append(item)
+        pending += [getattr(item, name, None) for name in ("primary", "fallback", "inner",
+                                                           "initial")]
+    return found
 
 
 def check_dt(dt: float) -> float:

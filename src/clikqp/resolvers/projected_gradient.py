@@ -11,12 +11,14 @@ from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError, NonFiniteError
 from clikqp.limits.base import Limit
 from clikqp.resolvers.base import (
+    MAX_JOINT_STEP,
     ObjectiveCost,
     ObjectiveTerm,
     Resolver,
     check_dt,
     check_stack,
     check_stack_items,
+    joint_motion_error,
 )
 from clikqp.resolvers.stacked import StackedTask
 from clikqp.tasks.base import Task
@@ -37,12 +39,19 @@ class ProjectedGradient(Resolver):
     rows); passing any raises ModelInputError naming them (use a QP resolver). Tasks of
     weight 0 are left out; with no task left the step is qdot_0 itself.
 
+    Joint-motion guard: a step that would move a joint by more than `max_joint_step` (rad
+    or m per step; default pi, half a turn; inf turns it off) raises NonFiniteError naming
+    the joint instead of returning it, as the undamped pseudoinverse does near a
+    singularity or towards a target out of reach (thousands of rad/s). `simulate` sets it
+    to its own `max_joint_step` for the run.
+
     Args:
         tasks: the tasks, stacked into one J and v.
         objectives: the objective terms whose descent qdot_0 moves in the null space.
         damping: the damped-least-squares factor (>= 0, in the task rows' units; 0: the
             pseudoinverse).
         limits: must be empty: the method has no constraints (given ones raise ModelInputError).
+        max_joint_step: the joint-motion guard, rad (or m) per step (> 0; inf: off).
     """
 
     name = "projected_gradient"
@@ -53,7 +62,14 @@ class ProjectedGradient(Resolver):
         objectives: Sequence[ObjectiveTerm] = (),
         damping: float = 0.0,
         limits: Sequence[Limit] = (),
+        max_joint_step: float = MAX_JOINT_STEP,
     ) -> None:
+        if not max_joint_step > 0.0:  # also refuses NaN; inf turns the guard off
+            raise ModelInputError(
+                f"max_joint_step must be > 0 (rad per step, inf for no guard), got "
+                f"{max_joint_step!r}"
+            )
+        self.max_joint_step = float(max_joint_step)
         if limits:
             names = ", ".join(getattr(limit, "name", type(limit).__name__) for limit in limits)
             raise ModelInputError(
@@ -81,6 +97,16 @@ class ProjectedGradient(Resolver):
             self._n = config.nv
         if dt != self._dt:
             self._dt = check_dt(dt)
+        qdot = self._step(config, dt)
+        if qdot.dot(qdot) > (self.max_joint_step / dt) ** 2:  # |qdot|^2 bounds every qdot_i^2
+            error = joint_motion_error(config.model.joint_names, self.name, qdot, dt,
+                                       self.max_joint_step)
+            if error is not None:
+                raise error
+        return qdot
+
+    def _step(self, config: Configuration, dt: float) -> np.ndarray:
+        """Return the unguarded step qdot (nv,) rad/s."""
         qdot0 = self.descent_velocity(config, dt)
         stacked = self._stack.compute(config)
         if stacked is None:  # no active task: the objectives' descent alone

@@ -19,8 +19,14 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from clikqp.configuration import Configuration
-from clikqp.errors import ModelInputError
+from clikqp.errors import ModelInputError, TargetNotSetError
 from clikqp.trajectories import Sample
+
+#: Largest orthonormality residual a target rotation may have: each of |c0.c0 - 1|,
+#: |c1.c1 - 1|, |c0.c1| and the three entries of c0 x c1 - c2 (c_i its columns).
+ROTATION_TOLERANCE = 1e-6
+_ZEROS = {size: np.zeros(size) for size in (3, 6)}
+_ZEROS[3].flags.writeable = _ZEROS[6].flags.writeable = False
 
 
 class Task(ABC):
@@ -60,6 +66,31 @@ class Task(ABC):
         self._velocity = np.empty(self.dim)
         self._acceleration = np.empty(self.dim)
         self.set_acceleration_gains()
+        # False until a target is set (tasks with a target); compute() refuses to run before.
+        self.target_set = True
+
+    def _require_target(self) -> None:
+        """Raise TargetNotSetError unless the target is set (finite target arrays count:
+        a caller may have written them directly)."""
+        if not all(np.isfinite(array).all() for array in self._target_arrays()):
+            raise TargetNotSetError(self)
+        self.target_set = True
+
+    def _target_arrays(self) -> tuple[np.ndarray, ...]:
+        """Return the arrays that hold the target (empty: the task has none to set)."""
+        return ()
+
+    def _describe(self) -> str:
+        """Return the task-specific part of the repr (frame, gains, costs)."""
+        parts = [f"gain={_short(self.gain)}"]
+        if self.frame is not None or self.frame_rows:
+            parts.insert(0, f"frame={self.frame!r}")
+        return ", ".join([*parts, f"cost={_short(self.cost)}"])
+
+    def __repr__(self) -> str:
+        """Return e.g. PoseTask(frame='hand', gain=..., cost=..., weight=1, target set)."""
+        target = "target set" if self.target_set else "target not set"
+        return f"{type(self).__name__}({self._describe()}, weight={self.weight:g}, {target})"
 
     def _per_row(self, value: float | np.ndarray, what: str) -> np.ndarray:
         try:
@@ -189,6 +220,44 @@ def geodesic_angles(desired: np.ndarray, actual: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(cosine, -1.0, 1.0))
 
 
+def _short(value: np.ndarray | float) -> str:
+    """Return a scalar, or an array whose entries are all equal, as one number."""
+    array = np.asarray(value, dtype=float)
+    if array.size and np.all(array == array.flat[0]):
+        return f"{float(array.flat[0]):g}"
+    return "[" + ", ".join(f"{v:g}" for v in array.ravel()) + "]"
+
+
+def is_plain_vector(value: object, size: int) -> bool:
+    """Return True if `value` is a finite float64 array (size,): the fast path's check
+    (a dot product with zeros is NaN as soon as one entry is NaN or infinite)."""
+    return (value.__class__ is np.ndarray and value.shape == (size,)  # type: ignore[attr-defined]
+            and value.dtype == np.float64  # type: ignore[attr-defined]
+            and value.dot(_ZEROS[size]) == 0.0)  # type: ignore[attr-defined]
+
+
+def rotation_residual(matrix: np.ndarray) -> float:
+    """Return the largest orthonormality residual of a (3, 3) float array (NaN if an entry is
+    not finite): |c0.c0 - 1|, |c1.c1 - 1|, |c0.c1| and |c0 x c1 - c2| entry by entry, for
+    the columns c_i. It is 0 exactly for a rotation (det = +1); a reflection gives ~2."""
+    a, b, c, d, e, f, g, h, i = matrix.ravel().tolist()
+    return max(
+        abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0),
+        abs(a * b + d * e + g * h),
+        abs(d * h - g * e - c), abs(g * b - a * h - f), abs(a * e - d * b - i),
+    )
+
+
+def is_plain_rotation(value: object) -> bool:
+    """Return True if `value` is a float64 array (3, 3) that is a rotation (to
+    ROTATION_TOLERANCE, every entry finite): the fast path's check, a few dozen flops."""
+    if (value.__class__ is not np.ndarray or value.shape != (3, 3)  # type: ignore[attr-defined]
+            or value.dtype != np.float64):  # type: ignore[attr-defined]
+        return False
+    residual = rotation_residual(value)  # type: ignore[arg-type]
+    return residual <= ROTATION_TOLERANCE  # False for NaN
+
+
 def target_vector(value: object, size: int, what: str) -> np.ndarray:
     """Return `value` as a finite float vector (size,) or raise ModelInputError naming it."""
     try:
@@ -208,8 +277,15 @@ def target_rotation(value: object, what: str = "target rotation") -> np.ndarray:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ModelInputError(f"{what} must be a 3 x 3 rotation matrix, got {value!r}") from exc
-    if array.shape != (3, 3) or not np.all(np.isfinite(array)):
-        raise ModelInputError(f"{what} must be a finite 3 x 3 matrix, got shape {array.shape}")
-    if not (np.allclose(array.T @ array, np.eye(3), atol=1e-6) and np.linalg.det(array) > 0.0):
-        raise ModelInputError(f"{what} is not a rotation matrix (R^T R != I or det R < 0)")
+    if array.shape != (3, 3):
+        raise ModelInputError(f"{what} must be a 3 x 3 matrix, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ModelInputError(f"{what} must be finite, got {array.tolist()}")
+    residual = rotation_residual(array)
+    if not residual <= ROTATION_TOLERANCE:
+        kind = "a reflection (det R < 0)" if np.linalg.det(array) < 0.0 else "not orthonormal"
+        raise ModelInputError(
+            f"{what} is not a rotation matrix: {kind}, orthonormality residual "
+            f"{residual:.3g} > {ROTATION_TOLERANCE:g} (got {array.tolist()})"
+        )
     return array

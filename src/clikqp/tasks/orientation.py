@@ -18,6 +18,8 @@ from clikqp.rotations import euler_zyx, euler_zyx_rate_matrix, log3, wrap_angle
 from clikqp.tasks.base import (
     Task,
     geodesic_angles,
+    is_plain_rotation,
+    is_plain_vector,
     target_rotation,
     target_vector,
 )
@@ -142,6 +144,7 @@ class OrientationTask(Task):
         self.target_angular_velocity = np.zeros(3)
         self.target_angular_acceleration = np.zeros(3)
         self._scratch = (np.empty((3, 3)), np.empty(3))
+        self.target_set = False
 
     def set_target(
         self,
@@ -149,30 +152,61 @@ class OrientationTask(Task):
         angular_velocity: np.ndarray | None = None,
         angular_acceleration: np.ndarray | None = None,
     ) -> None:
-        """Set the target rotation (3, 3), its world angular velocity (3,) rad/s and angular
-        acceleration (3,) rad/s^2 (None: zero)."""
-        self.target[...] = target_rotation(rotation)
-        for array, value, what in (
-            (self.target_angular_velocity, angular_velocity, "target angular velocity"),
-            (self.target_angular_acceleration, angular_acceleration,
-             "target angular acceleration"),
-        ):
-            array[:] = 0.0 if value is None else target_vector(value, 3, what)
+        """Set the target orientation and its feed-forward.
+
+        Args:
+            rotation: target rotation to the world (3, 3), orthonormal with det +1 (to
+                `ROTATION_TOLERANCE`).
+            angular_velocity: world angular velocity (3,) rad/s (None: 0).
+            angular_acceleration: world angular acceleration (3,) rad/s^2 (None: 0).
+
+        Raises:
+            ModelInputError: naming the argument (wrong shape, not finite, not a rotation);
+                the target is then unchanged.
+        """
+        if not (is_plain_rotation(rotation)
+                and (angular_velocity is None or is_plain_vector(angular_velocity, 3))
+                and (angular_acceleration is None or is_plain_vector(angular_acceleration, 3))):
+            rotation = target_rotation(rotation)
+            if angular_velocity is not None:
+                angular_velocity = target_vector(angular_velocity, 3, "target angular velocity")
+            if angular_acceleration is not None:
+                angular_acceleration = target_vector(
+                    angular_acceleration, 3, "target angular acceleration")
+        self.target[...] = rotation
+        for array, value in ((self.target_angular_velocity, angular_velocity),
+                             (self.target_angular_acceleration, angular_acceleration)):
+            if value is None:
+                array.fill(0.0)
+            else:
+                array[:] = value
+        self.target_set = True
 
     def set_target_from_configuration(self, config: Configuration) -> None:
-        """Set the target to the frame's current rotation, at rest."""
+        """Set the target to the frame's current rotation at `config`, at rest."""
         self.target[...] = config.frame_rotation(self.frame)
         self.target_angular_velocity.fill(0.0)
         self.target_angular_acceleration.fill(0.0)
+        self.target_set = True
+
+    def _target_arrays(self) -> tuple[np.ndarray, ...]:
+        return (self.target,)
 
     def feed(self, sample: Sample) -> None:
         """Take the sample's rotation, angular velocity and acceleration as target."""
         self.target[...] = sample.rotation
+        self.target_set = True
         self.target_angular_velocity[:] = sample.angular_velocity
         self.target_angular_acceleration[:] = sample.angular_acceleration
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
-        """Return J (3, nv) and v (3,): angular rows (log) or analytical Euler rows (euler)."""
+        """Return J (3, nv) and v (3,): angular rows (log) or analytical Euler rows (euler).
+
+        Raises:
+            TargetNotSetError: the target was never set.
+        """
+        if not self.target_set:
+            self._require_target()
         jacobian, velocity = self._buffers(config.nv)
         orientation_rows(
             self.kind, config.frame_rotation(self.frame), config.frame_jacobian(self.frame)[3:],
@@ -190,6 +224,8 @@ class OrientationTask(Task):
     def compute_acceleration(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J_w (3, nv), the world angular Jacobian, and a (3,) rad/s^2 (log error)."""
         check_acceleration_kind(self.kind)
+        if not self.target_set:
+            self._require_target()
         jacobian, acceleration = self._buffers(config.nv)[0], self._acceleration
         jacobian[...] = config.frame_jacobian(self.frame)[3:]
         orientation_acceleration(
@@ -201,6 +237,8 @@ class OrientationTask(Task):
 
     def compute_error(self, config: Configuration) -> np.ndarray:
         """Return the orientation error (3,) rad of the chosen kind."""
+        if not self.target_set:
+            self._require_target()
         return orientation_error(self.target, config.frame_rotation(self.frame), self.kind)
 
     def error_norms_many(

@@ -10,6 +10,8 @@ from clikqp.errors import ModelInputError
 from clikqp.tasks.base import (
     Task,
     geodesic_angles,
+    is_plain_rotation,
+    is_plain_vector,
     target_rotation,
     target_vector,
 )
@@ -76,6 +78,7 @@ class PoseTask(Task):
         self.target_acceleration = np.zeros(6)  # [linear m/s^2; angular rad/s^2], world axes
         # Log error with unit costs: the task Jacobian is the frame Jacobian itself.
         self._direct = self.kind == "log" and self.row_scale is None
+        self.target_set = False
 
     def set_target(
         self,
@@ -84,34 +87,88 @@ class PoseTask(Task):
         twist: np.ndarray | None = None,
         acceleration: np.ndarray | None = None,
     ) -> None:
-        """Set the target position (3,) m, rotation (3, 3), twist (6,) [m/s; rad/s] and its
-        rate (6,) [m/s^2; rad/s^2] (None: zero)."""
-        self.target_position[:] = target_vector(position, 3, "target position")
-        self.target_rotation[...] = target_rotation(rotation)
-        self.target_twist[:] = 0.0 if twist is None else target_vector(twist, 6, "target twist")
-        self.target_acceleration[:] = (
-            0.0 if acceleration is None
-            else target_vector(acceleration, 6, "target acceleration")
-        )
+        """Set the target placement and its feed-forward.
 
-    def set_target_transform(self, transform: np.ndarray, twist: np.ndarray | None = None) -> None:
-        """Set the target from a homogeneous placement (4, 4) (or a pinocchio.SE3)."""
-        matrix = np.asarray(getattr(transform, "homogeneous", transform), dtype=float)
+        Args:
+            position: target origin (3,), m, world axes.
+            rotation: target rotation to the world (3, 3), orthonormal with det +1 (to
+                `ROTATION_TOLERANCE`).
+            twist: target [linear m/s; angular rad/s] velocity (6,), world axes (None: 0).
+            acceleration: its rate (6,) [m/s^2; rad/s^2] (None: 0).
+
+        Raises:
+            ModelInputError: naming the argument, for a wrong shape, a value that is not
+                finite or a matrix that is not a rotation; the target is then unchanged.
+
+        Float64 arrays of the right shapes take a fast path: a dot product per vector and
+        the orthonormality residual of the rotation (a few dozen flops), no allocation.
+        """
+        if not (is_plain_vector(position, 3) and is_plain_rotation(rotation)
+                and (twist is None or is_plain_vector(twist, 6))
+                and (acceleration is None or is_plain_vector(acceleration, 6))):
+            position = target_vector(position, 3, "target position")
+            rotation = target_rotation(rotation)
+            if twist is not None:
+                twist = target_vector(twist, 6, "target twist")
+            if acceleration is not None:
+                acceleration = target_vector(acceleration, 6, "target acceleration")
+        self.target_position[:] = position
+        self.target_rotation[...] = rotation
+        if twist is None:
+            self.target_twist.fill(0.0)
+        else:
+            self.target_twist[:] = twist
+        if acceleration is None:
+            self.target_acceleration.fill(0.0)
+        else:
+            self.target_acceleration[:] = acceleration
+        self.target_set = True
+
+    def set_target_transform(
+        self, transform: np.ndarray, twist: np.ndarray | None = None,
+        acceleration: np.ndarray | None = None,
+    ) -> None:
+        """Set the target from a homogeneous placement.
+
+        Args:
+            transform: (4, 4) [[R, p], [0, 0, 0, 1]] (R rotation to the world, p m), or any
+                object with a `homogeneous` (4, 4) attribute (a pinocchio.SE3).
+            twist, acceleration: as :meth:`set_target` (None: 0).
+
+        Raises:
+            ModelInputError: a wrong shape, a last row other than [0, 0, 0, 1], or as
+                :meth:`set_target`.
+        """
+        matrix = getattr(transform, "homogeneous", transform)
+        if matrix.__class__ is not np.ndarray or matrix.dtype != np.float64:
+            try:
+                matrix = np.array(matrix, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise ModelInputError(
+                    f"target transform must be a 4 x 4 matrix, got {transform!r}") from exc
         if matrix.shape != (4, 4):
             raise ModelInputError(f"target transform must be 4 x 4, got shape {matrix.shape}")
-        self.set_target(matrix[:3, 3], matrix[:3, :3], twist)
+        if not matrix[3].tolist() == [0.0, 0.0, 0.0, 1.0]:
+            raise ModelInputError(
+                f"target transform's last row must be [0, 0, 0, 1], got {matrix[3].tolist()}")
+        self.set_target(matrix[:3, 3], matrix[:3, :3], twist, acceleration)
 
     def set_target_from_configuration(self, config: Configuration) -> None:
-        """Set the target to the frame's current placement, at rest."""
+        """Set the target to the frame's current placement at `config`, at rest."""
         self.target_position[:] = config.frame_position(self.frame)
         self.target_rotation[...] = config.frame_rotation(self.frame)
         self.target_twist.fill(0.0)
         self.target_acceleration.fill(0.0)
+        self.target_set = True
+
+    def _target_arrays(self) -> tuple[np.ndarray, ...]:
+        return (self.target_position, self.target_rotation)
 
     def feed(self, sample: Sample) -> None:
         """Take the sample's pose and twist as target and feed-forward."""
         self.target_position[:] = sample.position
         self.target_rotation[...] = sample.rotation
+        self.target_set = True
         if sample.twist is not None:
             self.target_twist[:] = sample.twist
         else:
@@ -120,7 +177,13 @@ class PoseTask(Task):
         self.target_acceleration[3:] = sample.angular_acceleration
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
-        """Return J (6, nv) and v (6,); do not modify J (it may be the configuration's own)."""
+        """Return J (6, nv) and v (6,); do not modify J (it may be the configuration's own).
+
+        Raises:
+            TargetNotSetError: the target was never set.
+        """
+        if not self.target_set:
+            self._require_target()
         if config.is_end_frame(self.frame):
             position, rotation, frame_jacobian = config.position, config.rotation, config.jacobian
         else:
@@ -155,6 +218,8 @@ class PoseTask(Task):
         """Return J (6, nv), the frame's world-aligned Jacobian, and a (6,)
         [m/s^2; rad/s^2]: position rows then log-error angular rows."""
         check_acceleration_kind(self.kind)
+        if not self.target_set:
+            self._require_target()
         frame_jacobian = config.frame_jacobian(self.frame)
         acceleration = self._acceleration
         kernels.pose_acceleration(
@@ -171,6 +236,8 @@ class PoseTask(Task):
 
     def compute_error(self, config: Configuration) -> np.ndarray:
         """Return (position error m, orientation error rad), shape (6,)."""
+        if not self.target_set:
+            self._require_target()
         return np.r_[
             self.target_position - config.frame_position(self.frame),
             orientation_error(self.target_rotation, config.frame_rotation(self.frame), self.kind),

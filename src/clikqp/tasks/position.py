@@ -9,7 +9,7 @@ import numpy as np
 from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
-from clikqp.tasks.base import Task, target_vector
+from clikqp.tasks.base import Task, is_plain_vector, target_vector
 from clikqp.trajectories import Sample
 
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
@@ -60,6 +60,7 @@ class PositionTask(Task):
         self.target = np.full(3, np.nan)
         self.target_velocity = np.zeros(3)
         self.target_acceleration = np.zeros(3)
+        self.target_set = False
         self._error = np.empty(3)
         self._full = np.empty(3)  # the acceleration on x, y, z before the axes are taken
         # The gain spread over x, y, z, so the feedback is computed on all three at once.
@@ -82,28 +83,62 @@ class PositionTask(Task):
         velocity: np.ndarray | None = None,
         acceleration: np.ndarray | None = None,
     ) -> None:
-        """Set the target position (3,) m (all three axes), velocity (3,) m/s and
-        acceleration (3,) m/s^2 (None: zero)."""
-        self.target[:] = target_vector(position, 3, "target position")
-        for array, value, what in ((self.target_velocity, velocity, "target velocity"),
-                                   (self.target_acceleration, acceleration,
-                                    "target acceleration")):
-            array[:] = 0.0 if value is None else target_vector(value, 3, what)
+        """Set the target and its feed-forward (all three axes, the task uses its own).
+
+        Args:
+            position: target position (3,), m, world axes.
+            velocity: target velocity (3,) m/s (None: 0).
+            acceleration: target acceleration (3,) m/s^2 (None: 0).
+
+        Raises:
+            ModelInputError: naming the argument (wrong shape, not finite); the target is
+                then unchanged.
+        """
+        if not (is_plain_vector(position, 3)
+                and (velocity is None or is_plain_vector(velocity, 3))
+                and (acceleration is None or is_plain_vector(acceleration, 3))):
+            position = target_vector(position, 3, "target position")
+            if velocity is not None:
+                velocity = target_vector(velocity, 3, "target velocity")
+            if acceleration is not None:
+                acceleration = target_vector(acceleration, 3, "target acceleration")
+        self.target[:] = position
+        for array, value in ((self.target_velocity, velocity),
+                             (self.target_acceleration, acceleration)):
+            if value is None:
+                array.fill(0.0)
+            else:
+                array[:] = value
+        self.target_set = True
 
     def set_target_from_configuration(self, config: Configuration) -> None:
-        """Set the target to the frame's current position, at rest."""
+        """Set the target to the frame's current position at `config`, at rest."""
         self.target[:] = config.frame_position(self.frame)
         self.target_velocity.fill(0.0)
         self.target_acceleration.fill(0.0)
+        self.target_set = True
+
+    def _target_arrays(self) -> tuple[np.ndarray, ...]:
+        return (self.target,)
+
+    def _describe(self) -> str:
+        return f"axes={''.join(self.axes)!r}, " + super()._describe()
 
     def feed(self, sample: Sample) -> None:
         """Take the sample's position, velocity and acceleration as target and feed-forward."""
         self.target[:] = sample.position
+        self.target_set = True
         self.target_velocity[:] = sample.velocity
         self.target_acceleration[:] = sample.acceleration
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
-        """Return J (m, nv), rows of the frame's linear Jacobian, and v = pdot_d + K (p_d - p)."""
+        """Return J (m, nv), rows of the frame's linear Jacobian, and v = pdot_d + K (p_d - p).
+
+        Raises:
+            TargetNotSetError: the target was never set.
+        """
+        if not self.target_set:
+            self._require_target()
         if config.is_end_frame(self.frame):
             position, frame_jacobian = config.position, config.jacobian
         else:
@@ -131,6 +166,8 @@ class PositionTask(Task):
     def compute_acceleration(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J (m, nv) and a = pddot_d + K_D (pdot_d - J qdot) + K_P (p_d - p) - Jdot qdot
         on the task axes (m/s^2)."""
+        if not self.target_set:
+            self._require_target()
         frame_jacobian = config.frame_jacobian(self.frame)
         arguments = (
             frame_jacobian, config.velocity, config.frame_position(self.frame), self.target,
@@ -159,6 +196,8 @@ class PositionTask(Task):
 
     def compute_error(self, config: Configuration) -> np.ndarray:
         """Return p_d - p on the task axes, shape (m,), metres."""
+        if not self.target_set:
+            self._require_target()
         return self.target[self.rows] - config.frame_position(self.frame)[self.rows]
 
     def error_norms_many(
