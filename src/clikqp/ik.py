@@ -41,6 +41,7 @@ _resolvers: OrderedDict[_Key, tuple[WeightedQP, tuple[object, ...]]] = OrderedDi
 _last: list[object] = [None, None]  # the key and resolver of the last call
 _model_limits: dict[int, tuple[RobotModel, tuple[Limit, ...]]] = {}
 _INF = math.inf
+_NAN = math.nan
 
 
 def solve_ik(
@@ -90,8 +91,10 @@ def solve_ik(
         dt = _checked_dt(dt)
     if limits is None:
         limits = model_limits(configuration.model)
+    if objectives is None:
+        objectives = ()
     resolver = stack_resolver(tasks, limits, objectives, solver, regularization)
-    return resolver.velocity(configuration, float("nan"), dt)
+    return resolver.velocity(configuration, _NAN, dt)
 
 
 def _checked_dt(dt: object) -> float:

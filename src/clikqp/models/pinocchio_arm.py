@@ -142,6 +142,8 @@ class PinocchioArm(RobotModel):
     def check_configuration(self, q: np.ndarray) -> np.ndarray:
         """Return q as a float array (nq,) or raise ModelInputError; (cos, sin) pairs of unit
         norm (to 1e-6) for continuous joints."""
+        if np.shape(q) != (self.nq,) and np.ndim(q) == 1:
+            raise ModelInputError(self._size_problem(np.shape(q)))
         q = super().check_configuration(q)
         if not self._cos_index.size:  # no continuous joint: nothing more to check
             return q
@@ -158,6 +160,22 @@ class PinocchioArm(RobotModel):
                 + "; ".join(joints)
             )
         return q
+
+    def _size_problem(self, shape: tuple[int, ...]) -> str:
+        """Return why a q of this shape does not fit, naming the joints off the end frame's
+        chain (a URDF loaded with its fingers or other branches left on) and the way out."""
+        model = self.model
+        chain = set(model.supports[model.frames[self.frame_id].parentJoint])
+        extra = [str(model.names[j]) for j in range(1, model.njoints) if j not in chain]
+        message = (f"configuration q must have shape ({self.nq},) for the {self.nq} coordinates "
+                   f"of {list(self.joint_names)}, got shape {shape}")
+        if extra:
+            message += (
+                f"; joints {extra} do not move the end frame {self.end_frame!r}: lock them "
+                f"with from_urdf(..., locked_joints={extra}) or from_urdf(..., "
+                "lock_off_chain=True)"
+            )
+        return message
 
     def frame_kinematic_hessian(
         self, q: np.ndarray, frame: str | None = None, jacobian: np.ndarray | None = None

@@ -22,6 +22,22 @@ class Objective:
     # False when the objective gives no Hessian (it can then only be used with order 1).
     has_hessian: bool = True
 
+    def __repr__(self) -> str:
+        """Return e.g. LiegeoisObjective('om_a', joints=7), with the frame and the p or
+        weights where the objective has them."""
+        parts = [repr(self.name)]
+        for attribute in ("frame", "rows", "p", "weights", "cost"):
+            value = getattr(self, attribute, None)
+            if value is not None and not callable(value):
+                shown = (np.array2string(np.asarray(value), precision=4, separator=", ")
+                         if isinstance(value, np.ndarray) else repr(value))
+                parts.append(f"{attribute}={shown}")
+        size = next((getattr(self, a).size for a in ("lower", "reference", "middle")
+                     if isinstance(getattr(self, a, None), np.ndarray)), None)
+        if size is not None:
+            parts.append(f"joints={size}")
+        return f"{type(self).__name__}({', '.join(parts)})"
+
     def diagonal_affine_gradient(self) -> tuple[np.ndarray, np.ndarray] | None:
         """Return (d, c) with grad Phi(q) = d * (q - c) for every q, or None if not of that form."""
         return None

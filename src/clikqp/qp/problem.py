@@ -13,6 +13,7 @@ a problem has the cached structure and clean data.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -182,15 +183,17 @@ def check_qp(
 def _check_values(qp: QP, solver: str) -> None:
     """Raise SolverFailureError for non-finite data, InfeasibleQPError for empty bounds."""
     data = {"P": qp.P, "q": qp.q, "G": qp.G, "h": qp.h, "A": qp.A, "b": qp.b}
-    bad = [k for k, M in data.items() if M is not None and not np.isfinite(M).all()]
+    bad = [_where_not_finite(k, M, np.isfinite) for k, M in data.items()
+           if M is not None and not np.isfinite(M).all()]
     if bad:
         raise SolverFailureError(
-            f"QP data not finite ({', '.join(bad)} contain NaN or inf); not passed to {solver}"
+            f"QP data not finite ({'; '.join(bad)}); not passed to {solver}"
         )
-    nan = [k for k, v in (("lb", qp.lb), ("ub", qp.ub)) if v is not None and np.isnan(v).any()]
+    nan = [_where_not_finite(k, v, lambda a: ~np.isnan(a))
+           for k, v in (("lb", qp.lb), ("ub", qp.ub)) if v is not None and np.isnan(v).any()]
     if nan:
         raise SolverFailureError(
-            f"QP bounds contain NaN ({', '.join(nan)}); not passed to {solver}"
+            f"QP bounds contain NaN ({'; '.join(nan)}); not passed to {solver}"
         )
     lower, upper = qp.lower(), qp.upper()
     empty = (lower > upper) | (lower == np.inf) | (upper == -np.inf)
@@ -201,3 +204,17 @@ def _check_values(qp: QP, solver: str) -> None:
             for i in np.flatnonzero(empty)
         )
         raise InfeasibleQPError(f"QP infeasible ({solver}, not solved): {conflicts}")
+
+
+_ROLES = {"P": "the cost's Hessian", "q": "the cost's linear term", "G": "the inequality rows",
+          "h": "the inequality bounds", "A": "the equality rows", "b": "the equality values",
+          "lb": "the lower bound", "ub": "the upper bound"}
+
+
+def _where_not_finite(name: str, array: np.ndarray, good: Callable[[np.ndarray], np.ndarray]
+                      ) -> str:
+    """Return e.g. "q (the cost's linear term) has NaN or inf at [0, 3]" (first 6 indices)."""
+    where = np.argwhere(~good(np.asarray(array)))
+    shown = [tuple(int(i) for i in w) if len(w) > 1 else int(w[0]) for w in where[:6]]
+    more = f" and {len(where) - 6} more" if len(where) > 6 else ""
+    return f"{name} ({_ROLES.get(name, name)}) has NaN or inf at {shown}{more}"

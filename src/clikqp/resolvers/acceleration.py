@@ -250,6 +250,12 @@ class AccelerationResolution(Resolver):
         self_motion_gain: float | None = None,
         initial: Resolver | None = None,
     ) -> None:
+        if not callable(build) or isinstance(build, type):
+            raise ModelInputError(
+                f"AccelerationResolution: build must be a function (tasks, objectives, limits) "
+                f"-> velocity-level resolver, e.g. lambda tasks, objectives, limits: "
+                f"WeightedQP(tasks, objectives, limits), got {build!r}"
+            )
         for task in tasks:
             problem = task.acceleration_problem() if isinstance(task, Task) else None
             if problem:

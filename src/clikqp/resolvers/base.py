@@ -48,6 +48,10 @@ class ObjectiveTerm:
                 f"objective {self.objective.name!r} has no Hessian: use order = 1"
             )
 
+    def __repr__(self) -> str:
+        """Return e.g. ObjectiveTerm(LiegeoisObjective('om_a', joints=7), gain k0=50, order=2)."""
+        return f"ObjectiveTerm({self.objective!r}, gain k0={self.gain:g}, order={self.order})"
+
     def descent_velocity(self, config: Configuration) -> np.ndarray:
         """Return qdot_0 = -k0 grad Phi at the configuration, shape (nv,), rad/s."""
         return -self.gain * self.objective.compute_gradient(config)
@@ -230,6 +234,27 @@ def joint_motion_error(
         "near-singular or the target out of reach: set damping > 0 (projected gradient) or "
         "velocity limits (QP), or raise simulate's max_joint_step"
     )
+
+
+def non_finite_sources(config: Configuration, tasks: Sequence[Task],
+                       objectives: Sequence[ObjectiveTerm]) -> list[str]:
+    """Return the tasks and objectives whose rows or gradient at `config` are not finite
+    (called after the QP refused its data, off the hot path)."""
+    found = []
+    for task in tasks:
+        if task.weight == 0.0:
+            continue
+        try:
+            jacobian, v = task.compute(config)
+        except Exception as exc:  # the cause is then the task's own error
+            found.append(f"{task!r} ({type(exc).__name__}: {exc})")
+            continue
+        if not (np.isfinite(jacobian).all() and np.isfinite(v).all()):
+            found.append(repr(task))
+    for term in objectives:
+        if not np.isfinite(term.objective.compute_gradient(config)).all():
+            found.append(repr(term))
+    return found
 
 
 def nested_resolvers(resolver: object) -> list[object]:

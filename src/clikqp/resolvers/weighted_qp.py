@@ -8,7 +8,7 @@ import numpy as np
 
 from clikqp import kernels
 from clikqp.configuration import Configuration
-from clikqp.errors import InfeasibleQPError, ModelInputError
+from clikqp.errors import InfeasibleQPError, ModelInputError, SolverFailureError
 from clikqp.limits.base import Limit
 from clikqp.qp import QP, make_backend
 from clikqp.qp.low_rank import LowRankBoxQP
@@ -21,6 +21,7 @@ from clikqp.resolvers.base import (
     check_solver_name,
     check_stack,
     check_stack_items,
+    non_finite_sources,
 )
 from clikqp.resolvers.stacked import StackedTask
 from clikqp.tasks.base import Task
@@ -170,15 +171,21 @@ class WeightedQP(Resolver):
     ) -> np.ndarray:
         """Return the solver's minimiser of the assembled QP with these bounds and rows."""
         hessian, linear = self._hessian, self._linear
-        if not self._constrained:
-            return self.backend.solve(hessian, linear)
         try:
+            if not self._constrained:
+                return self.backend.solve(hessian, linear)
             if G is None:
                 return self.backend.solve(hessian, linear, lb=lower, ub=upper)
             return self.backend.solve(hessian, linear, G=G, h=h, lb=lower, ub=upper)
         except InfeasibleQPError:
             self._bounds.explain(config)
             raise
+        except SolverFailureError as exc:
+            sources = non_finite_sources(config, self.tasks, self.objectives)
+            if "not finite" not in str(exc) or not sources:
+                raise
+            raise SolverFailureError(
+                f"{exc}; from {', '.join(sources)}", exc.step, exc.time) from exc
 
     def _low_rank_velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
         """Return the QP's minimiser by the low-rank path (qp/low_rank.py) when it certifies

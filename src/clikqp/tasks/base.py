@@ -25,8 +25,7 @@ from clikqp.trajectories import Sample
 #: Largest orthonormality residual a target rotation may have: each of |c0.c0 - 1|,
 #: |c1.c1 - 1|, |c0.c1| and the three entries of c0 x c1 - c2 (c_i its columns).
 ROTATION_TOLERANCE = 1e-6
-_ZEROS = {size: np.zeros(size) for size in (3, 6)}
-_ZEROS[3].flags.writeable = _ZEROS[6].flags.writeable = False
+_F64 = np.dtype(np.float64)
 
 
 class Task(ABC):
@@ -229,11 +228,17 @@ def _short(value: np.ndarray | float) -> str:
 
 
 def is_plain_vector(value: object, size: int) -> bool:
-    """Return True if `value` is a finite float64 array (size,): the fast path's check
-    (a dot product with zeros is NaN as soon as one entry is NaN or infinite)."""
-    return (value.__class__ is np.ndarray and value.shape == (size,)  # type: ignore[attr-defined]
-            and value.dtype == np.float64  # type: ignore[attr-defined]
-            and value.dot(_ZEROS[size]) == 0.0)  # type: ignore[attr-defined]
+    """Return True if `value` is a float64 array (size,) of finite entries: the fast path's
+    check (v - v is 0 for a finite v, NaN for NaN or inf). False sends the caller to the
+    full check (`target_vector`), which also accepts what this one does not look at."""
+    if (value.__class__ is not np.ndarray or value.dtype is not _F64  # type: ignore[attr-defined]
+            or value.shape != (size,)):  # type: ignore[attr-defined]
+        return False
+    entries = value.tolist()  # type: ignore[attr-defined]
+    if size == 3:
+        a, b, c = entries
+        return (a - a) + (b - b) + (c - c) == 0.0
+    return 0.0 * sum(entries) == 0.0  # an overflowing sum only costs the full check
 
 
 def rotation_residual(matrix: np.ndarray) -> float:
@@ -251,8 +256,8 @@ def rotation_residual(matrix: np.ndarray) -> float:
 def is_plain_rotation(value: object) -> bool:
     """Return True if `value` is a float64 array (3, 3) that is a rotation (to
     ROTATION_TOLERANCE, every entry finite): the fast path's check, a few dozen flops."""
-    if (value.__class__ is not np.ndarray or value.shape != (3, 3)  # type: ignore[attr-defined]
-            or value.dtype != np.float64):  # type: ignore[attr-defined]
+    if (value.__class__ is not np.ndarray or value.dtype is not _F64  # type: ignore[attr-defined]
+            or value.shape != (3, 3)):  # type: ignore[attr-defined]
         return False
     residual = rotation_residual(value)  # type: ignore[arg-type]
     return residual <= ROTATION_TOLERANCE  # False for NaN
