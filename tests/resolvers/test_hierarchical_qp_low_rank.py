@@ -57,6 +57,7 @@ def test_every_step_is_each_levels_minimiser_and_equals_the_dense_levels(n, scal
     arm = chain(n)
     resolver, tracking, q0 = hierarchical(arm, scale)
     config = Configuration(arm, q0)
+    tracking.update(0.0)  # allocation computes the task: its target must be set
     twin = dense_twin(resolver, config)
     paths = [set(), set()]
     for k in range(300):
@@ -85,6 +86,7 @@ def test_a_run_equals_the_run_of_the_dense_levels():
     resolver, tracking, q0 = hierarchical(arm, 0.125)
     config = Configuration(arm, q0)
     twin_config = Configuration(arm, q0)
+    tracking.update(0.0)  # allocation computes the task: its target must be set
     twin = dense_twin(resolver, twin_config)
     for k in range(1000):
         tracking.update(k * DT)

@@ -326,9 +326,13 @@ def check_stack(
     objectives: Sequence[ObjectiveTerm] = (),
     limits: Sequence[Limit] = (),
 ) -> None:
-    """Raise ModelInputError if a task, objective or limit does not fit the model's size."""
+    """Raise ModelInputError if a task, objective or limit does not fit the model's size,
+    TargetNotSetError for a task whose target was never set."""
     nv = config.nv
     for task in tasks:
+        inner = getattr(task, "task", task)  # an acceleration level's rows wrap the task
+        if isinstance(inner, Task) and not getattr(inner, "target_set", True):
+            inner.require_target(config)  # TargetNotSetError before NaN rows reach a QP
         jacobian, v = task.compute(config)
         if jacobian.shape != (task.dim, nv) or v.shape != (task.dim,):
             raise ModelInputError(

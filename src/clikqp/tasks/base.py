@@ -68,10 +68,18 @@ class Task(ABC):
         # False until a target is set (tasks with a target); compute() refuses to run before.
         self.target_set = True
 
-    def _require_target(self) -> None:
+    def require_target(self, config: Configuration) -> None:
         """Raise TargetNotSetError unless the target is set (finite target arrays count:
-        a caller may have written them directly)."""
+        a caller may have written them directly); an unknown frame is reported first.
+
+        Resolvers call it when they first see the stack, before any row reaches a QP (a
+        task computed before its target is set gives NaN rows).
+        """
+        if self.target_set:
+            return
         if not all(np.isfinite(array).all() for array in self._target_arrays()):
+            if self.frame is not None:
+                config.model.check_frame(self.frame)
             raise TargetNotSetError(self)
         self.target_set = True
 

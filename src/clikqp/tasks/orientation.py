@@ -200,13 +200,7 @@ class OrientationTask(Task):
         self.target_angular_acceleration[:] = sample.angular_acceleration
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
-        """Return J (3, nv) and v (3,): angular rows (log) or analytical Euler rows (euler).
-
-        Raises:
-            TargetNotSetError: the target was never set.
-        """
-        if not self.target_set:
-            self._require_target()
+        """Return J (3, nv) and v (3,): angular rows (log) or analytical Euler rows (euler)."""
         jacobian, velocity = self._buffers(config.nv)
         orientation_rows(
             self.kind, config.frame_rotation(self.frame), config.frame_jacobian(self.frame)[3:],
@@ -224,8 +218,6 @@ class OrientationTask(Task):
     def compute_acceleration(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J_w (3, nv), the world angular Jacobian, and a (3,) rad/s^2 (log error)."""
         check_acceleration_kind(self.kind)
-        if not self.target_set:
-            self._require_target()
         jacobian, acceleration = self._buffers(config.nv)[0], self._acceleration
         jacobian[...] = config.frame_jacobian(self.frame)[3:]
         orientation_acceleration(
@@ -237,8 +229,6 @@ class OrientationTask(Task):
 
     def compute_error(self, config: Configuration) -> np.ndarray:
         """Return the orientation error (3,) rad of the chosen kind."""
-        if not self.target_set:
-            self._require_target()
         return orientation_error(self.target, config.frame_rotation(self.frame), self.kind)
 
     def error_norms_many(

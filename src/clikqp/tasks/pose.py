@@ -177,13 +177,7 @@ class PoseTask(Task):
         self.target_acceleration[3:] = sample.angular_acceleration
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
-        """Return J (6, nv) and v (6,); do not modify J (it may be the configuration's own).
-
-        Raises:
-            TargetNotSetError: the target was never set.
-        """
-        if not self.target_set:
-            self._require_target()
+        """Return J (6, nv) and v (6,); do not modify J (it may be the configuration's own)."""
         if config.is_end_frame(self.frame):
             position, rotation, frame_jacobian = config.position, config.rotation, config.jacobian
         else:
@@ -218,8 +212,6 @@ class PoseTask(Task):
         """Return J (6, nv), the frame's world-aligned Jacobian, and a (6,)
         [m/s^2; rad/s^2]: position rows then log-error angular rows."""
         check_acceleration_kind(self.kind)
-        if not self.target_set:
-            self._require_target()
         frame_jacobian = config.frame_jacobian(self.frame)
         acceleration = self._acceleration
         kernels.pose_acceleration(
@@ -236,8 +228,6 @@ class PoseTask(Task):
 
     def compute_error(self, config: Configuration) -> np.ndarray:
         """Return (position error m, orientation error rad), shape (6,)."""
-        if not self.target_set:
-            self._require_target()
         return np.r_[
             self.target_position - config.frame_position(self.frame),
             orientation_error(self.target_rotation, config.frame_rotation(self.frame), self.kind),

@@ -132,13 +132,7 @@ class PositionTask(Task):
         self.target_acceleration[:] = sample.acceleration
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
-        """Return J (m, nv), rows of the frame's linear Jacobian, and v = pdot_d + K (p_d - p).
-
-        Raises:
-            TargetNotSetError: the target was never set.
-        """
-        if not self.target_set:
-            self._require_target()
+        """Return J (m, nv), rows of the frame's linear Jacobian, and v = pdot_d + K (p_d - p)."""
         if config.is_end_frame(self.frame):
             position, frame_jacobian = config.position, config.jacobian
         else:
@@ -166,8 +160,6 @@ class PositionTask(Task):
     def compute_acceleration(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J (m, nv) and a = pddot_d + K_D (pdot_d - J qdot) + K_P (p_d - p) - Jdot qdot
         on the task axes (m/s^2)."""
-        if not self.target_set:
-            self._require_target()
         frame_jacobian = config.frame_jacobian(self.frame)
         arguments = (
             frame_jacobian, config.velocity, config.frame_position(self.frame), self.target,
@@ -196,8 +188,6 @@ class PositionTask(Task):
 
     def compute_error(self, config: Configuration) -> np.ndarray:
         """Return p_d - p on the task axes, shape (m,), metres."""
-        if not self.target_set:
-            self._require_target()
         return self.target[self.rows] - config.frame_position(self.frame)[self.rows]
 
     def error_norms_many(
