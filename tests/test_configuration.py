@@ -255,3 +255,53 @@ def test_the_drift_on_the_configurations_path_is_the_models_checked_one(arm):
         np.testing.assert_allclose(config.frame_drift(frame), expected, rtol=1e-14, atol=1e-13)
         if isinstance(arm, PinocchioArm):
             np.testing.assert_array_equal(config.frame_drift(frame), expected)
+
+
+def test_assigning_q_is_refused_and_the_kinematics_stay_with_q():
+    config = Configuration(paper_planar_arm(), np.array([0.1, 0.2, 0.3]))
+    position = config.position.copy()
+    with pytest.raises(ModelInputError, match=r"use config\.update\(q\) or config\.integrate"):
+        config.q = np.zeros(3)
+    np.testing.assert_array_equal(config.q, [0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(config.position, position)
+    with pytest.raises(ValueError, match="read-only"):
+        config.q[0] = 1.0
+
+
+@pytest.mark.parametrize("dt", [np.nan, np.inf, -1e-3, 0.0, "1e-3", np.array([1e-3])])
+def test_integrate_refuses_a_dt_that_is_not_a_positive_finite_number_and_keeps_q(dt):
+    q = np.array([0.1, 0.2, 0.3])
+    config = Configuration(paper_planar_arm(), q)
+    with pytest.raises(ModelInputError, match="integration step dt must be"):
+        config.integrate(np.ones(3), dt)
+    with pytest.raises(ModelInputError, match="integration step dt must be"):
+        config.integrate_acceleration(np.ones(3), dt)
+    np.testing.assert_array_equal(config.q, q)
+    np.testing.assert_array_equal(config.velocity, 0.0)
+
+
+def test_integrate_refuses_a_non_finite_qdot_and_keeps_q():
+    q = np.array([0.1, 0.2, 0.3])
+    config = Configuration(paper_planar_arm(), q)
+    for bad in (np.nan, np.inf):
+        with pytest.raises(NonFiniteError, match="qdot is not finite"):
+            config.integrate(np.array([0.0, bad, 0.0]), 1e-3)
+        np.testing.assert_array_equal(config.q, q)
+    config.integrate(np.array([1.0, 2.0, 3.0]), np.float64(0.5))  # numpy scalars are numbers
+    np.testing.assert_allclose(config.q, q + 0.5 * np.array([1.0, 2.0, 3.0]), rtol=0, atol=0)
+
+
+def test_update_takes_arrays_lists_and_ints_alike_and_refuses_non_finite_q():
+    arm = paper_planar_arm()
+    config = Configuration(arm, np.zeros(3))
+    for value in (np.array([1.0, 2.0, -1.0]), [1.0, 2.0, -1.0], np.array([1, 2, -1])):
+        config.update(value)
+        np.testing.assert_array_equal(config.q, [1.0, 2.0, -1.0])
+        angles = np.cumsum([1.0, 2.0, -1.0])  # the planar chain's closed form
+        lengths = arm.link_lengths
+        np.testing.assert_allclose(config.position[:2], [lengths @ np.cos(angles),
+                                                         lengths @ np.sin(angles)], atol=1e-12)
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ModelInputError, match="non-finite"):
+            config.update(np.array([0.0, bad, 0.0]))
+        np.testing.assert_array_equal(config.q, [1.0, 2.0, -1.0])

@@ -19,6 +19,7 @@ from clikqp.errors import (
     SolverFailureError,
     SolverNotAvailableError,
     StartOutsideLimitsError,
+    TargetNotSetError,
 )
 from clikqp.ik import solve_ik
 from clikqp.limits.position import PositionLimit
@@ -27,6 +28,7 @@ from clikqp.models.dh import DHLink, ModifiedDHArm
 from clikqp.models.planar import PlanarArm
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
 from clikqp.objectives.posture import PostureObjective
+from clikqp.resolvers.acceleration import AccelerationResolution
 from clikqp.resolvers.base import ObjectiveTerm
 from clikqp.resolvers.fallback import FallbackResolver
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
@@ -444,4 +446,125 @@ register(
         fragment="max_joint_step must be > 0"),
     api("simulate(max_joint_step=nan)", run(_pg, max_joint_step=np.nan),
         fragment="max_joint_step must be > 0"),
+)
+
+
+# ----------------------------------------------------------------------------------------------
+# solve_ik, Configuration and set_target misused the way a careless user would (issue 21)
+# ----------------------------------------------------------------------------------------------
+
+
+def _held() -> PositionTask:
+    """Return a position task whose target is the planar arm's tool at START."""
+    task = PositionTask(axes=("x", "y"), gain=10.0)
+    task.set_target_from_configuration(Configuration(ARM, START))
+    return task
+
+
+def _ik(*args: object, **options: object) -> Callable[[], object]:
+    """Return a call of solve_ik on the planar arm at START: (tasks, dt) default to a held
+    task and 1 ms, `args` replace them."""
+    def build() -> object:
+        tasks, dt = (args + ([_held()], 1e-3)[len(args):])[:2]
+        return solve_ik(Configuration(ARM, START), tasks, dt, **options)  # type: ignore[arg-type]
+    return build
+
+
+def _assign_q() -> object:
+    config = Configuration(ARM, START)
+    config.q = np.zeros(3)  # type: ignore[misc]
+    return config
+
+
+def _integrate(qdot: np.ndarray, dt: object) -> Callable[[], object]:
+    def build() -> object:
+        config = Configuration(ARM, START)
+        try:
+            config.integrate(qdot, dt)  # type: ignore[arg-type]
+        finally:
+            if not np.array_equal(config.q, START):
+                raise AssertionError(f"integrate changed q to {config.q.tolist()} and raised")
+        return config
+    return build
+
+
+def _unlimited_step() -> object:
+    """A step on an arm whose joint 1 has Pinocchio's +-1.8e308 limits, numpy errors raised."""
+    arm = PlanarArm([0.5, 0.4, 0.3], [-1.8e308, -2.8, -2.8], [1.8e308, 2.8, 2.8],
+                    velocity_limit=[1.8e308, 3.0, 3.0])
+    config = Configuration(arm, START - np.array([np.pi, 0.0, 0.0]))
+    task = PositionTask(axes=("x", "y"), gain=10.0)
+    task.set_target(config.frame_position() + np.array([0.05, 0.02, 0.0]))
+    om_a = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), 10.0, 2)
+    with np.errstate(all="raise"):
+        return solve_ik(config, [task], 1e-3, objectives=[om_a])
+
+
+register(
+    api("solve_ik(tasks=one task, not a list)", _ik(_held()), fragment="pass [task]"),
+    api("solve_ik(tasks=None)", _ik(None), fragment="tasks must be a list"),
+    api("solve_ik(dt=an array [1e-3, 1e-3])", _ik([_held()], np.array([1e-3, 1e-3])),
+        fragment="dt must be a number"),
+    api("solve_ik(dt=nan)", _ik([_held()], np.nan), fragment="dt must be positive and finite"),
+    api("solve_ik(dt=inf)", _ik([_held()], np.inf), fragment="dt must be positive and finite"),
+    api("solve_ik(dt=-1e-3)", _ik([_held()], -1e-3), fragment="dt must be positive and finite"),
+    api('solve_ik(solver=["daqp"]) (a list)', _ik(solver=["daqp"]),
+        fragment="solver must be a solver's name"),
+    api("solve_ik(limits=one PositionLimit, not a list)",
+        _ik(limits=PositionLimit(ARM.lower, ARM.upper)), fragment="pass [limit]"),
+    api("solve_ik(objectives=one ObjectiveTerm, not a list)",
+        _ik(objectives=ObjectiveTerm(LiegeoisObjective(ARM.lower, ARM.upper), 1.0)),
+        fragment="pass [objective]"),
+    api('solve_ik(regularization="1e-6") (a string)', _ik(regularization="1e-6"),
+        fragment="regularization must be a positive number"),
+    api("solve_ik(regularization=-1)", _ik(regularization=-1.0),
+        fragment="regularization must be positive and finite"),
+    api("solve_ik with a task whose target was never set",
+        _ik([PositionTask(axes=("x", "y"))]), error=TargetNotSetError,
+        fragment="PositionTask(axes='xy', frame=None, gain=1, cost=1, weight=1, target not set)"),
+    api("solve_ik on a task of an unknown frame (target never set)",
+        _ik([PositionTask("elbow")]), fragment="unknown frame 'elbow'"),
+    api("solve_ik on an arm whose joint 1 is unlimited (+-1.8e308), numpy errors raised",
+        _unlimited_step, error=None),
+    api("config.q = zeros (assigned, not updated)", _assign_q,
+        fragment="use config.update(q) or config.integrate(qdot, dt)"),
+    api("Configuration.integrate(dt=nan)", _integrate(np.ones(3), np.nan),
+        fragment="dt must be positive and finite"),
+    api("Configuration.integrate(dt=inf)", _integrate(np.ones(3), np.inf),
+        fragment="dt must be positive and finite"),
+    api("Configuration.integrate(dt=-1e-3)", _integrate(np.ones(3), -1e-3),
+        fragment="dt must be positive and finite"),
+    api('Configuration.integrate(dt="1e-3")', _integrate(np.ones(3), "1e-3"),
+        fragment="dt must be a number of seconds"),
+    api("Configuration.integrate(qdot with a NaN)",
+        _integrate(np.array([np.nan, 0.0, 0.0]), 1e-3), error=NonFiniteError,
+        fragment="qdot is not finite"),
+    api('AccelerationResolution("weighted_qp", ...) (a name, not a builder)',
+        lambda: AccelerationResolution("weighted_qp", [PositionTask()]),  # type: ignore[arg-type]
+        fragment="build must be a function (tasks, objectives, limits)"),
+    api("PoseTask.set_target(rotation = a reflection, det -1)",
+        lambda: PoseTask().set_target(np.zeros(3), np.diag([1.0, 1.0, -1.0])),
+        fragment="a reflection (det R < 0)"),
+    api("PoseTask.set_target(rotation with a NaN)",
+        lambda: PoseTask().set_target(np.zeros(3), np.full((3, 3), np.nan)),
+        fragment="target rotation must be finite"),
+    api("PoseTask.set_target(rotation of shape (4, 4))",
+        lambda: PoseTask().set_target(np.zeros(3), np.eye(4)), fragment="3 x 3"),
+    api("PoseTask.set_target(position = a string)",
+        lambda: PoseTask().set_target("origin", np.eye(3)),  # type: ignore[arg-type]
+        fragment="target position"),
+    api("PoseTask.set_target(twist of 3 numbers)",
+        lambda: PoseTask().set_target(np.zeros(3), np.eye(3), np.zeros(3)),
+        fragment="target twist must have shape (6,)"),
+    api("PoseTask.set_target(twist with an inf)",
+        lambda: PoseTask().set_target(np.zeros(3), np.eye(3), np.r_[np.inf, np.zeros(5)]),
+        fragment="target twist must be finite"),
+    api("PoseTask.set_target_transform(last row [0, 0, 1, 1])",
+        lambda: PoseTask().set_target_transform(np.vstack((np.eye(4)[:3], [0, 0, 1, 1]))),
+        fragment="last row must be [0, 0, 0, 1]"),
+    api("OrientationTask.set_target(a rotation scaled by 1.001)",
+        lambda: OrientationTask().set_target(1.001 * np.eye(3)), fragment="not orthonormal"),
+    api("PositionTask.set_target_from_configuration on an unknown frame",
+        lambda: PositionTask("elbow").set_target_from_configuration(Configuration(ARM, START)),
+        fragment="unknown frame 'elbow'"),
 )

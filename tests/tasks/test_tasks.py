@@ -168,3 +168,100 @@ def test_weight_zero_marks_a_task_inactive_and_the_weight_can_change():
     assert task.active and task.weight == 2.0
     with pytest.raises(ModelInputError):
         task.set_weight(-0.5)
+
+
+# ----------------------------------------------------------------------------------------------
+# set_target on the fast path (issue 20) and misuse (issue 21)
+# ----------------------------------------------------------------------------------------------
+
+
+def random_rotations(count, seed):
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.random(count, random_state=seed).as_matrix()
+
+
+def test_the_rotation_residual_accepts_rotations_and_refuses_what_scipy_and_det_refuse():
+    from clikqp.tasks.base import ROTATION_TOLERANCE, is_plain_rotation, rotation_residual
+
+    rng = np.random.default_rng(3)
+    for rotation in random_rotations(200, 3):
+        assert rotation_residual(rotation) < 1e-14
+        assert is_plain_rotation(rotation)
+        noise = rng.normal(size=(3, 3))
+        noise *= 10 * ROTATION_TOLERANCE / np.abs(noise).max()
+        bent = rotation + noise
+        # independent measure: the largest entry of R^T R - I, and the sign of det R
+        gram_error = np.abs(bent.T @ bent - np.eye(3)).max()
+        assert gram_error > ROTATION_TOLERANCE  # noise of 10x the tolerance is seen there
+        assert not is_plain_rotation(bent)
+        assert not is_plain_rotation(rotation @ np.diag([1.0, 1.0, -1.0]))  # det -1
+        assert not is_plain_rotation(rotation.astype(np.float32))  # the full check's case
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_rotation_with_a_non_finite_entry_is_refused_wherever_it_is(bad):
+    for index in np.ndindex(3, 3):
+        rotation = np.eye(3)
+        rotation[index] = bad
+        with pytest.raises(ModelInputError, match="target rotation must be finite"):
+            OrientationTask().set_target(rotation)
+
+
+def test_set_target_takes_lists_and_arrays_alike_and_keeps_the_target_when_refused():
+    rotation, (position, twist) = random_rotations(1, 4)[0], (np.array([0.1, 0.2, 0.3]),
+                                                              np.arange(6.0))
+    fast, listed = PoseTask("tool"), PoseTask("tool")
+    fast.set_target(position, rotation, twist)
+    listed.set_target(position.tolist(), rotation.tolist(), twist.tolist())
+    for name in ("target_position", "target_rotation", "target_twist", "target_acceleration"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(listed, name))
+    for bad in ({"position": [np.nan, 0, 0]}, {"rotation": 2.0 * np.eye(3)},
+                {"twist": np.r_[np.nan, np.zeros(5)]}, {"acceleration": np.zeros(5)}):
+        arguments = {"position": position, "rotation": rotation, "twist": None, **bad}
+        with pytest.raises(ModelInputError):
+            fast.set_target(**arguments)
+        np.testing.assert_array_equal(fast.target_position, position)
+        np.testing.assert_array_equal(fast.target_rotation, rotation)
+        np.testing.assert_array_equal(fast.target_twist, twist)
+
+
+def test_set_target_transform_equals_set_target_and_takes_a_pinocchio_placement():
+    import pinocchio as pin
+
+    rotation, position = random_rotations(1, 5)[0], np.array([0.3, -0.2, 0.5])
+    transform = np.eye(4)
+    transform[:3, :3], transform[:3, 3] = rotation, position
+    for value in (transform, pin.SE3(rotation, position), transform.tolist()):
+        task = PoseTask()
+        task.set_target_transform(value, twist=np.ones(6))
+        np.testing.assert_array_equal(task.target_position, position)
+        np.testing.assert_allclose(task.target_rotation, rotation, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(task.target_twist, np.ones(6))
+    transform[3, 2] = 1.0
+    with pytest.raises(ModelInputError, match=r"last row must be \[0, 0, 0, 1\]"):
+        PoseTask().set_target_transform(transform)
+
+
+def test_reprs_show_frame_gain_cost_weight_and_whether_the_target_is_set():
+    config = Configuration(paper_spatial_arm(), Q)
+    task = PoseTask("tool", position_gain=10.0, orientation_gain=5.0, weight=0.5,
+                    orientation_cost=0.1)
+    assert repr(task) == ("PoseTask(frame='tool', gain=[10, 10, 10, 5, 5, 5], "
+                          "cost=[1, 1, 1, 0.1, 0.1, 0.1], weight=0.5, target not set)")
+    task.set_target_from_configuration(config)
+    assert repr(task).endswith("weight=0.5, target set)")
+    assert repr(PositionTask(axes=("x", "z"), gain=3.0)) == (
+        "PositionTask(axes='xz', frame=None, gain=3, cost=1, weight=1, target not set)")
+    assert repr(PostureTask(np.zeros(4), gain=2.0, weight=1e-3)) == (
+        "PostureTask(gain=2, cost=1, weight=0.001, target set)")
+
+
+def test_a_target_written_directly_counts_as_set():
+    from clikqp.resolvers.weighted_qp import WeightedQP
+
+    config = Configuration(paper_spatial_arm(), Q)
+    task = PositionTask(gain=3.0)
+    task.target[:] = config.position  # not through set_target
+    WeightedQP([task]).velocity(config, 0.0, 1e-3)
+    assert task.target_set

@@ -293,8 +293,9 @@ def unbounded_as_inf(values: np.ndarray) -> np.ndarray:
 def _finite_vector(values: object, n: int, what: str, allow_inf: bool) -> np.ndarray:
     if (values.__class__ is np.ndarray and values.shape == (n,)  # type: ignore[attr-defined]
             and values.dtype == np.float64):  # type: ignore[attr-defined]
-        # the common case, one dot product: NaN as soon as an entry is NaN or infinite
-        if values.dot(np.zeros(n)) == 0.0:  # type: ignore[attr-defined]
+        # the common case: 0 * sum is NaN as soon as an entry is NaN or infinite (Python
+        # floats: no warning); an overflowing sum of finite entries takes the full check
+        if 0.0 * sum(values.tolist()) == 0.0:  # type: ignore[attr-defined]
             return values.copy()  # type: ignore[attr-defined]
     try:
         raw = np.asarray(values)

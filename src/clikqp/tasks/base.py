@@ -22,8 +22,8 @@ from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError, TargetNotSetError
 from clikqp.trajectories import Sample
 
-#: Largest orthonormality residual a target rotation may have: each of |c0.c0 - 1|,
-#: |c1.c1 - 1|, |c0.c1| and the three entries of c0 x c1 - c2 (c_i its columns).
+#: Largest orthonormality residual a target rotation may have: the sum of |c0.c0 - 1|,
+#: |c1.c1 - 1|, |c0.c1| and the three entries' |c0 x c1 - c2| (c_i its columns).
 ROTATION_TOLERANCE = 1e-6
 _F64 = np.dtype(np.float64)
 
@@ -250,14 +250,15 @@ def is_plain_vector(value: object, size: int) -> bool:
 
 
 def rotation_residual(matrix: np.ndarray) -> float:
-    """Return the largest orthonormality residual of a (3, 3) float array (NaN if an entry is
-    not finite): |c0.c0 - 1|, |c1.c1 - 1|, |c0.c1| and |c0 x c1 - c2| entry by entry, for
-    the columns c_i. It is 0 exactly for a rotation (det = +1); a reflection gives ~2."""
+    """Return the orthonormality residual of a (3, 3) float array (NaN if an entry is not
+    finite): the sum of |c0.c0 - 1|, |c1.c1 - 1|, |c0.c1| and |c0 x c1 - c2| entry by entry,
+    for the columns c_i. It is 0 exactly for a rotation (det = +1); a reflection gives >= 2."""
     a, b, c, d, e, f, g, h, i = matrix.ravel().tolist()
-    return max(
-        abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0),
-        abs(a * b + d * e + g * h),
-        abs(d * h - g * e - c), abs(g * b - a * h - f), abs(a * e - d * b - i),
+    # A sum, not max(): max() drops a NaN that is not its first argument.
+    return (
+        abs(a * a + d * d + g * g - 1.0) + abs(b * b + e * e + h * h - 1.0)
+        + abs(a * b + d * e + g * h)
+        + abs(d * h - g * e - c) + abs(g * b - a * h - f) + abs(a * e - d * b - i)
     )
 
 
