@@ -168,3 +168,121 @@ def test_wrong_inputs_raise_model_input_error_naming_the_argument(panda, call, n
     task.set_target_from_configuration(config)
     with pytest.raises(ModelInputError, match=names):
         call(config, task)
+
+
+# ----------------------------------------------------------------------------------------------
+# Defaults a pink or mink user expects, and misuse (issues 19 and 21)
+# ----------------------------------------------------------------------------------------------
+
+
+def test_without_limits_the_models_position_and_velocity_limits_apply(panda):
+    config = start(panda)
+    task = PoseTask(FRAME, position_gain=200.0, orientation_gain=200.0)
+    task.set_target(config.frame_position(FRAME) + np.array([1.0, 1.0, -1.0]),
+                    config.frame_rotation(FRAME))  # far: the velocity limits bind
+    default = solve_ik(config, [task], DT)
+    explicit = solve_ik(config, [task], DT, limits=limits(panda))
+    free = solve_ik(config, [task], DT, limits=())
+    np.testing.assert_allclose(default, explicit, rtol=0, atol=1e-12)
+    assert np.any(np.abs(free) > panda.velocity_limit * (1 + 1e-6)), "the free step must exceed"
+    assert np.all(np.abs(default) <= panda.velocity_limit * (1 + 1e-9))
+    # the bounds of the QP solve_ik built are the model's (independent of PositionLimit's code)
+    resolver = stack_resolver([task], ik_model_limits(panda))
+    qp = resolver.build_qp(config, DT)
+    expected_upper = np.minimum(panda.velocity_limit, (panda.upper - config.q) / DT)
+    expected_lower = np.maximum(-panda.velocity_limit, (panda.lower - config.q) / DT)
+    np.testing.assert_allclose(qp.ub, expected_upper, rtol=1e-12)
+    np.testing.assert_allclose(qp.lb, expected_lower, rtol=1e-12)
+
+
+def ik_model_limits(model):
+    from clikqp.ik import model_limits
+
+    return list(model_limits(model))
+
+
+def test_the_public_step_equals_the_fast_path_step_after_step(panda):
+    """set_target + solve_ik + integrate gives bit for bit the trajectory of a WeightedQP fed
+    the same samples (the benchmark's fast path)."""
+    from clikqp.objectives.joint_range import LiegeoisObjective
+    from clikqp.resolvers.base import ObjectiveTerm
+    from clikqp.resolvers.weighted_qp import WeightedQP
+    from clikqp.trajectories import ClosedCurve, Sample
+
+    public, fast = start(panda), start(panda)
+    task, fed = PoseTask(FRAME, 50.0, 50.0), PoseTask(FRAME, 50.0, 50.0)
+    centre = public.frame_position(FRAME)
+    curve = ClosedCurve(1.0, centre, cos=[[0.0, 0.05, 0.0]], sin=[[0.0, 0.0, 0.05]],
+                        rotation=public.frame_rotation(FRAME), rotation_amplitude=0.2,
+                        rotation_axis=[0.0, 0.0, 1.0])
+    terms = [ObjectiveTerm(LiegeoisObjective(panda.lower, panda.upper), 50.0, 2)]
+    bounds = limits(panda)
+    resolver = WeightedQP([fed], terms, bounds)
+    for k in range(200):
+        sample: Sample = curve.sample(k * DT)
+        task.set_target(sample.position, sample.rotation,
+                        np.r_[sample.velocity, sample.angular_velocity])
+        fed.feed(sample)
+        public.integrate(solve_ik(public, [task], DT, limits=bounds, objectives=terms), DT)
+        fast.integrate(resolver.velocity(fast, k * DT, DT), DT)
+        np.testing.assert_array_equal(public.q, fast.q)
+
+
+@pytest.mark.parametrize(("arguments", "fragment"), [
+    ({"tasks": "one"}, r"got one Task .*: pass \[task\]"),
+    ({"tasks": None}, "tasks must be a list of Task objects, got None"),
+    ({"dt": np.array([DT, DT])}, r"dt must be a number of seconds, got array"),
+    ({"dt": np.nan}, "dt must be positive and finite"),
+    ({"dt": -DT}, "dt must be positive and finite"),
+    ({"dt": np.inf}, "dt must be positive and finite"),
+    ({"solver": ["daqp"]}, r"solver must be a solver's name, got \['daqp'\]"),
+    ({"limits": "one"}, r"got one Limit .*: pass \[limit\]"),
+    ({"objectives": "one"}, r"got one ObjectiveTerm .*: pass \[objective\]"),
+    ({"regularization": "1e-6"}, "regularization must be a positive number, got '1e-6'"),
+    ({"regularization": np.nan}, "regularization must be positive and finite"),
+], ids=["one task", "tasks None", "array dt", "nan dt", "negative dt", "inf dt", "list solver",
+        "one limit", "one objective", "string regularization", "nan regularization"])
+def test_misused_arguments_raise_model_input_error_naming_argument_and_value(panda, arguments,
+                                                                             fragment):
+    from clikqp.objectives.joint_range import LiegeoisObjective
+    from clikqp.resolvers.base import ObjectiveTerm
+
+    clear_cache()
+    config = start(panda)
+    task = PoseTask(FRAME)
+    task.set_target_from_configuration(config)
+    one = {"tasks": task, "limits": limits(panda)[0],
+           "objectives": ObjectiveTerm(LiegeoisObjective(panda.lower, panda.upper), 1.0)}
+    call = {"tasks": [task], "dt": DT}
+    call.update({k: one[k] if isinstance(v, str) and v == "one" else v
+                 for k, v in arguments.items()})
+    with pytest.raises(ModelInputError, match=fragment):
+        solve_ik(config, call.pop("tasks"), call.pop("dt"), **call)
+    # a good call afterwards is not disturbed by the refused one (nothing cached)
+    np.testing.assert_allclose(solve_ik(config, [task], DT), 0.0, atol=1e-12)
+
+
+def test_a_task_whose_target_was_never_set_raises_naming_it_before_any_nan(panda):
+    from clikqp.errors import TargetNotSetError
+
+    clear_cache()
+    task = PoseTask(FRAME, position_gain=3.0)
+    with pytest.raises(TargetNotSetError, match=r"PoseTask\(frame='panda_hand_tcp', gain=\[3, "
+                                                r"3, 3, 1, 1, 1\].*target not set\)"):
+        solve_ik(start(panda), [task], DT)
+    assert isinstance(TargetNotSetError(task), ModelInputError)
+
+
+def test_a_list_mutated_between_calls_gets_its_own_resolver(panda):
+    clear_cache()
+    config = start(panda)
+    task, posture = PoseTask(FRAME, 10.0, 10.0), PostureTask(panda.middle, gain=5.0)
+    moved_target(config, task)
+    tasks = [task]
+    alone = solve_ik(config, tasks, DT).copy()
+    tasks.append(posture)
+    both = solve_ik(config, tasks, DT).copy()
+    assert stack_resolver(tasks, ik_model_limits(panda)).tasks == (task, posture)
+    assert np.abs(both - alone).max() > 1e-6
+    tasks.pop()
+    np.testing.assert_allclose(solve_ik(config, tasks, DT), alone, rtol=0, atol=1e-12)

@@ -81,3 +81,43 @@ def test_conflicting_bounds_outside_the_limits_are_named_or_relaxed():
     lower, upper = relaxed.box(config, DT, t=0.25)
     assert lower[2] == upper[2] == -1.0  # back at the velocity limit
     assert relaxed.events == [{"time": 0.25, "kind": "relaxed_bounds", "joints": ["q3"]}]
+
+
+# ----------------------------------------------------------------------------------------------
+# Unlimited joints: Pinocchio's +-1.8e308 is no limit (issue 21)
+# ----------------------------------------------------------------------------------------------
+
+HUGE = np.finfo(float).max  # 1.797e308, what Pinocchio writes for an unlimited joint
+
+
+def test_pinocchio_s_largest_double_reads_as_no_limit_everywhere_without_overflow():
+    from clikqp.ik import solve_ik
+    from clikqp.models.planar import PlanarArm
+    from clikqp.objectives.joint_range import LiegeoisObjective
+    from clikqp.resolvers.base import ObjectiveTerm
+    from clikqp.tasks.position import PositionTask
+
+    lower, upper = np.array([-HUGE, -2.8, -1e301]), np.array([HUGE, 2.8, 2.8])
+    with np.errstate(all="raise"):
+        arm = PlanarArm([0.5, 0.4, 0.3], lower, upper, velocity_limit=[HUGE, 3.0, 3.0])
+        np.testing.assert_array_equal(arm.lower, [-np.inf, -2.8, -np.inf])
+        np.testing.assert_array_equal(arm.velocity_limit, [np.inf, 3.0, 3.0])
+        q = np.array([0.4, 0.5, -0.6])
+        limit = PositionLimit(lower, upper, gain=0.5, margin=0.1)
+        bounds = bounds_of(limit, q)
+        np.testing.assert_array_equal(bounds[:, 0], [-np.inf, np.inf])  # joint 1: no bound
+        np.testing.assert_allclose(bounds[:, 1], 0.5 * (np.array([-2.7, 2.7]) - 0.5) / DT)
+        assert bounds[0, 2] == -np.inf
+        velocity = VelocityLimit([HUGE, 3.0, 3.0], scale=2.0)  # 2 x 1.8e308 would overflow
+        np.testing.assert_array_equal(velocity.bound, [np.inf, 6.0, 6.0])
+        objective = LiegeoisObjective(lower, upper)
+        # only joint 2 has a range: grad = (2/n) (q - mid) / range^2 there, 0 elsewhere
+        expected = np.array([0.0, 2.0 / 3.0 * 0.5 / 5.6**2, 0.0])
+        np.testing.assert_allclose(objective.gradient(q), expected, rtol=1e-12)
+        config = Configuration(arm, q)
+        task = PositionTask(axes=("x", "y"), gain=10.0)
+        task.set_target(config.position + np.array([0.02, -0.01, 0.0]))
+        qdot = solve_ik(config, [task], DT, objectives=[ObjectiveTerm(objective, 5.0, 2)])
+        assert np.isfinite(qdot).all()
+        np.testing.assert_allclose(config.jacobian[:2] @ qdot, task.compute(config)[1],
+                                   atol=1e-4)  # the task is met (up to lambda's trade-off)

@@ -296,3 +296,21 @@ def test_copied_arms_compute_independently(panda: PinocchioArm, duplicate) -> No
     for q in (q2, q1):
         for a, b in zip(evaluate(twin, q), evaluate(panda, q), strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+def test_a_urdf_with_joints_off_the_chain_names_them_and_how_to_lock_them():
+    from clikqp.errors import ModelInputError
+    from clikqp.models.robot_data import example_robot_urdf
+
+    urdf = example_robot_urdf("panda")
+    arm = PinocchioArm.from_urdf(urdf, "panda_hand_tcp")  # fingers left on: 9 joints
+    assert arm.nq == 9
+    fingers = r"\['panda_finger_joint1', 'panda_finger_joint2'\]"
+    with pytest.raises(ModelInputError, match=rf"shape \(9,\).*got shape \(7,\); joints "
+                                              rf"{fingers} do not move the end frame "
+                                              rf"'panda_hand_tcp'.*locked_joints={fingers}.*"
+                                              r"lock_off_chain=True"):
+        Configuration(arm, np.zeros(7))
+    locked = PinocchioArm.from_urdf(urdf, "panda_hand_tcp", lock_off_chain=True)
+    assert locked.nq == 7
+    Configuration(locked, np.zeros(7))  # the hint's way out works

@@ -141,3 +141,35 @@ def test_the_compiled_check_confirms_exactly_the_clean_cached_layout() -> None:
     # G and A may be any view: every backend copies them into its own layout.
     strided = {**qp.args(), "G": np.ones((1, 6))[:, ::2]}
     assert kernels.qp_check(layout, *strided.values())
+
+
+def test_non_finite_data_names_the_vector_its_role_and_the_entries() -> None:
+    from clikqp.errors import SolverFailureError
+
+    P, q = np.eye(3), np.array([0.0, np.nan, np.inf])
+    with pytest.raises(SolverFailureError, match=r"q \(the cost's linear term\) has NaN or inf "
+                                                 r"at \[1, 2\]"):
+        check_qp("daqp", P, q)
+    P[0, 2] = np.nan
+    with pytest.raises(SolverFailureError, match=r"P \(the cost's Hessian\) has NaN or inf at "
+                                                 r"\[\(0, 2\)\]"):
+        check_qp("daqp", P, np.zeros(3))
+    with pytest.raises(SolverFailureError, match=r"ub \(the upper bound\) has NaN or inf at \[0\]"):
+        check_qp("daqp", np.eye(3), np.zeros(3), ub=np.array([np.nan, 1.0, 1.0]))
+
+
+def test_a_task_whose_rows_are_not_finite_is_named_with_the_qp_vector() -> None:
+    from clikqp.configuration import Configuration
+    from clikqp.errors import SolverFailureError
+    from clikqp.resolvers.weighted_qp import WeightedQP
+    from clikqp.tasks.position import PositionTask
+    from tests.helpers import paper_planar_arm
+
+    config = Configuration(paper_planar_arm(), np.array([0.1, 0.2, 0.3]))
+    with np.errstate(over="ignore"):  # its acceleration gains K^2 overflow too
+        task = PositionTask(axes=("x", "y"), gain=1e308)  # finite gain, overflowing rows
+    task.set_target(config.position + 1e10)
+    with np.errstate(all="ignore"), pytest.raises(
+            SolverFailureError, match=r"q \(the cost's linear term\).*; from PositionTask\("
+                                      r"axes='xy', frame=None, gain=1e\+308"):
+        WeightedQP([task]).velocity(config, 0.0, 1e-3)

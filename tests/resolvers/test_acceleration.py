@@ -140,3 +140,10 @@ def test_the_viable_box_refuses_limits_of_another_size():
     box = ViableBox(np.zeros(3), np.ones(3))
     with pytest.raises(ModelInputError, match="built for \\[3\\] joints"):
         box.check_model(4)
+
+
+@pytest.mark.parametrize("build", ["weighted_qp", WeightedQP, None])
+def test_a_builder_that_is_not_a_function_is_refused_saying_what_to_pass(build):
+    with pytest.raises(ModelInputError, match=r"build must be a function \(tasks, objectives, "
+                                              r"limits\) -> velocity-level resolver, e\.g\. "):
+        AccelerationResolution(build, [PositionTask()])

@@ -118,3 +118,38 @@ def test_disabled_tasks_drop_out_and_no_task_leaves_the_objective_descent():
     np.testing.assert_allclose(
         resolver.velocity(config, 0.0, 1e-3), term.descent_velocity(config), atol=1e-12
     )
+
+
+def test_the_undamped_step_is_guarded_where_it_is_taken_not_only_in_simulate():
+    from clikqp.resolvers.base import MAX_JOINT_STEP
+
+    arm = paper_planar_arm()
+    config = Configuration(arm, np.deg2rad([0.0, 1e-4, 1e-4]))  # stretched: near-singular
+    task = PositionTask(axes=("x", "y"), gain=100.0)
+    task.set_target(np.array([1.5, 0.3, 0.0]))  # 0.3 m beyond the reach of 1.2 m
+    unguarded = ProjectedGradient([task], max_joint_step=np.inf).velocity(config, 0.0, 1e-3)
+    step = np.abs(unguarded).max() * 1e-3
+    assert step > MAX_JOINT_STEP  # what a direct call returned before the guard moved here
+    with pytest.raises(NonFiniteError, match=r"joint-motion guard: resolver 'projected_gradient'"
+                       r" would move joint q\d by [0-9.e+]+ rad"):
+        ProjectedGradient([task]).velocity(config, 0.0, 1e-3)
+    damped = ProjectedGradient([task], damping=0.1).velocity(config, 0.0, 1e-3)
+    assert np.abs(damped).max() * 1e-3 < MAX_JOINT_STEP  # the documented way out
+    with pytest.raises(ModelInputError, match="max_joint_step must be > 0"):
+        ProjectedGradient([task], max_joint_step=np.nan)
+
+
+def test_simulate_lends_its_max_joint_step_to_the_resolver_and_takes_it_back():
+    from clikqp.simulation import simulate
+    from clikqp.tracking import Tracking
+
+    arm = paper_planar_arm()
+    task = PositionTask(axes=("x", "y"), gain=100.0)
+    far = ClosedCurve(2.0, [1.5, 0.3, 0.0], cos=[[0.0, 0.0, 0.0]], sin=[[0.0, 0.0, 0.0]])
+    resolver = ProjectedGradient([task])
+    run = simulate(arm, resolver, np.deg2rad([0.0, 30.0, 30.0]), Tracking(task, far), 0.05,
+                   1e-3, max_joint_step=np.inf)
+    assert np.abs(np.diff(run.q, axis=0)).max() > np.pi  # guard off: the run leaps
+    assert resolver.max_joint_step == np.pi
+    with pytest.raises(NonFiniteError, match="joint-motion guard"):
+        simulate(arm, resolver, np.deg2rad([0.0, 30.0, 30.0]), Tracking(task, far), 0.05, 1e-3)
