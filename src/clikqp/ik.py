@@ -167,8 +167,8 @@ def stack_resolver(
     if (tasks.__class__ in (list, tuple) and limits.__class__ in (list, tuple)
             and (objectives.__class__ in (list, tuple))
             and solver.__class__ is str and regularization.__class__ is float):
-        key = (len(tasks), len(limits), *map(id, tasks), *map(id, limits),  # type: ignore
-               *map(id, objectives), solver, regularization)  # type: ignore[arg-type]
+        key = (len(tasks), len(limits), *map(id, tasks), *map(id, limits),
+               *map(id, objectives), solver, regularization)
         if key == _last[0]:
             return _last[1]  # type: ignore[return-value]
         entry = _resolvers.get(key)

@@ -252,14 +252,14 @@ def _resolver_guards(resolver: Resolver, max_joint_step: float) -> Iterator[None
     """Give the resolvers that guard their own steps (the projected gradient) the run's
     max_joint_step for the run, and their own back after it."""
     guarded = [item for item in nested_resolvers(resolver) if hasattr(item, "max_joint_step")]
-    saved = [item.max_joint_step for item in guarded]  # type: ignore[attr-defined]
+    saved = [item.max_joint_step for item in guarded]
     for item in guarded:
-        item.max_joint_step = max_joint_step  # type: ignore[attr-defined]
+        item.max_joint_step = max_joint_step
     try:
         yield
     finally:
         for item, value in zip(guarded, saved, strict=True):
-            item.max_joint_step = value  # type: ignore[attr-defined]
+            item.max_joint_step = value
 
 
 def _start_moving(

@@ -291,12 +291,12 @@ def unbounded_as_inf(values: np.ndarray) -> np.ndarray:
 
 
 def _finite_vector(values: object, n: int, what: str, allow_inf: bool) -> np.ndarray:
-    if (values.__class__ is np.ndarray and values.shape == (n,)  # type: ignore[attr-defined]
-            and values.dtype == np.float64):  # type: ignore[attr-defined]
+    if (values.__class__ is np.ndarray and values.shape == (n,)
+            and values.dtype == np.float64):
         # the common case: 0 * sum is NaN as soon as an entry is NaN or infinite (Python
         # floats: no warning); an overflowing sum of finite entries takes the full check
-        if 0.0 * sum(values.tolist()) == 0.0:  # type: ignore[attr-defined]
-            return values.copy()  # type: ignore[attr-defined]
+        if 0.0 * sum(values.tolist()) == 0.0:
+            return values.copy()
     try:
         raw = np.asarray(values)
     except (TypeError, ValueError) as exc:

@@ -259,7 +259,8 @@ def non_finite_sources(config: Configuration, tasks: Sequence[Task],
 
 def nested_resolvers(resolver: object) -> list[object]:
     """Return the resolver and the resolvers it wraps (fallback, acceleration level)."""
-    found, pending = [], [resolver]
+    found: list[object] = []
+    pending: list[object] = [resolver]
     while pending:
         item = pending.pop()
         if item is None or any(item is seen for seen in found):

@@ -239,10 +239,10 @@ def is_plain_vector(value: object, size: int) -> bool:
     """Return True if `value` is a float64 array (size,) of finite entries: the fast path's
     check (v - v is 0 for a finite v, NaN for NaN or inf). False sends the caller to the
     full check (`target_vector`), which also accepts what this one does not look at."""
-    if (value.__class__ is not np.ndarray or value.dtype is not _F64  # type: ignore[attr-defined]
-            or value.shape != (size,)):  # type: ignore[attr-defined]
+    if (value.__class__ is not np.ndarray or value.dtype is not _F64
+            or value.shape != (size,)):
         return False
-    entries = value.tolist()  # type: ignore[attr-defined]
+    entries = value.tolist()
     if size == 3:
         a, b, c = entries
         return (a - a) + (b - b) + (c - c) == 0.0
@@ -265,10 +265,10 @@ def rotation_residual(matrix: np.ndarray) -> float:
 def is_plain_rotation(value: object) -> bool:
     """Return True if `value` is a float64 array (3, 3) that is a rotation (to
     ROTATION_TOLERANCE, every entry finite): the fast path's check, a few dozen flops."""
-    if (value.__class__ is not np.ndarray or value.dtype is not _F64  # type: ignore[attr-defined]
-            or value.shape != (3, 3)):  # type: ignore[attr-defined]
+    if (value.__class__ is not np.ndarray or value.dtype is not _F64
+            or value.shape != (3, 3)):
         return False
-    residual = rotation_residual(value)  # type: ignore[arg-type]
+    residual = rotation_residual(value)
     return residual <= ROTATION_TOLERANCE  # False for NaN
 
 
