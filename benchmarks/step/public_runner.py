@@ -44,7 +44,8 @@ class PublicRunner:
         self.config = Configuration(case.model, case.q0)
         self.q0, self.dt = case.q0, case.dt
         self.error: str | None = None
-        self.max_error = 0.0
+        self._reached = np.empty((len(self.positions) - 1, 3))
+        self._last = -1
 
     def step(self, k: int) -> None:
         """Run step k: the target of t = k dt, one solve_ik, one Euler step."""
@@ -60,15 +61,25 @@ class PublicRunner:
         return self.config.q
 
     def after(self, k: int) -> None:
-        """Record the position error after step k (at q_(k+1)) against the target of k + 1."""
-        error = float(np.linalg.norm(self.config.frame_position(self.task.frame)
-                                     - self.positions[k + 1]))
-        self.max_error = max(self.max_error, error)
+        """Keep the frame's position after step k (one copy: the bookkeeping between timed
+        steps stays as light as clikqp's runner's, which has none)."""
+        self._reached[k] = self.config.frame_position(self.task.frame)
+        self._last = max(self._last, k)
+
+    @property
+    def max_error(self) -> float:
+        """Return the largest position error (m) after the steps run since the rewind, against
+        the target of the next step (the same as the velocity_wqp runner's)."""
+        if self._last < 0:
+            return 0.0
+        done = slice(0, self._last + 1)
+        return float(np.max(np.linalg.norm(self._reached[done] - self.positions[1:][done],
+                                           axis=1)))
 
     def rewind(self) -> None:
         """Go back to q0 and forget the tracking error (the cached resolver stays warm)."""
         self.config.update(self.q0)
-        self.max_error = 0.0
+        self._last = -1
 
 
 def _applies(case: Case, resolver: str, solver: str) -> bool:

@@ -38,7 +38,9 @@ CACHE_SIZE = 16
 
 _Key = tuple[object, ...]
 _resolvers: OrderedDict[_Key, tuple[WeightedQP, tuple[object, ...]]] = OrderedDict()
-_last: list[object] = [None, None]  # the key and resolver of the last call
+# The last call's tasks, limits and objectives (tuples), solver, regularization, resolver.
+_last_call: list[object] = [None] * 6
+_SEQUENCES = (list, tuple)
 _model_limits: dict[int, tuple[RobotModel, tuple[Limit, ...]]] = {}
 _INF = math.inf
 _NAN = math.nan
@@ -164,17 +166,27 @@ def stack_resolver(
     The stack is told apart by the identity of its items (and the settings): the same task
     objects in the same order give the same resolver, whatever their targets.
     """
-    if (tasks.__class__ in (list, tuple) and limits.__class__ in (list, tuple)
-            and (objectives.__class__ in (list, tuple))
+    if (tasks.__class__ in _SEQUENCES and limits.__class__ in _SEQUENCES
+            and objectives.__class__ in _SEQUENCES
             and solver.__class__ is str and regularization.__class__ is float):
+        last = _last_call
+        # The previous call's stack: tuple equality takes identical items as equal without
+        # calling their __eq__ (tasks and limits compare by identity only, an ObjectiveTerm
+        # by its objective's identity, gain and order); a comparison that fails (an array
+        # given as a task) is a miss.
+        try:
+            hit = (last[0] == tuple(tasks) and last[1] == tuple(limits)
+                   and last[2] == tuple(objectives))
+        except (TypeError, ValueError):
+            hit = False
+        if hit and last[3] == solver and last[4] == regularization:
+            return last[5]  # type: ignore[return-value]
         key = (len(tasks), len(limits), *map(id, tasks), *map(id, limits),
                *map(id, objectives), solver, regularization)
-        if key == _last[0]:
-            return _last[1]  # type: ignore[return-value]
         entry = _resolvers.get(key)
         if entry is not None:
             _resolvers.move_to_end(key)
-            _last[0], _last[1] = key, entry[0]
+            _remember(entry[0])
             return entry[0]
     return _build(tasks, limits, objectives, solver, regularization)
 
@@ -198,11 +210,17 @@ def _build(tasks: object, limits: object, objectives: object, solver: object,
         entry = _resolvers[key] = (resolver, (*task_items, *limit_items, *objective_items))
         if len(_resolvers) > CACHE_SIZE:
             _resolvers.popitem(last=False)
-    _last[0], _last[1] = key, entry[0]
+    _remember(entry[0])
     return entry[0]
+
+
+def _remember(resolver: WeightedQP) -> None:
+    """Make `resolver`'s stack the one the next call compares with first."""
+    _last_call[:] = [resolver.tasks, resolver.limits, resolver.objectives, resolver.solver,
+                     resolver.regularization, resolver]
 
 
 def clear_cache() -> None:
     """Drop every cached resolver (and the solver objects they keep warm)."""
     _resolvers.clear()
-    _last[0] = _last[1] = None
+    _last_call[:] = [None] * 6

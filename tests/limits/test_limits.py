@@ -121,3 +121,9 @@ def test_pinocchio_s_largest_double_reads_as_no_limit_everywhere_without_overflo
         assert np.isfinite(qdot).all()
         np.testing.assert_allclose(config.jacobian[:2] @ qdot, task.compute(config)[1],
                                    atol=1e-4)  # the task is met (up to lambda's trade-off)
+
+
+def test_limits_have_a_repr_with_their_size_and_settings():
+    assert repr(PositionLimit(ARM.lower, ARM.upper, gain=0.5, margin=0.1)) == (
+        "PositionLimit('position', joints=3, gain=0.5)")
+    assert repr(VelocityLimit(np.ones(3))) == "VelocityLimit('velocity', joints=3)"

@@ -185,3 +185,14 @@ def test_om_b_with_a_large_p_still_keeps_case_a_in_range(p):
     assert np.all(run.q.min(axis=0) > arm.lower + margin)
     assert np.all(run.q.max(axis=0) < arm.upper - margin)
     assert np.max(run.position_error) < 1e-3
+
+
+def test_objectives_and_their_terms_have_a_repr_with_name_size_gain_and_order():
+    from clikqp.objectives.manipulability import ManipulabilityObjective
+
+    lower, upper = -np.ones(3), np.ones(3)
+    assert repr(LiegeoisObjective(lower, upper)) == "LiegeoisObjective('om_a', joints=3)"
+    assert repr(PNormObjective(lower, upper, 6)) == "PNormObjective('om_b', p=6, joints=3)"
+    assert repr(ObjectiveTerm(LiegeoisObjective(lower, upper), 50.0, 2)) == (
+        "ObjectiveTerm(LiegeoisObjective('om_a', joints=3), gain k0=50, order=2)")
+    assert "frame='tool'" in repr(ManipulabilityObjective("tool"))

@@ -27,6 +27,20 @@ class Limit(ABC):
     name: str
     has_box: bool = True
 
+    def __repr__(self) -> str:
+        """Return e.g. PositionLimit('position', joints=7, gain=1), with the scalar settings
+        the limit has (gain, margin, distances)."""
+        parts = [repr(getattr(self, "name", type(self).__name__))]
+        sizes = [getattr(self, a).size for a in ("lower", "bound", "limit")
+                 if isinstance(getattr(self, a, None), np.ndarray)]
+        if sizes:
+            parts.append(f"joints={sizes[0]}")
+        for attribute in ("gain", "margin", "safety_distance", "influence_distance"):
+            value = getattr(self, attribute, None)
+            if isinstance(value, int | float) and not isinstance(value, bool):
+                parts.append(f"{attribute}={value:g}")
+        return f"{type(self).__name__}({', '.join(parts)})"
+
     def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
         """Overwrite bounds (2, nv) with this limit's (lower, upper) velocity bounds, rad/s."""
         bounds[0].fill(-np.inf)

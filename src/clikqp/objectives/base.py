@@ -30,7 +30,8 @@ class Objective:
             value = getattr(self, attribute, None)
             if value is not None and not callable(value):
                 shown = (np.array2string(np.asarray(value), precision=4, separator=", ")
-                         if isinstance(value, np.ndarray) else repr(value))
+                         if isinstance(value, np.ndarray)
+                         else f"{value:g}" if isinstance(value, float) else repr(value))
                 parts.append(f"{attribute}={shown}")
         size = next((getattr(self, a).size for a in ("lower", "reference", "middle")
                      if isinstance(getattr(self, a, None), np.ndarray)), None)
