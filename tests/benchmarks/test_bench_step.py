@@ -112,3 +112,24 @@ def test_the_floor_sns_saturates_as_clikqps_on_random_boxes() -> None:
         np.testing.assert_allclose(qdot, expected, rtol=0, atol=1e-12)
         saturated += scale < 1.0
     assert saturated > 50
+
+
+def test_the_public_step_runs_the_fast_paths_trajectory_bit_for_bit() -> None:
+    """The `public` contender (set_target + solve_ik + integrate) solves the same problem as
+    clikqp's runner: the same q after every step, so its ratio compares equal work."""
+    from benchmarks.step.clikqp_runner import ClikqpRunner
+    from benchmarks.step.public_runner import PublicRunner
+
+    case = load_case("panda", 62)
+    public, fast = PublicRunner(case, "daqp"), ClikqpRunner(case, "weighted_qp", "daqp")
+    for k in range(60):
+        public.step(k)
+        fast.step(k)
+        public.after(k)
+        np.testing.assert_array_equal(public.q, fast.q)
+    reached = np.array([case.targets.position[k + 1] for k in range(60)])
+    assert 0.0 < public.max_error == pytest.approx(
+        float(np.max(np.linalg.norm(public._reached[:60] - reached, axis=1))))
+    public.rewind()
+    assert public.max_error == 0.0
+    np.testing.assert_array_equal(public.q, case.q0)
