@@ -142,7 +142,8 @@ class PinocchioArm(RobotModel):
     def check_configuration(self, q: np.ndarray) -> np.ndarray:
         """Return q as a float array (nq,) or raise ModelInputError; (cos, sin) pairs of unit
         norm (to 1e-6) for continuous joints."""
-        if np.shape(q) != (self.nq,) and np.ndim(q) == 1:
+        if (q.__class__ is not np.ndarray or q.shape != (self.nq,)) and np.ndim(q) == 1 \
+                and np.shape(q) != (self.nq,):  # a vector of another size: name the joints
             raise ModelInputError(self._size_problem(np.shape(q)))
         q = super().check_configuration(q)
         if not self._cos_index.size:  # no continuous joint: nothing more to check
