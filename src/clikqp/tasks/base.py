@@ -235,6 +235,14 @@ def _short(value: np.ndarray | float) -> str:
     return "[" + ", ".join(f"{v:g}" for v in array.ravel()) + "]"
 
 
+def write_or_zero(array: np.ndarray, value: np.ndarray | None) -> None:
+    """Copy a checked value into a target buffer, or zero it for None."""
+    if value is None:
+        array.fill(0.0)
+    else:
+        array[...] = value
+
+
 def is_plain_vector(value: object, size: int) -> bool:
     """Return True if `value` is a float64 array (size,) of finite entries: the fast path's
     check (v - v is 0 for a finite v, NaN for NaN or inf). False sends the caller to the

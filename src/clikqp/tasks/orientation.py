@@ -22,6 +22,7 @@ from clikqp.tasks.base import (
     is_plain_vector,
     target_rotation,
     target_vector,
+    write_or_zero,
 )
 from clikqp.trajectories import Sample
 
@@ -174,12 +175,8 @@ class OrientationTask(Task):
                 angular_acceleration = target_vector(
                     angular_acceleration, 3, "target angular acceleration")
         self.target[...] = rotation
-        for array, value in ((self.target_angular_velocity, angular_velocity),
-                             (self.target_angular_acceleration, angular_acceleration)):
-            if value is None:
-                array.fill(0.0)
-            else:
-                array[:] = value
+        write_or_zero(self.target_angular_velocity, angular_velocity)
+        write_or_zero(self.target_angular_acceleration, angular_acceleration)
         self.target_set = True
 
     def set_target_from_configuration(self, config: Configuration) -> None:

@@ -14,6 +14,7 @@ from clikqp.tasks.base import (
     is_plain_vector,
     target_rotation,
     target_vector,
+    write_or_zero,
 )
 from clikqp.tasks.orientation import (
     acceleration_problem,
@@ -114,14 +115,8 @@ class PoseTask(Task):
                 acceleration = target_vector(acceleration, 6, "target acceleration")
         self.target_position[:] = position
         self.target_rotation[...] = rotation
-        if twist is None:
-            self.target_twist.fill(0.0)
-        else:
-            self.target_twist[:] = twist
-        if acceleration is None:
-            self.target_acceleration.fill(0.0)
-        else:
-            self.target_acceleration[:] = acceleration
+        write_or_zero(self.target_twist, twist)
+        write_or_zero(self.target_acceleration, acceleration)
         self.target_set = True
 
     def set_target_transform(

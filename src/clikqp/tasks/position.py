@@ -9,7 +9,7 @@ import numpy as np
 from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
-from clikqp.tasks.base import Task, is_plain_vector, target_vector
+from clikqp.tasks.base import Task, is_plain_vector, target_vector, write_or_zero
 from clikqp.trajectories import Sample
 
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
@@ -103,12 +103,8 @@ class PositionTask(Task):
             if acceleration is not None:
                 acceleration = target_vector(acceleration, 3, "target acceleration")
         self.target[:] = position
-        for array, value in ((self.target_velocity, velocity),
-                             (self.target_acceleration, acceleration)):
-            if value is None:
-                array.fill(0.0)
-            else:
-                array[:] = value
+        write_or_zero(self.target_velocity, velocity)
+        write_or_zero(self.target_acceleration, acceleration)
         self.target_set = True
 
     def set_target_from_configuration(self, config: Configuration) -> None:
