@@ -130,6 +130,7 @@ def test_the_paths_the_pages_name_exist():
     for page in pages:
         for path in re.findall(r"`((?:tests|src|benchmarks|docs|tasks|examples)/[\w./-]*)`",
                                page.read_text(encoding="utf-8")):
-            if not (root / path).exists() and "<" not in path:
+            generated = path.startswith("docs/_build")  # made by the build, not kept
+            if not (root / path).exists() and "<" not in path and not generated:
                 missing.append(f"{page.relative_to(root)}: {path}")
     assert not missing, missing
