@@ -222,18 +222,23 @@ def test_unknown_example_robot_lists_the_known_robots() -> None:
     assert "panda" in str(info.value)
 
 
-def test_joints_of_more_than_one_dof_are_rejected_by_name(tmp_path: Path) -> None:
-    # A URDF "planar" joint is Pinocchio's JointModelPlanar (nq=4, nv=3).
+def test_a_planar_joint_inside_the_tree_is_read(tmp_path: Path) -> None:
+    # A URDF "planar" joint is Pinocchio's JointModelPlanar (nq=4, nv=3), its angle unbounded.
     path = tmp_path / "two_link.urdf"
     path.write_text(TWO_LINK_URDF.format(velocity=1, j2_type="planar"))
-    with pytest.raises(ModelInputError, match=r"only 1-DoF.*j2 \(JointModelPlanar, nq=4, nv=3\)"):
-        PinocchioArm.from_urdf(path, "tip")
+    arm = PinocchioArm.from_urdf(path, "tip")
+    assert (arm.nq, arm.nv) == (5, 4)
+    assert arm.joint_names == ("j1", "j2:x", "j2:y", "j2:theta")
+    assert arm.lower[3] == -math.inf and arm.upper[3] == math.inf
 
 
-def test_floating_base_is_rejected() -> None:
-    model = pin.buildModelFromUrdf(str(example_robot_urdf("xarm7")), pin.JointModelFreeFlyer())
-    with pytest.raises(ModelInputError, match=r"root_joint.*nq=7, nv=6"):
-        PinocchioArm(model, "link_eef")
+def test_unsupported_joints_are_rejected_by_name() -> None:
+    model = pin.Model()
+    joint = model.addJoint(0, pin.JointModelSphericalZYX(), pin.SE3.Identity(), "ball")
+    model.appendBodyToJoint(joint, pin.Inertia.Random(), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tip", joint, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    with pytest.raises(ModelInputError, match=r"supported joints.*ball \(JointModelSphericalZYX"):
+        PinocchioArm(model, "tip")
 
 
 def test_missing_or_malformed_urdf_is_a_model_input_error(tmp_path: Path) -> None:

@@ -34,6 +34,8 @@ class RobotModel(ABC):
     velocity_limit: np.ndarray
     acceleration_limit: np.ndarray
     end_frame: str
+    #: The name of a floating (free-flyer or planar) root joint, None for a fixed base.
+    root_joint: str | None = None
 
     def set_limits(
         self,
@@ -83,6 +85,27 @@ class RobotModel(ABC):
     def integrate(self, q: np.ndarray, qdot: np.ndarray, dt: float) -> np.ndarray:
         """Return q (nq,) moved by qdot (nv,) rad/s over dt s: q + qdot dt for vector spaces."""
         return q + qdot * dt
+
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """Return the tangent vector (nv,) that moves q0 (nq,) to q1 in unit time: q1 - q0 for
+        vector spaces (rad or m by coordinate)."""
+        return q1 - q0
+
+    def difference_jacobian(self, q0: np.ndarray, q1: np.ndarray, argument: int) -> np.ndarray:
+        """Return d difference(q0, q1) / d q_argument (nv, nv) in the tangent space (argument
+        0 or 1): -I or I for vector spaces."""
+        return (-1.0 if argument == 0 else 1.0) * np.eye(self.nv)
+
+    def center_of_mass(self, q: np.ndarray, position: np.ndarray, jacobian: np.ndarray) -> None:
+        """Fill the centre of mass's world position (3,) m and its Jacobian (3, nv) at q.
+
+        Raises ModelInputError for models without masses (every model but Pinocchio's).
+        """
+        raise ModelInputError(f"model {self.name!r} has no masses: no centre of mass")
+
+    def center_of_mass_drift(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """Return Jdot qdot (3,) m/s^2 of the centre of mass (models with masses only)."""
+        raise ModelInputError(f"model {self.name!r} has no masses: no centre of mass")
 
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Return each velocity coordinate's joint position (nv,) rad or m: q itself here."""

@@ -22,17 +22,37 @@ _forward_kinematics = pin.forwardKinematics
 _frame_classical_acceleration = pin.getFrameClassicalAcceleration
 #: How far from 1 the (cos, sin) pair of a continuous joint in q may be.
 UNIT_NORM_TOLERANCE = 1e-6
+#: A position or velocity bound of this magnitude or more means "no bound" (Pinocchio's
+#: defaults for a root joint are +-1.797e308, the largest float, which overflows in a sum).
+UNBOUNDED = 1e300
+#: The root joints `load_urdf_model` can add: name -> Pinocchio joint model factory.
+ROOT_JOINTS = {"free_flyer": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
 
 
-class PinocchioArm(RobotModel):
-    """An arm of 1-DoF joints (revolute, prismatic, continuous), end frame chosen by name.
+class PinocchioRobot(RobotModel):
+    """Any Pinocchio kinematic model: arms, mobile bases, humanoids; end frame chosen by name.
 
-    Limits come from the model (URDF): position limits in rad (m for prismatic joints), velocity
-    limits in rad/s (m/s); a non-positive URDF velocity limit means "not given" and becomes inf.
-    A continuous joint (URDF "continuous", Pinocchio's unbounded revolute) has two coordinates
-    (cos, sin) in q and one velocity: nq > nv, its position limits are -inf and inf, and q
-    moves through :meth:`integrate` (Pinocchio's) so that the angle can pass +-pi.
+    Joints: revolute, prismatic, continuous (Pinocchio's unbounded revolute, (cos, sin) in q),
+    spherical (a unit quaternion (x, y, z, w) in q, an angular velocity (3,) rad/s), planar
+    (q = (x, y, cos, sin), qdot = (vx, vy, w) in the joint's moving frame), free flyer (q =
+    (x, y, z, qx, qy, qz, qw), qdot = (linear m/s, angular rad/s) in the root's own frame),
+    translation, mixed in one model. q has nq coordinates and qdot nv; q moves through
+    :meth:`integrate` (Pinocchio's ``integrate`` on the configuration Lie group) and
+    configurations compare through :meth:`difference` (``pin.difference``, in the tangent
+    space, nv).
+
+    Limits are per velocity coordinate (nv,), from the model (URDF): position limits in rad (m
+    for prismatic joints and translations), velocity limits in rad/s (m/s). Coordinates with
+    no limit get -inf / inf: every rotation of a free flyer, a spherical or planar joint, a
+    continuous joint, a revolute joint whose URDF limits are lower = upper = 0 (the URDF way
+    of writing "no limit"), and any bound of magnitude 1e300 or more (Pinocchio's
+    +-1.8e308 defaults for a root joint). A non-positive URDF velocity limit means "not
+    given" and becomes inf. :meth:`joint_positions` gives each velocity coordinate a position
+    (a chart: translations as they are, angles atan2(sin, cos), a quaternion's rotation
+    vector), what joint limits and joint-space objectives compare; unbounded coordinates
+    have infinite limits, so no limit and no joint-range objective acts on them.
     Joints that do not move the end frame (another branch of a tree) get zero Jacobian columns.
+    Models with masses (URDF inertials) give their centre of mass (:meth:`center_of_mass`).
     """
 
     def __init__(self, model: pin.Model, end_frame: str, name: str | None = None) -> None:
@@ -40,23 +60,21 @@ class PinocchioArm(RobotModel):
         self._model = model
         self._data = model.createData()
         self._drift_data = model.createData()  # frame_drift's: the hot path's data stays intact
+        self._com_data = model.createData()  # center_of_mass's
         self._zero_acceleration = np.zeros(model.nv)
         self.end_frame = end_frame
         self.frame_id = _frame_id(model, end_frame)
         self.name = name or model.name or "pinocchio_arm"
-        joints = list(model.joints)[1:]
-        names = [str(n) for n in list(model.names)[1:]]
-        # q index of each velocity coordinate's joint (its cos for a continuous joint).
-        self._q_index = np.array([joint.idx_q for joint in joints])
-        continuous = np.array([joint.nq == 2 for joint in joints])
-        self._cos_index = self._q_index[continuous]
-        self._continuous = np.flatnonzero(continuous)
-        lower = np.array(model.lowerPositionLimit, dtype=float)[self._q_index]
-        upper = np.array(model.upperPositionLimit, dtype=float)[self._q_index]
-        lower[continuous], upper[continuous] = -np.inf, np.inf
+        charts = _joint_charts(model)
+        self._plain_q, self._plain_v = charts.plain
+        self._cos_index, self._continuous = charts.angle
+        self._quat_q, self._quat_v = charts.quaternion
+        self._vector_space = charts.vector_space
+        self.root_joint: str | None = charts.root_joint
+        lower, upper = charts.lower, charts.upper
         velocity = np.array(model.velocityLimit, dtype=float)
-        velocity[velocity <= 0.0] = np.inf
-        self.set_limits(names, lower.tolist(), upper.tolist(), velocity.tolist())
+        velocity[(velocity <= 0.0) | (velocity >= UNBOUNDED)] = np.inf
+        self.set_limits(charts.names, lower.tolist(), upper.tolist(), velocity.tolist())
         self._single_joint = self.nv == 1
         self._frame_ids = {
             str(f.name): _frame_id(model, str(f.name)) for f in model.frames
@@ -68,7 +86,7 @@ class PinocchioArm(RobotModel):
     def __getstate__(self) -> dict[str, object]:
         """Return the picklable state: everything but the Data and the views into it."""
         state = self.__dict__.copy()
-        for key in ("_data", "_drift_data", "_translation", "_rotation"):
+        for key in ("_data", "_drift_data", "_com_data", "_translation", "_rotation"):
             del state[key]
         return state
 
@@ -77,6 +95,7 @@ class PinocchioArm(RobotModel):
         self.__dict__.update(state)
         self._data = self._model.createData()
         self._drift_data = self._model.createData()
+        self._com_data = self._model.createData()
         self._bind_placement_views()
 
     def _bind_placement_views(self) -> None:
@@ -105,38 +124,77 @@ class PinocchioArm(RobotModel):
         """Return q (nq,) moved by qdot (nv,) rad/s over dt s on the model's configuration space."""
         return np.asarray(pin.integrate(self._model, q, qdot * dt))
 
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """Return the tangent vector (nv,) that moves q0 (nq,) to q1 in unit time: Pinocchio's
+        ``difference`` (q1 - q0 on a vector space), rad or m by coordinate."""
+        if self._vector_space:
+            return q1 - q0
+        return np.asarray(pin.difference(self._model, q0, q1))
+
+    def difference_jacobian(self, q0: np.ndarray, q1: np.ndarray, argument: int) -> np.ndarray:
+        """Return d difference(q0, q1) / d q_argument (nv, nv) in the tangent space (argument
+        0 or 1): -I and I on a vector space, Pinocchio's ``dDifference`` otherwise."""
+        if self._vector_space:
+            return (-1.0 if argument == 0 else 1.0) * np.eye(self.nv)
+        position = pin.ArgumentPosition.ARG0 if argument == 0 else pin.ArgumentPosition.ARG1
+        return np.asarray(pin.dDifference(self._model, q0, q1, position))
+
+    @property
+    def vector_space(self) -> bool:
+        """Return True if q moves as q + qdot dt (only revolute, prismatic, translation joints)."""
+        return self._vector_space
+
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
-        """Return each joint's position (nv,): q's entry, atan2(sin, cos) in [-pi, pi] rad for
-        a continuous joint (q itself when there is none)."""
-        if self._continuous.size == 0:
+        """Return each velocity coordinate's position (nv,): q's entry for a revolute, prismatic
+        or translation coordinate, atan2(sin, cos) in [-pi, pi] rad for a continuous joint or
+        a planar joint's angle, the rotation vector (3,) rad of a quaternion (q itself when
+        the model is a vector space)."""
+        if self._vector_space:
             return q
-        positions = q[self._q_index]
+        positions = np.empty(self.nv)
+        positions[self._plain_v] = q[self._plain_q]
         positions[self._continuous] = np.arctan2(q[self._cos_index + 1], q[self._cos_index])
+        for start_q, start_v in zip(self._quat_q, self._quat_v, strict=True):
+            positions[start_v : start_v + 3] = rotation_vector(q[start_q : start_q + 4])
         return positions
 
     def from_joint_positions(self, positions: Vector) -> np.ndarray:
-        """Return q (nq,) with these joint positions (nv,) rad or m; (cos, sin) if continuous."""
+        """Return q (nq,) with these joint positions (nv,) rad or m (the inverse of
+        :meth:`joint_positions`): (cos, sin) pairs and unit quaternions where q has them."""
         values = super().from_joint_positions(positions)
+        if self._vector_space:
+            return values
         q = np.empty(self.nq)
-        q[self._q_index] = values
+        q[self._plain_q] = values[self._plain_v]
         angles = values[self._continuous]
         q[self._cos_index], q[self._cos_index + 1] = np.cos(angles), np.sin(angles)
+        for start_q, start_v in zip(self._quat_q, self._quat_v, strict=True):
+            q[start_q : start_q + 4] = quaternion_of_rotation_vector(values[start_v : start_v + 3])
         return q
 
     def joint_position_series(self, q_series: np.ndarray) -> np.ndarray:
         """Return the joint positions (N, nv) along configurations (N, nq) of a run, each
         continuous joint's angle unwrapped over the series (no 2 pi jumps)."""
         q_series = np.asarray(q_series, dtype=float)
-        positions = q_series[:, self._q_index]
+        if self._vector_space:
+            return q_series
+        positions = np.empty((len(q_series), self.nv))
+        positions[:, self._plain_v] = q_series[:, self._plain_q]
         if self._continuous.size:
             angles = np.arctan2(q_series[:, self._cos_index + 1], q_series[:, self._cos_index])
             positions[:, self._continuous] = np.unwrap(angles, axis=0)
+        for start_q, start_v in zip(self._quat_q, self._quat_v, strict=True):
+            positions[:, start_v : start_v + 3] = rotation_vector(
+                q_series[:, start_q : start_q + 4]
+            )
         return positions
 
     def check_configuration(self, q: np.ndarray) -> np.ndarray:
-        """Return q as a float array (nq,) or raise ModelInputError; (cos, sin) pairs of unit
-        norm (to 1e-6) for continuous joints."""
+        """Return q as a float array (nq,) or raise ModelInputError; (cos, sin) pairs and
+        quaternions of unit norm (to 1e-6)."""
         q = super().check_configuration(q)
+        if self._vector_space:
+            return q
         norms = np.hypot(q[self._cos_index], q[self._cos_index + 1])
         bad = np.flatnonzero(np.abs(norms - 1.0) > UNIT_NORM_TOLERANCE)
         if bad.size:
@@ -149,7 +207,31 @@ class PinocchioArm(RobotModel):
                 "configuration q: a continuous joint takes (cos, sin) of unit norm: "
                 + "; ".join(joints)
             )
+        for start in self._quat_q:
+            norm = float(np.linalg.norm(q[start : start + 4]))
+            if abs(norm - 1.0) > UNIT_NORM_TOLERANCE:
+                raise ModelInputError(
+                    f"configuration q: the quaternion q[{start}:{start + 4}] (x, y, z, w) has "
+                    f"norm {norm:.6g}, not 1"
+                )
         return q
+
+    def center_of_mass(self, q: np.ndarray, position: np.ndarray, jacobian: np.ndarray) -> None:
+        """Fill the centre of mass's world position (3,) m and its Jacobian (3, nv) at q."""
+        if self._total_mass() <= 0.0:
+            raise ModelInputError(f"model {self.name!r} has no mass: no centre of mass")
+        jacobian[...] = pin.jacobianCenterOfMass(self._model, self._com_data, q, False)
+        position[...] = self._com_data.com[0]
+
+    def center_of_mass_drift(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """Return Jdot qdot (3,) m/s^2 of the centre of mass: its acceleration at qddot = 0."""
+        if self._total_mass() <= 0.0:
+            raise ModelInputError(f"model {self.name!r} has no mass: no centre of mass")
+        pin.centerOfMass(self._model, self._com_data, q, qdot, self._zero_acceleration, False)
+        return np.array(self._com_data.acom[0])
+
+    def _total_mass(self) -> float:
+        return float(sum(inertia.mass for inertia in self._model.inertias))
 
     def frame_kinematic_hessian(
         self, q: np.ndarray, frame: str | None = None, jacobian: np.ndarray | None = None
@@ -276,14 +358,19 @@ class PinocchioArm(RobotModel):
         name: str | None = None,
         *,
         lock_off_chain: bool = False,
+        root_joint: str | None = None,
     ) -> PinocchioArm:
         """Return the arm of a URDF file, with ``locked_joints`` fixed (default value: neutral).
 
         ``locked_values`` gives the locked position (rad or m) of some locked joints; with
         ``lock_off_chain`` every joint that does not move ``end_frame`` is locked too.
+        ``root_joint`` attaches the URDF's root link to the world by a "free_flyer" (a
+        humanoid, a legged robot: q gains (x, y, z, qx, qy, qz, qw), qdot 6 coordinates) or a
+        "planar" joint (a mobile base: q gains (x, y, cos, sin), qdot (vx, vy, w)); None
+        (default) fixes it.
         """
         return cls.from_full_model(
-            load_urdf_model(path), end_frame, locked_joints, locked_values, name,
+            load_urdf_model(path, root_joint), end_frame, locked_joints, locked_values, name,
             lock_off_chain=lock_off_chain,
         )
 
@@ -313,24 +400,31 @@ class PinocchioArm(RobotModel):
         name: str,
         end_frame: str | None = None,
         locked_joints: Sequence[str] | None = None,
+        root_joint: str | None = None,
     ) -> PinocchioArm:
         """Return an example-robot-data arm with per-robot default end frame and locked joints.
 
         ``locked_joints`` replaces the robot's default list; robots that are trees (Baxter,
-        TIAGo, TALOS) also lock every joint off the chain of the end frame.
+        TIAGo, TALOS) also lock every joint off the chain of the end frame. With a
+        ``root_joint`` ("free_flyer" or "planar", see :meth:`from_urdf`) the whole robot is
+        kept: nothing is locked off the chain and the default locked joints are the robot's
+        `floating_locked` ones (TIAGo's wheels, which a planar base replaces).
         """
         defaults = EXAMPLE_ARMS.get(name, ArmDefaults(()))
-        full = load_urdf_model(example_robot_urdf(name))
+        full = load_urdf_model(example_robot_urdf(name), root_joint)
         if end_frame is None:
             if not defaults.end_frames:
                 raise ModelInputError(f"no default end frame for robot {name!r}; pass end_frame")
             end_frame = next(
                 (f for f in defaults.end_frames if full.existFrame(f)), defaults.end_frames[0]
             )
-        locked = defaults.locked_joints if locked_joints is None else tuple(locked_joints)
+        floating = root_joint is not None
+        default_locked = defaults.floating_locked if floating else defaults.locked_joints
+        locked = default_locked if locked_joints is None else tuple(locked_joints)
         values = {j: v for j, v in defaults.locked_values.items() if j in locked}
         return cls.from_full_model(
-            full, end_frame, locked, values, name=name, lock_off_chain=defaults.lock_off_chain
+            full, end_frame, locked, values, name=name,
+            lock_off_chain=defaults.lock_off_chain and not floating,
         )
 
 
@@ -342,6 +436,8 @@ class ArmDefaults:
     locked_joints: tuple[str, ...] = ()
     lock_off_chain: bool = False
     locked_values: Mapping[str, float] = field(default_factory=dict)
+    # Locked by default when the robot is loaded with a root joint (whole body).
+    floating_locked: tuple[str, ...] = ()
 
 
 EXAMPLE_ARMS: dict[str, ArmDefaults] = {
@@ -355,7 +451,11 @@ EXAMPLE_ARMS: dict[str, ArmDefaults] = {
     "ur10": ArmDefaults(("tool0",)),
     "z1": ArmDefaults(("gripperStator",), ("jointGripper",)),
     "baxter": ArmDefaults(("left_gripper",), lock_off_chain=True),
-    "tiago": ArmDefaults(("arm_tool_link",), ("torso_lift_joint",), lock_off_chain=True),
+    "tiago": ArmDefaults(
+        ("arm_tool_link",), ("torso_lift_joint",), lock_off_chain=True,
+        floating_locked=("wheel_left_joint", "wheel_right_joint"),
+    ),
+    "g1": ArmDefaults(("right_rubber_hand", "right_wrist_yaw_link")),
     "talos": ArmDefaults(
         ("gripper_left_base_link",), ("torso_1_joint", "torso_2_joint"), lock_off_chain=True
     ),
@@ -363,12 +463,22 @@ EXAMPLE_ARMS: dict[str, ArmDefaults] = {
 }
 
 
-def load_urdf_model(path: str | PathLike[str]) -> pin.Model:
-    """Return the fixed-base kinematic Pinocchio model of a URDF file (no geometry, no mimic)."""
+def load_urdf_model(path: str | PathLike[str], root_joint: str | None = None) -> pin.Model:
+    """Return the kinematic Pinocchio model of a URDF file (no geometry, no mimic).
+
+    ``root_joint``: None (the root link fixed to the world), "free_flyer" or "planar" (a
+    Pinocchio free-flyer or planar joint named "root_joint" between world and root link).
+    """
     urdf = Path(path)
+    if root_joint is not None and root_joint not in ROOT_JOINTS:
+        raise ModelInputError(
+            f"root_joint must be None, {' or '.join(map(repr, ROOT_JOINTS))}, got {root_joint!r}"
+        )
     if not urdf.is_file():
         raise ModelInputError(f"URDF file not found: {urdf}")
     try:
+        if root_joint is not None:
+            return pin.buildModelFromUrdf(str(urdf), ROOT_JOINTS[root_joint]())
         return pin.buildModelFromUrdf(str(urdf))
     except (ValueError, RuntimeError) as exc:
         raise ModelInputError(f"cannot build a model from URDF {urdf}: {exc}") from exc
@@ -413,19 +523,129 @@ def lock_joints(
 
 
 def _check_one_dof_joints(model: pin.Model) -> None:
+    """Raise ModelInputError unless every joint is of a kind :class:`PinocchioRobot` reads."""
     if model.njoints <= 1:
         raise ModelInputError(f"model {model.name!r} has no joints")
     bad = [
         f"{model.names[j]} ({model.joints[j].shortname()}, nq={model.joints[j].nq}, "
         f"nv={model.joints[j].nv})"
         for j in range(1, model.njoints)
-        if model.joints[j].nv != 1 or model.joints[j].nq not in (1, 2)
+        if model.joints[j].shortname() not in _JOINT_KINDS
     ]
     if bad:
         raise ModelInputError(
-            "only 1-DoF joints are supported (revolute, prismatic: nq = nv = 1; continuous: "
-            "nq = 2, nv = 1); lock or remove: " + ", ".join(bad)
+            "supported joints: revolute, prismatic, continuous, spherical (quaternion), planar, "
+            "free flyer, translation; lock or remove: " + ", ".join(bad)
         )
+
+
+# Pinocchio joint model -> how its q maps to positions per velocity coordinate:
+# "plain" (q entry = position), "angle" ((cos, sin) -> atan2), and the chart of multi-DoF ones.
+_JOINT_KINDS: dict[str, str] = {
+    **{f"JointModel{k}": "revolute" for k in ("RX", "RY", "RZ", "RevoluteUnaligned")},
+    **{f"JointModel{k}": "prismatic" for k in ("PX", "PY", "PZ", "PrismaticUnaligned")},
+    **{f"JointModel{k}": "continuous"
+       for k in ("RUBX", "RUBY", "RUBZ", "RevoluteUnboundedUnaligned")},
+    "JointModelFreeFlyer": "free_flyer",
+    "JointModelPlanar": "planar",
+    "JointModelSpherical": "spherical",
+    "JointModelTranslation": "translation",
+}
+# Velocity-coordinate name suffixes of the multi-DoF joints.
+_SUFFIXES = {
+    "free_flyer": ("x", "y", "z", "rx", "ry", "rz"),
+    "planar": ("x", "y", "theta"),
+    "spherical": ("rx", "ry", "rz"),
+    "translation": ("x", "y", "z"),
+}
+
+
+@dataclass(frozen=True)
+class _Charts:
+    """Where each joint's q coordinates go among the positions per velocity coordinate."""
+
+    names: tuple[str, ...]
+    lower: np.ndarray  # (nv,), -inf where unbounded
+    upper: np.ndarray
+    plain: tuple[np.ndarray, np.ndarray]  # (q indices, v indices) copied as they are
+    angle: tuple[np.ndarray, np.ndarray]  # (q index of the cos, v index) of angle pairs
+    quaternion: tuple[np.ndarray, np.ndarray]  # (q index of x, v index of rx) of quaternions
+    vector_space: bool  # only plain coordinates: q moves as q + qdot dt
+    root_joint: str | None  # name of a free-flyer or planar joint on the world, if any
+
+
+def _joint_charts(model: pin.Model) -> _Charts:
+    """Return the charts and the per-velocity-coordinate names and limits of a model."""
+    names: list[str] = []
+    lower, upper = np.full(model.nv, -np.inf), np.full(model.nv, np.inf)
+    model_lower = np.array(model.lowerPositionLimit, dtype=float)
+    model_upper = np.array(model.upperPositionLimit, dtype=float)
+    plain_q: list[int] = []
+    plain_v: list[int] = []
+    angle_q: list[int] = []
+    angle_v: list[int] = []
+    quat_q: list[int] = []
+    quat_v: list[int] = []
+    root = None
+    for j in range(1, model.njoints):
+        joint, name = model.joints[j], str(model.names[j])
+        kind, iq, iv = _JOINT_KINDS[joint.shortname()], joint.idx_q, joint.idx_v
+        names += [name] if joint.nv == 1 else [f"{name}:{s}" for s in _SUFFIXES[kind]]
+        if kind in ("free_flyer", "planar") and model.parents[j] == 0:
+            root = name
+        if kind == "continuous":
+            angle_q.append(iq)
+            angle_v.append(iv)
+            continue
+        # Translations and 1-DoF coordinates are plain; rotations of multi-DoF joints are not.
+        count = {"free_flyer": 3, "planar": 2, "spherical": 0}.get(kind, joint.nq)
+        plain_q += range(iq, iq + count)
+        plain_v += range(iv, iv + count)
+        lower[iv : iv + count] = model_lower[iq : iq + count]
+        upper[iv : iv + count] = model_upper[iq : iq + count]
+        if kind == "revolute" and model_lower[iq] == 0.0 == model_upper[iq]:
+            lower[iv], upper[iv] = -np.inf, np.inf  # URDF lower = upper = 0: no limit
+        if kind == "planar":
+            angle_q.append(iq + 2)
+            angle_v.append(iv + 2)
+        elif kind in ("free_flyer", "spherical"):
+            quat_q.append(iq + count)
+            quat_v.append(iv + count)
+    lower[lower <= -UNBOUNDED] = -np.inf
+    upper[upper >= UNBOUNDED] = np.inf
+    def index(values: list[int]) -> np.ndarray:
+        return np.array(values, dtype=int)
+    return _Charts(
+        tuple(names), lower, upper, (index(plain_q), index(plain_v)),
+        (index(angle_q), index(angle_v)), (index(quat_q), index(quat_v)),
+        vector_space=not (angle_q or quat_q), root_joint=root,
+    )
+
+
+def rotation_vector(quaternion: np.ndarray) -> np.ndarray:
+    """Return the rotation vector(s) (..., 3) rad of unit quaternion(s) (..., 4) (x, y, z, w).
+
+    The angle is in [0, pi] (a quaternion and its opposite give the same vector).
+    """
+    quaternion = np.asarray(quaternion, dtype=float)
+    xyz, w = quaternion[..., :3], quaternion[..., 3:]
+    sign = np.where(w < 0.0, -1.0, 1.0)  # q and -q are one rotation: take w >= 0
+    xyz, w = xyz * sign, w * sign
+    s = np.linalg.norm(xyz, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, w)
+    # angle / s -> 2 / w as s -> 0 (w -> 1): no division by zero at the identity.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0 / w)
+    return np.asarray(xyz * scale)
+
+
+def quaternion_of_rotation_vector(vector: np.ndarray) -> np.ndarray:
+    """Return the unit quaternion (4,) (x, y, z, w) of a rotation vector (3,) rad."""
+    vector = np.asarray(vector, dtype=float)
+    angle = float(np.linalg.norm(vector))
+    # sin(angle / 2) / angle -> 1/2 as angle -> 0.
+    scale = math.sin(0.5 * angle) / angle if angle > 1e-12 else 0.5
+    return np.array([*(scale * vector), math.cos(0.5 * angle)])
 
 
 def _hessian_from_pinocchio(raw: np.ndarray, nv: int) -> np.ndarray:
@@ -478,3 +698,7 @@ def _frame_id(model: pin.Model, frame: str) -> int:
     # A URDF fixed joint and its child link share a name in some files (same placement).
     bodies = [i for i in matches if model.frames[i].type == pin.FrameType.BODY]
     return (bodies or matches)[0]
+
+
+#: The former name of :class:`PinocchioRobot` (it reads any Pinocchio model, not only arms).
+PinocchioArm = PinocchioRobot

@@ -32,6 +32,7 @@ EXAMPLE_ROBOTS: dict[str, str] = {
     "tiago": "robots/tiago_description/robots/tiago_no_hand.urdf",
     "talos": "robots/talos_data/robots/talos_reduced.urdf",
     "talos_arm": "robots/talos_data/robots/talos_left_arm.urdf",
+    "g1": "robots/g1_description/urdf/g1_29dof_rev_1_0.urdf",
 }
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from clikqp.configuration import Configuration
+from clikqp.errors import ModelInputError
+from clikqp.models.base import RobotModel
 from clikqp.posture import PostureReference, as_reference
 from clikqp.tasks.base import Task, target_vector
 
@@ -12,7 +14,12 @@ from clikqp.tasks.base import Task, target_vector
 class PostureTask(Task):
     """n rows J = I, v = v_ref + K (q_ref - q) (rad/s); a regulariser or a low-priority task.
 
-    `reference` is an array (n,) rad or a `PostureReference` shared with other users.
+    `reference` is an array (nq,) rad or a `PostureReference` shared with other users. On a
+    model whose configurations are not a vector space (a floating base, continuous or
+    spherical joints: pass it as `model`), the task has nv rows, its error is the Lie-group
+    difference q_ref (-) q = ``pin.difference(q, q_ref)`` (nv,) and its Jacobian the exact
+    derivative -d difference / dq (the identity at q = q_ref); give the root's rows cost 0
+    to leave a floating base free. The acceleration level takes vector spaces only.
     """
 
     def __init__(
@@ -21,9 +28,14 @@ class PostureTask(Task):
         gain: float | np.ndarray = 1.0,
         weight: float = 1.0,
         cost: float | np.ndarray = 1.0,
+        model: RobotModel | None = None,
     ) -> None:
         self.posture = as_reference(reference)
-        self.dim = self.posture.size
+        self.model = model
+        self._on_group = model is not None and not getattr(model, "vector_space", True)
+        if model is not None:
+            self.posture.check_size(model.nq, "posture task")
+        self.dim = model.nv if model is not None else self.posture.size
         super().__init__(gain, weight, cost)
         self.target_velocity = np.zeros(self.dim)
         identity = np.eye(self.dim)
@@ -49,6 +61,8 @@ class PostureTask(Task):
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return the identity (n, n) and v = v_ref + K (q_ref - q), (n,) rad/s."""
+        if self._on_group:
+            return self._compute_on_group(config)
         if config.nq != self.dim:
             self.posture.check_size(config.nq, "posture task")
         velocity = self._velocity
@@ -59,8 +73,24 @@ class PostureTask(Task):
             velocity *= self.row_scale
         return self._identity, velocity
 
+    def _compute_on_group(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Return J = -d(q_ref (-) q)/dq (nv, nv) and v = v_ref + K (q_ref (-) q) on a group."""
+        self.posture.check_size(config.nq, "posture task")
+        model = config.model
+        reference = self.posture.reference
+        jacobian, velocity = self._buffers(config.nv)
+        np.negative(model.difference_jacobian(config.q, reference, 0), out=jacobian)
+        np.multiply(model.difference(config.q, reference), self.gain, out=velocity)
+        velocity += self.target_velocity
+        return self._scaled(jacobian, velocity)
+
     def compute_acceleration(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return the identity (n, n) and a = K_D (v_ref - qdot) + K_P (q_ref - q), rad/s^2."""
+        if self._on_group:
+            raise ModelInputError(
+                "posture task: the acceleration level takes vector-space models only (this "
+                "model has a floating base, continuous or spherical joints)"
+            )
         if config.nq != self.dim:
             self.posture.check_size(config.nq, "posture task")
         acceleration = self._acceleration
@@ -72,5 +102,7 @@ class PostureTask(Task):
         return self._identity, acceleration
 
     def compute_error(self, config: Configuration) -> np.ndarray:
-        """Return q_ref - q, shape (n,), rad."""
+        """Return q_ref - q, shape (n,), rad (the Lie-group difference on a group, (nv,))."""
+        if self._on_group:
+            return config.model.difference(config.q, self.posture.reference)
         return self.posture.reference - config.q

@@ -1,0 +1,189 @@
+"""Whole-body Pinocchio models: free-flyer and planar roots, spherical joints, nq != nv.
+
+Checked against Pinocchio itself (integrate, difference, frame placements, centre of mass)
+and against finite differences taken on the configuration Lie group.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from clikqp.configuration import Configuration
+from clikqp.errors import ModelInputError
+from clikqp.models.pinocchio_arm import (
+    PinocchioArm,
+    PinocchioRobot,
+    quaternion_of_rotation_vector,
+    rotation_vector,
+)
+from clikqp.models.robot_data import example_robot_urdf
+from tests.objectives.derivative_check import tangent_differences
+
+
+@cache
+def g1() -> PinocchioRobot:
+    return PinocchioRobot.from_example_robot("g1", root_joint="free_flyer")
+
+
+@cache
+def tiago() -> PinocchioRobot:
+    return PinocchioRobot.from_example_robot("tiago", root_joint="planar")
+
+
+def random_configuration(model: PinocchioRobot, rng: np.random.Generator) -> np.ndarray:
+    """A configuration inside the joint limits, the unbounded coordinates within +-1."""
+    lower = np.where(np.isfinite(model.lower), model.lower, -1.0)
+    upper = np.where(np.isfinite(model.upper), model.upper, 1.0)
+    return model.from_joint_positions(rng.uniform(lower, upper))
+
+
+def test_example_robot_data_ships_the_whole_body_robots() -> None:
+    for name, file in (("g1", "g1_29dof_rev_1_0.urdf"), ("talos", "talos_reduced.urdf"),
+                       ("tiago", "tiago_no_hand.urdf")):
+        assert example_robot_urdf(name).name == file
+
+
+def test_a_free_flyer_root_has_seven_coordinates_and_six_velocities() -> None:
+    robot = g1()
+    assert (robot.nq, robot.nv) == (36, 35) and robot.root_joint == "root_joint"
+    assert robot.joint_names[:6] == tuple(f"root_joint:{s}" for s in
+                                          ("x", "y", "z", "rx", "ry", "rz"))
+    # Pinocchio's +-1.8e308 defaults are read as no bound: infinite, never a finite sum.
+    assert np.all(np.isinf(robot.lower[:6])) and np.all(np.isinf(robot.upper[:6]))
+    assert np.all(np.isinf(robot.velocity_limit[:6]))
+    assert np.all(np.isfinite(robot.lower[6:])) and np.all(robot.velocity_limit[6:] < 1e3)
+    talos = PinocchioRobot.from_example_robot("talos", root_joint="free_flyer")
+    assert (talos.nq, talos.nv) == (39, 38)  # nothing locked off the chain
+
+
+def test_a_planar_root_and_locked_wheels_for_the_mobile_base() -> None:
+    robot = tiago()
+    assert robot.root_joint == "root_joint"
+    assert robot.joint_names[:3] == ("root_joint:x", "root_joint:y", "root_joint:theta")
+    assert "wheel_left_joint" not in robot.joint_names
+    assert (robot.nq, robot.nv) == (robot.nv + 1, 13)
+
+
+def test_the_loader_refuses_an_unknown_root_joint() -> None:
+    with pytest.raises(ModelInputError, match=r"root_joint must be.*'spherical'"):
+        PinocchioArm.from_example_robot("panda", root_joint="spherical")
+
+
+@pytest.mark.parametrize("robot", [g1, tiago])
+def test_integrate_and_difference_are_pinocchios(robot) -> None:
+    model = robot()
+    rng = np.random.default_rng(3)
+    q = random_configuration(model, rng)
+    v = rng.normal(size=model.nv)
+    moved = model.integrate(q, v, 0.01)
+    np.testing.assert_allclose(moved, pin.integrate(model.model, q, 0.01 * v), atol=1e-15)
+    np.testing.assert_allclose(model.difference(q, moved), 0.01 * v, atol=1e-12)
+    config = Configuration(model, q)
+    config.integrate(v, 0.01)
+    np.testing.assert_allclose(config.q, moved, atol=1e-15)
+
+
+@pytest.mark.parametrize("robot", [g1, tiago])
+def test_joint_positions_are_a_chart_of_the_configuration(robot) -> None:
+    model = robot()
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        q = random_configuration(model, rng)
+        positions = model.joint_positions(q)
+        assert positions.shape == (model.nv,)
+        np.testing.assert_allclose(model.difference(model.from_joint_positions(positions), q),
+                                   0.0, atol=1e-12)
+    series = np.array([random_configuration(model, rng) for _ in range(4)])
+    np.testing.assert_allclose(
+        model.joint_position_series(series)[:, model.nv - 5:],
+        np.array([model.joint_positions(q) for q in series])[:, model.nv - 5:], atol=1e-12,
+    )
+
+
+def test_rotation_vectors_and_quaternions_are_inverse() -> None:
+    rng = np.random.default_rng(5)
+    for vector in (*rng.normal(size=(4, 3)), np.zeros(3), np.array([1e-14, 0.0, 0.0])):
+        quaternion = quaternion_of_rotation_vector(vector)
+        rotation = pin.Quaternion(quaternion[3], *quaternion[:3]).toRotationMatrix()
+        np.testing.assert_allclose(rotation, pin.exp3(vector), atol=1e-12)
+        angle = np.linalg.norm(vector)
+        if angle < math.pi:
+            np.testing.assert_allclose(rotation_vector(quaternion), vector, atol=1e-12)
+    # q and -q are the same rotation: one rotation vector.
+    q = quaternion_of_rotation_vector(np.array([0.3, -0.2, 0.5]))
+    np.testing.assert_allclose(rotation_vector(-q), rotation_vector(q), atol=1e-15)
+
+
+def test_a_quaternion_must_have_unit_norm() -> None:
+    model = g1()
+    q = pin.neutral(model.model)
+    q[3:7] = [0.0, 0.0, 0.0, 2.0]
+    with pytest.raises(ModelInputError, match=r"quaternion q\[3:7\].*norm 2"):
+        Configuration(model, q)
+
+
+@pytest.mark.parametrize("robot", [g1, tiago])
+def test_frame_jacobians_are_lie_group_derivatives(robot) -> None:
+    model = robot()
+    rng = np.random.default_rng(6)
+    frame = model.end_frame
+    q = random_configuration(model, rng)
+    jacobian = Configuration(model, q).frame_jacobian(frame).copy()
+    numeric = tangent_differences(model, q, lambda c: c.frame_position(frame).copy()).T
+    np.testing.assert_allclose(jacobian[:3], numeric, atol=1e-7)
+
+
+def test_a_spherical_joint_is_a_quaternion_with_three_velocities() -> None:
+    model = pin.Model()
+    ball = model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    model.appendBodyToJoint(ball, pin.Inertia.FromSphere(1.0, 0.1), pin.SE3.Identity())
+    placement = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.5]))
+    model.addFrame(pin.Frame("tip", ball, 0, placement, pin.FrameType.OP_FRAME))
+    robot = PinocchioRobot(model, "tip")
+    assert (robot.nq, robot.nv) == (4, 3) and robot.joint_names == ("ball:rx", "ball:ry",
+                                                                     "ball:rz")
+    assert np.all(np.isinf(robot.lower))
+    q = robot.from_joint_positions([0.4, -0.3, 0.2])
+    numeric = tangent_differences(robot, q, lambda c: c.frame_position().copy()).T
+    np.testing.assert_allclose(Configuration(robot, q).jacobian[:3], numeric, atol=1e-8)
+
+
+def test_center_of_mass_is_pinocchios_and_its_jacobian_its_derivative() -> None:
+    model = g1()
+    rng = np.random.default_rng(7)
+    q = random_configuration(model, rng)
+    position, jacobian = np.empty(3), np.empty((3, model.nv))
+    model.center_of_mass(q, position, jacobian)
+    np.testing.assert_allclose(position, pin.centerOfMass(model.model, model.model.createData(),
+                                                          q), atol=1e-14)
+
+    def com(config: Configuration) -> np.ndarray:
+        out = np.empty(3)
+        model.center_of_mass(config.q, out, np.empty((3, model.nv)))
+        return out
+
+    np.testing.assert_allclose(jacobian, tangent_differences(model, q, com).T, atol=1e-8)
+
+
+URDF_NO_LIMIT = """<robot name="free_spin">
+  <link name="base"/><link name="l1"><inertial><mass value="1"/>
+    <inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="spin" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 0 1"/><limit lower="0" upper="0" velocity="2" effort="1"/></joint>
+</robot>
+"""
+
+
+def test_a_revolute_joint_with_zero_limits_is_unbounded(tmp_path: Path) -> None:
+    path = tmp_path / "free_spin.urdf"
+    path.write_text(URDF_NO_LIMIT)
+    robot = PinocchioRobot.from_urdf(path, "l1", root_joint="free_flyer")
+    assert robot.joint_names[-1] == "spin"
+    assert robot.lower[-1] == -math.inf and robot.upper[-1] == math.inf
+    assert robot.velocity_limit[-1] == 2.0
