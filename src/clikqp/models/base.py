@@ -107,6 +107,12 @@ class RobotModel(ABC):
         """Return Jdot qdot (3,) m/s^2 of the centre of mass (models with masses only)."""
         raise ModelInputError(f"model {self.name!r} has no masses: no centre of mass")
 
+    @property
+    def curved_coordinates(self) -> np.ndarray:
+        """Return the mask (nv,) of velocity coordinates of joints whose configurations are
+        not a vector space of their own (free flyer, planar, spherical): none here."""
+        return np.zeros(self.nv, dtype=bool)
+
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Return each velocity coordinate's joint position (nv,) rad or m: q itself here."""
         return q

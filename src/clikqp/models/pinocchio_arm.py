@@ -70,6 +70,7 @@ class PinocchioRobot(RobotModel):
         self._cos_index, self._continuous = charts.angle
         self._quat_q, self._quat_v = charts.quaternion
         self._vector_space = charts.vector_space
+        self._curved = charts.curved
         self.root_joint: str | None = charts.root_joint
         lower, upper = charts.lower, charts.upper
         velocity = np.array(model.velocityLimit, dtype=float)
@@ -138,6 +139,12 @@ class PinocchioRobot(RobotModel):
             return (-1.0 if argument == 0 else 1.0) * np.eye(self.nv)
         position = pin.ArgumentPosition.ARG0 if argument == 0 else pin.ArgumentPosition.ARG1
         return np.asarray(pin.dDifference(self._model, q0, q1, position))
+
+    @property
+    def curved_coordinates(self) -> np.ndarray:
+        """Return the mask (nv,) of the velocity coordinates of free-flyer, planar and
+        spherical joints (where d difference / dq is not constant)."""
+        return self._curved.copy()
 
     @property
     def vector_space(self) -> bool:
@@ -572,6 +579,7 @@ class _Charts:
     quaternion: tuple[np.ndarray, np.ndarray]  # (q index of x, v index of rx) of quaternions
     vector_space: bool  # only plain coordinates: q moves as q + qdot dt
     root_joint: str | None  # name of a free-flyer or planar joint on the world, if any
+    curved: np.ndarray  # (nv,) bool: coordinates of free-flyer, planar and spherical joints
 
 
 def _joint_charts(model: pin.Model) -> _Charts:
@@ -587,12 +595,15 @@ def _joint_charts(model: pin.Model) -> _Charts:
     quat_q: list[int] = []
     quat_v: list[int] = []
     root = None
+    curved = np.zeros(model.nv, dtype=bool)
     for j in range(1, model.njoints):
         joint, name = model.joints[j], str(model.names[j])
         kind, iq, iv = _JOINT_KINDS[joint.shortname()], joint.idx_q, joint.idx_v
         names += [name] if joint.nv == 1 else [f"{name}:{s}" for s in _SUFFIXES[kind]]
         if kind in ("free_flyer", "planar") and model.parents[j] == 0:
             root = name
+        if kind in ("free_flyer", "planar", "spherical"):
+            curved[iv : iv + joint.nv] = True
         if kind == "continuous":
             angle_q.append(iq)
             angle_v.append(iv)
@@ -618,7 +629,7 @@ def _joint_charts(model: pin.Model) -> _Charts:
     return _Charts(
         tuple(names), lower, upper, (index(plain_q), index(plain_v)),
         (index(angle_q), index(angle_v)), (index(quat_q), index(quat_v)),
-        vector_space=not (angle_q or quat_q), root_joint=root,
+        vector_space=not (angle_q or quat_q), root_joint=root, curved=curved,
     )
 
 

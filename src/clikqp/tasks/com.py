@@ -1,0 +1,118 @@
+"""Centre of mass: its world position on any subset of the axes."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from clikqp.configuration import Configuration
+from clikqp.errors import ModelInputError
+from clikqp.tasks.base import Task, target_vector
+from clikqp.tasks.position import axis_indices
+from clikqp.trajectories import Sample
+
+
+class ComTask(Task):
+    """Bring the centre of mass to a target world position on the chosen axes (m).
+
+    J is the centre-of-mass Jacobian (``pin.jacobianCenterOfMass``, world axes, (m, nv));
+    v = cdot_d + K (c_d - c) m/s. With axes ("x", "y") the task keeps the centre of mass
+    over a point of the ground (a humanoid's support polygon) and leaves its height free.
+    Needs a model with masses (:class:`clikqp.models.PinocchioRobot` from a URDF with
+    inertials). The acceleration level gives a = cddot_d + K_D (cdot_d - J qdot) +
+    K_P (c_d - c) - Jdot qdot, the drift from Pinocchio's centre-of-mass acceleration.
+    The target starts as NaN: set it before the first step.
+    """
+
+    def __init__(
+        self,
+        axes: Sequence[str] = ("x", "y", "z"),
+        gain: float | np.ndarray = 1.0,
+        weight: float = 1.0,
+        cost: float | np.ndarray = 1.0,
+    ) -> None:
+        self.rows = axis_indices(axes)
+        self.axes = tuple(axes)
+        self.dim = len(self.rows)
+        super().__init__(gain, weight, cost)
+        self.target = np.full(3, np.nan)
+        self.target_velocity = np.zeros(3)
+        self.target_acceleration = np.zeros(3)
+        self._position = np.empty(3)
+        self._com_jacobian: np.ndarray | None = None
+
+    def __repr__(self) -> str:
+        """Return the task's axes, gain and target."""
+        return (f"ComTask(axes={self.axes}, gain={self.gain.tolist()}, "
+                f"target={self.target.tolist()} m)")
+
+    def set_target(
+        self,
+        position: np.ndarray,
+        velocity: np.ndarray | None = None,
+        acceleration: np.ndarray | None = None,
+    ) -> None:
+        """Set the target position (3,) m, velocity (3,) m/s, acceleration (3,) m/s^2
+        (all three axes; None: zero)."""
+        self.target[:] = target_vector(position, 3, "target centre of mass")
+        for array, value, what in ((self.target_velocity, velocity, "target velocity"),
+                                   (self.target_acceleration, acceleration,
+                                    "target acceleration")):
+            array[:] = 0.0 if value is None else target_vector(value, 3, what)
+
+    def set_target_from_configuration(self, config: Configuration) -> None:
+        """Set the target to the current centre of mass, at rest."""
+        self.target[:] = self.center_of_mass(config)
+        self.target_velocity.fill(0.0)
+        self.target_acceleration.fill(0.0)
+
+    def feed(self, sample: Sample) -> None:
+        """Take the sample's position, velocity and acceleration as target and feed-forward."""
+        self.target[:] = sample.position
+        self.target_velocity[:] = sample.velocity
+        self.target_acceleration[:] = sample.acceleration
+
+    def center_of_mass(self, config: Configuration) -> np.ndarray:
+        """Return the centre of mass (3,) m at the configuration (the task's buffer)."""
+        self._kinematics(config)
+        return self._position
+
+    def _kinematics(self, config: Configuration) -> np.ndarray:
+        """Compute the centre of mass and its Jacobian (3, nv) at config; return the Jacobian."""
+        if self._com_jacobian is None or self._com_jacobian.shape[1] != config.nv:
+            self._com_jacobian = np.empty((3, config.nv))
+        config.model.center_of_mass(config.q, self._position, self._com_jacobian)
+        return self._com_jacobian
+
+    def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Return J (m, nv) and v = cdot_d + K (c_d - c) (m,) m/s on the task axes."""
+        com_jacobian = self._kinematics(config)
+        jacobian, velocity = self._buffers(config.nv)
+        np.take(com_jacobian, self.rows, axis=0, out=jacobian)
+        error = self.target - self._position
+        np.multiply(error[self.rows], self.gain, out=velocity)
+        velocity += self.target_velocity[self.rows]
+        return self._scaled(jacobian, velocity)
+
+    def compute_acceleration(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Return J (m, nv) and a = cddot_d + K_D (cdot_d - J qdot) + K_P e - Jdot qdot, m/s^2."""
+        com_jacobian = self._kinematics(config)
+        drift = config.model.center_of_mass_drift(config.q, config.velocity)
+        jacobian, _ = self._buffers(config.nv)
+        np.take(com_jacobian, self.rows, axis=0, out=jacobian)
+        rows = self.rows
+        acceleration = self._acceleration
+        acceleration[:] = (
+            self.target_acceleration[rows]
+            + self.kd * (self.target_velocity[rows] - jacobian @ config.velocity)
+            + self.kp * (self.target - self._position)[rows]
+            - drift[rows]
+        )
+        return self._scaled(jacobian, acceleration)
+
+    def compute_error(self, config: Configuration) -> np.ndarray:
+        """Return c_d - c on the task axes, shape (m,), metres."""
+        if not np.all(np.isfinite(self.target)):
+            raise ModelInputError("centre-of-mass task: set its target before using it")
+        return (self.target - self.center_of_mass(config))[self.rows]

@@ -1,0 +1,59 @@
+"""A frame held fixed in the world: a foot on the ground, a gripper on a handle."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from clikqp.configuration import Configuration
+from clikqp.errors import ModelInputError
+from clikqp.tasks.pose import PoseTask
+from clikqp.trajectories import Sample
+
+#: The default weight of a held frame in a weighted QP: it dominates unit-weight tasks.
+HELD_WEIGHT = 1e3
+
+
+class HeldFrameTask(PoseTask):
+    """Keep a frame's pose where it is: 6 rows, target = the pose it had when first seen.
+
+    The target is taken from the configuration at the first step (or by
+    :meth:`set_target_from_configuration` / `set_target`), with zero feed-forward; the rows
+    J qdot = K e then cancel the frame's velocity and correct any drift. In a hierarchical QP
+    put the task in the top level: there its rows are met exactly whenever they can be (an
+    equality level: the lower levels keep J qdot = J qdot*), so the frame does not slip. In a
+    weighted QP its `weight` (default 1e3) makes it dominate the other tasks. It follows no
+    trajectory.
+    """
+
+    def __init__(self, frame: str, gain: float = 10.0, weight: float = HELD_WEIGHT) -> None:
+        if not isinstance(frame, str):
+            raise ModelInputError(f"held frame: frame must be a frame name, got {frame!r}")
+        super().__init__(frame, position_gain=gain, orientation_gain=gain, weight=weight)
+
+    def __repr__(self) -> str:
+        """Return the frame, its held position and the gain."""
+        return (f"HeldFrameTask(frame={self.frame!r}, position={self.target_position.tolist()}"
+                f" m, gain={self.position_gain}, weight={self.weight:g})")
+
+    def feed(self, sample: Sample) -> None:
+        """Refuse: a held frame follows no trajectory."""
+        raise ModelInputError(f"held frame {self.frame!r} follows no trajectory")
+
+    def _hold_if_unset(self, config: Configuration) -> None:
+        if np.isnan(self.target_position[0]):
+            self.set_target_from_configuration(config)
+
+    def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Return J (6, nv) and v (6,) [m/s; rad/s] of the pose rows (held where first seen)."""
+        self._hold_if_unset(config)
+        return super().compute(config)
+
+    def compute_acceleration(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Return J (6, nv) and a (6,) [m/s^2; rad/s^2] of the pose rows."""
+        self._hold_if_unset(config)
+        return super().compute_acceleration(config)
+
+    def compute_error(self, config: Configuration) -> np.ndarray:
+        """Return the pose error (6,) [m; rad] from the held placement."""
+        self._hold_if_unset(config)
+        return super().compute_error(config)
