@@ -205,7 +205,8 @@ class RobotModel(ABC):
     @property
     def middle(self) -> np.ndarray:
         """Return the middle of each joint range, shape (nv,), rad (NaN or inf if unbounded)."""
-        return 0.5 * (self.lower + self.upper)
+        with np.errstate(invalid="ignore"):  # -inf + inf: NaN for a coordinate with no limit
+            return 0.5 * (self.lower + self.upper)
 
     @abstractmethod
     def kinematics(
