@@ -22,8 +22,11 @@ import pytest
 from clikqp.collision.bodies import make_collision_geometry
 from clikqp.collision.shapes import Box, Sphere
 from clikqp.configuration import Configuration
+from clikqp.limits.barrier import MarginLimit
 from clikqp.limits.base import Limit
 from clikqp.limits.collision import CollisionLimit
+from clikqp.limits.frame_distance import FrameDistanceLimit
+from clikqp.limits.frame_position import FramePositionLimit
 from clikqp.models.base import RobotModel
 from clikqp.models.pinocchio_arm import PinocchioArm
 from clikqp.models.planar import PlanarArm
@@ -194,8 +197,20 @@ def _collision_limit(model: RobotModel) -> tuple[CollisionLimit, Callable]:
     return limit, lambda config: geometry.update(config).copy()
 
 
+def _margin_limit(build: Callable[[RobotModel], MarginLimit]) -> Callable:
+    """The barrier form has a row per margin: G = -dm/dq for every margin m."""
+    def make(model: RobotModel) -> tuple[Limit, Callable]:
+        limit = build(model)
+        return limit, lambda config: limit.margins(config)[0].copy()
+    return make
+
+
 ROW_LIMITS: dict[str, Callable[[RobotModel], tuple[Limit, Callable]]] = {
     "collision": _collision_limit,
+    "frame box": _margin_limit(lambda m: FramePositionLimit(
+        m.end_frame, [-10.0, -np.inf, -10.0], [10.0, 10.0, np.inf], form="barrier")),
+    "frame distance": _margin_limit(lambda m: FrameDistanceLimit(
+        m.end_frame, _other_frame(m, None), 1e-3, form="barrier")),
 }
 
 

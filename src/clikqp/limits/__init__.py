@@ -1,12 +1,19 @@
 """Hard limits: joint boxes and inequality rows `G qdot <= h` for one step (see `Limit`).
 
+`MarginLimit` rows keep margins of frames (a box, a minimum distance) as velocity dampers or
+control barriers; `FloatingBaseVelocityLimit` bounds a floating base's world velocity.
+
 `AccelerationLimit` and the viable acceleration box (`ViableBounds`,
 `viable_acceleration_bounds`) are the acceleration level's.
 """
 
 from clikqp.limits.acceleration import AccelerationLimit, acceleration_limit_of
+from clikqp.limits.barrier import MarginLimit
 from clikqp.limits.base import Limit
 from clikqp.limits.collision import CollisionLimit
+from clikqp.limits.floating_base import FloatingBaseVelocityLimit
+from clikqp.limits.frame_distance import FrameDistanceLimit
+from clikqp.limits.frame_position import FramePositionLimit
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
 from clikqp.limits.viability import ViableBounds, viable_acceleration_bounds
@@ -14,7 +21,11 @@ from clikqp.limits.viability import ViableBounds, viable_acceleration_bounds
 __all__ = [
     "AccelerationLimit",
     "CollisionLimit",
+    "FloatingBaseVelocityLimit",
+    "FrameDistanceLimit",
+    "FramePositionLimit",
     "Limit",
+    "MarginLimit",
     "PositionLimit",
     "VelocityLimit",
     "ViableBounds",
