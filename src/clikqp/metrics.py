@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from clikqp.collision.bodies import CollisionGeometry, distance_metrics
@@ -9,7 +12,10 @@ from clikqp.errors import ModelInputError
 from clikqp.objectives.manipulability import manipulability_series
 from clikqp.simulation import STEP_TOLERANCE, RunResult
 
-__all__ = ["compute_metrics"]
+if TYPE_CHECKING:
+    from clikqp.tasks.base import Task
+
+__all__ = ["compute_metrics", "whole_body_metrics"]
 
 METRIC_KEYS = (
     "max_error_m",
@@ -214,3 +220,55 @@ def chatter_count(steps: np.ndarray, dt: float) -> int:
 def _nan_to_none(value: float) -> float | None:
     value = float(value)
     return None if np.isnan(value) else value
+
+
+def whole_body_metrics(run: RunResult, tasks: Sequence[Task], stride: int = 1) -> dict:
+    """Return the whole-body metrics of a run whose stack held `tasks` (m).
+
+    For each held frame (:class:`clikqp.tasks.HeldFrameTask`) ``<frame>_slip_m``, the
+    largest distance of its origin from where it was held, and ``<frame>_slip_per_step_m``,
+    its largest motion in one step; for a centre-of-mass task ``com_error_m``, the largest
+    distance of the centre of mass from its target on the task's axes; for a model with a
+    floating root joint ``base_drift_m``, the root's displacement over each whole period
+    (empty without a period). `stride` evaluates every stride-th sample only (1: all).
+    Empty for a run without such tasks or base. Evaluated after the run, from its q.
+    """
+    from clikqp.configuration import Configuration
+    from clikqp.tasks.com import ComTask
+    from clikqp.tasks.held_frame import HeldFrameTask
+
+    model = run.model
+    if model is None:
+        return {}
+    held = [t for t in tasks if isinstance(t, HeldFrameTask) and t.frame is not None]
+    coms = [t for t in tasks if isinstance(t, ComTask)]
+    root = model.root_joint
+    if not (held or coms or root):
+        return {}
+    samples = run.q[::stride]
+    frames = [t.frame for t in held] + ([root] if root else [])
+    positions: dict[str, list[np.ndarray]] = {str(f): [] for f in frames}
+    com_errors: list[float] = []
+    for q in samples:
+        config = Configuration(model, q)
+        for frame in positions:
+            positions[frame].append(config.frame_position(frame).copy())
+        for com in coms:
+            com_errors.append(float(np.linalg.norm(com.compute_error(config))))
+    metrics: dict = {}
+    for task in held:
+        path = np.array(positions[str(task.frame)])
+        metrics[f"{task.frame}_slip_m"] = float(
+            np.linalg.norm(path - task.target_position, axis=1).max())
+        metrics[f"{task.frame}_slip_per_step_m"] = (
+            float(np.linalg.norm(np.diff(path, axis=0), axis=1).max()) if len(path) > 1 else 0.0
+        )
+    if coms:
+        metrics["com_error_m"] = max(com_errors)
+    if root:
+        base = np.array(positions[root])
+        per = None if run.period is None else round(run.period / (run.dt * stride))
+        metrics["base_drift_m"] = (
+            [] if not per else np.linalg.norm(np.diff(base[::per], axis=0), axis=1).tolist()
+        )
+    return metrics

@@ -20,7 +20,12 @@ from __future__ import annotations
 from typing import Any
 
 from clikqp.app.registry import Parameter, Registry
+from clikqp.errors import ModelInputError
 from clikqp.limits.acceleration import acceleration_limit_of
+from clikqp.limits.barrier import FORMS
+from clikqp.limits.floating_base import FloatingBaseVelocityLimit
+from clikqp.limits.frame_distance import FrameDistanceLimit
+from clikqp.limits.frame_position import FramePositionLimit
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
 from clikqp.objectives.joint_range import LiegeoisObjective, PNormObjective
@@ -31,9 +36,14 @@ from clikqp.resolvers.sns import SaturationInNullSpace
 from clikqp.resolvers.weighted_least_norm import WeightedLeastNorm
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.base import Task
+from clikqp.tasks.com import ComTask
+from clikqp.tasks.damping import DampingTask
+from clikqp.tasks.held_frame import HELD_WEIGHT, HeldFrameTask
+from clikqp.tasks.linear_holonomic import JointCouplingTask
 from clikqp.tasks.orientation import ORIENTATION_ERRORS, OrientationTask
 from clikqp.tasks.pose import PoseTask
 from clikqp.tasks.position import PositionTask
+from clikqp.tasks.relative_frame import RELATIVE_KINDS, RelativeFrameTask
 
 TASKS = Registry("task")
 OBJECTIVES = Registry("objective")
@@ -99,6 +109,64 @@ TASKS.register(
     "a frame's position and rotation, each row kind with its cost",
 )
 
+TASKS.register(
+    "com",
+    lambda frame, p: _acceleration_gains(
+        ComTask(tuple(p["com_axes"]), gain=p["gain"], weight=p["weight"]), p
+    ),
+    (_GAIN, _WEIGHT, _KP, _KD,
+     Parameter("com_axes", "xyz", kind="string", choices=("xyz", "xy", "x", "y", "z"),
+               summary="the world axes of the centre of mass the task controls")),
+    "the centre of mass's world position on some axes (m); `frame` is not used",
+)
+TASKS.register(
+    "relative_frame",
+    lambda frame, p: RelativeFrameTask(
+        frame, p["root"], p["relative"], position_gain=p["gain"],
+        orientation_gain=_orientation_gain(p), weight=p["weight"],
+        position_cost=p["position_cost"], orientation_cost=p["orientation_cost"],
+    ),
+    (_GAIN, _WEIGHT, _ORIENTATION_GAIN,
+     Parameter("root", ..., kind="string", summary="the frame B the task's frame is placed in"),
+     Parameter("relative", "pose", kind="string", choices=RELATIVE_KINDS),
+     Parameter("position_cost", 1.0, minimum=0.0),
+     Parameter("orientation_cost", 1.0, minimum=0.0)),
+    "`frame`'s pose, position or orientation in the axes of frame `root` (m, rad)",
+)
+TASKS.register(
+    "held_frame",
+    lambda frame, p: _acceleration_gains(
+        HeldFrameTask(frame, gain=p["gain"], weight=p["weight"]), p
+    ),
+    (Parameter("gain", 10.0, minimum=0.0, exclusive_minimum=True, summary="K (1/s)"),
+     Parameter("weight", HELD_WEIGHT, minimum=0.0, summary="its weight in a weighted QP"),
+     _KP, _KD),
+    "a frame held where it starts (a foot): put it in the top level of a hierarchical QP",
+)
+TASKS.register(
+    "damping",
+    lambda frame, p: DampingTask(p["model"].nv, cost=p["damping_cost"], weight=p["weight"]),
+    (_WEIGHT, Parameter("damping_cost", 1e-3, minimum=0.0, summary="cost of ||qdot||^2")),
+    "penalise the joint velocity (a regulariser; weighted or hierarchical QP)",
+)
+TASKS.register(
+    "joint_coupling",
+    lambda frame, p: _acceleration_gains(JointCouplingTask(
+        p["model"], _names(p["coupled_joints"]), [float(r) for r in _names(p["ratios"])],
+        gain=p["gain"], weight=p["weight"],
+    ), p),
+    (_GAIN, _WEIGHT, _KP, _KD,
+     Parameter("coupled_joints", ..., kind="string", summary="joint names, comma-separated"),
+     Parameter("ratios", ..., kind="string", summary="one ratio per joint, comma-separated")),
+    "sum_i r_i q_i kept at its start value (rad or m)",
+)
+
+
+def _names(text: str) -> list[str]:
+    """Return the comma-separated items of a string, stripped."""
+    return [item.strip() for item in text.split(",") if item.strip()]
+
+
 # ----------------------------------------------------------------------------- objectives
 OBJECTIVES.register(
     "om_a",
@@ -159,6 +227,65 @@ LIMITS.register(
     lambda scenario, p: scenario.collision.limit(scenario.model),
     (),
     "velocity-damper rows for every close pair of the file's [[obstacles]] and [collision]",
+)
+
+_FORM = Parameter("frame_limit_form", "damper", kind="string", choices=FORMS,
+                  summary="velocity damper or control barrier rows")
+_FORM_GAIN = Parameter("frame_limit_gain", 0.5, minimum=0.0, exclusive_minimum=True,
+                       summary="xi (m/s) of a damper, gamma (1/s) of a barrier")
+_INFLUENCE = Parameter("frame_limit_influence", 0.05, minimum=0.0, exclusive_minimum=True,
+                       summary="d_i (m): a damper acts within it")
+
+
+def _required(p: dict[str, Any], name: str, limit: str) -> Any:
+    """Return the method's parameter `name`, or raise ModelInputError if the limit lacks it."""
+    if p[name] is None:
+        raise ModelInputError(f"the {limit} limit needs the method field {name!r}")
+    return p[name]
+
+
+def _box_side(p: dict[str, Any], side: str) -> list[float]:
+    """Return the box's lower or upper corner (3,) m, infinite where not given."""
+    default = -float("inf") if side == "min" else float("inf")
+    return [default if p[f"box_{axis}_{side}"] is None else p[f"box_{axis}_{side}"]
+            for axis in "xyz"]
+
+
+LIMITS.register(
+    "floating_base_velocity",
+    lambda scenario, p: FloatingBaseVelocityLimit(p["base_linear_velocity"],
+                                                  p["base_angular_velocity"]),
+    (Parameter("base_linear_velocity", None, minimum=0.0, exclusive_minimum=True,
+               summary="m/s, each world axis"),
+     Parameter("base_angular_velocity", None, minimum=0.0, exclusive_minimum=True,
+               summary="rad/s, each world axis")),
+    "rows on the floating base's world velocity",
+)
+LIMITS.register(
+    "frame_box",
+    lambda scenario, p: FramePositionLimit(
+        _required(p, "box_frame", "frame_box"), _box_side(p, "min"), _box_side(p, "max"),
+        p["frame_limit_form"], p["frame_limit_gain"], p["frame_limit_influence"],
+    ),
+    (Parameter("box_frame", None, kind="string", summary="the frame kept in the box"),
+     *(Parameter(f"box_{axis}_{side}", None, summary="m, world; default: no bound")
+       for axis in "xyz" for side in ("min", "max")),
+     _FORM, _FORM_GAIN, _INFLUENCE),
+    "a frame's origin kept in a world box (damper or barrier rows)",
+)
+LIMITS.register(
+    "frame_distance",
+    lambda scenario, p: FrameDistanceLimit(
+        _required(p, "distance_frame_a", "frame_distance"),
+        _required(p, "distance_frame_b", "frame_distance"),
+        _required(p, "min_distance", "frame_distance"),
+        p["frame_limit_form"], p["frame_limit_gain"], p["frame_limit_influence"],
+    ),
+    (Parameter("distance_frame_a", None, kind="string"),
+     Parameter("distance_frame_b", None, kind="string"),
+     Parameter("min_distance", None, minimum=0.0, exclusive_minimum=True, summary="m"),
+     _FORM, _FORM_GAIN, _INFLUENCE),
+    "two frames' origins kept apart (damper or barrier rows)",
 )
 
 # ------------------------------------------------------------------------------ resolvers

@@ -13,7 +13,7 @@ from clikqp.app.scenario import MethodSpec, Scenario
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit
-from clikqp.metrics import compute_metrics
+from clikqp.metrics import compute_metrics, whole_body_metrics
 from clikqp.objectives.posture import PostureObjective
 from clikqp.resolvers.acceleration import AccelerationResolution
 from clikqp.resolvers.base import ObjectiveTerm, Resolver
@@ -63,7 +63,8 @@ def posture_terms(
     if spec.posture_gain <= 0.0:
         return []
     start = Configuration(scenario.model, scenario.q0)
-    reference = np.array(scenario.q0, dtype=float)
+    # The objectives compare joint positions (nv,): q itself unless nq != nv (a floating base).
+    reference = np.array(start.joint_positions, dtype=float)
     for term in objectives:
         reference += (term.gain / spec.posture_gain) * term.objective.compute_gradient(start)
     return [ObjectiveTerm(PostureObjective(reference), spec.posture_gain, spec.order)]
@@ -198,5 +199,6 @@ def run_method(
     }
     geometry = None if scenario.collision is None else scenario.collision.geometry(scenario.model)
     metrics.update(compute_metrics(run, geometry))
+    metrics.update(whole_body_metrics(run, tasks))
     metrics["events"] = run.events
     return run, metrics

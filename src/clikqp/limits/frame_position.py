@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -25,8 +25,8 @@ class FramePositionLimit(MarginLimit):
     def __init__(
         self,
         frame: str,
-        lower: np.ndarray,
-        upper: np.ndarray,
+        lower: np.ndarray | Sequence[float],
+        upper: np.ndarray | Sequence[float],
         form: str = "damper",
         gain: float = 0.5,
         influence_distance: float = 0.05,

@@ -457,10 +457,11 @@ def _make_model(robot: FieldReader, path: Path) -> RobotModel:
 
         locked = tuple(robot.get("locked_joints", list, []))
         end_frame = robot.get("end_frame", str, None)
+        root_joint = robot.get("root_joint", str, None)  # "free_flyer" or "planar"
         if robot.has("example_robot"):
             model: RobotModel = PinocchioArm.from_example_robot(
                 robot.get("example_robot", str), end_frame=end_frame,
-                locked_joints=locked or None,
+                locked_joints=locked or None, root_joint=root_joint,
             )
         else:
             urdf = Path(robot.get("urdf", str, what="a path (or set example_robot)"))
@@ -468,7 +469,8 @@ def _make_model(robot: FieldReader, path: Path) -> RobotModel:
                 urdf = path.parent / urdf
             if end_frame is None:
                 raise robot.fail("end_frame", "missing; expected the end frame's name")
-            model = PinocchioArm.from_urdf(urdf, end_frame, locked_joints=locked, name=name)
+            model = PinocchioArm.from_urdf(urdf, end_frame, locked_joints=locked, name=name,
+                                           root_joint=root_joint)
         lower, upper, velocity = _read_limits(
             robot, model.nv, (model.lower, model.upper, model.velocity_limit)
         )
@@ -597,7 +599,7 @@ def _read_task(
     table: FieldReader, model: RobotModel, field: str, default_name: str, own_trajectory: bool
 ) -> dict[str, Any]:
     kind = table.choice("type", TASKS.names())
-    spec: dict[str, Any] = {"type": kind, "field": field}
+    spec: dict[str, Any] = {"type": kind, "field": field, "model": model}
     spec["name"] = table.get("name", str, default_name)
     frame = table.get("frame", str, None)
     try:

@@ -1,0 +1,133 @@
+"""The whole-body scenario files (G1 humanoid, TIAGo mobile base), shortened, and the
+catalog's whole-body tasks and limits named from a file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from clikqp.app.methods import run_method
+from clikqp.app.scenario import load_scenario
+from clikqp.errors import ScenarioError
+from clikqp.limits.frame_position import FramePositionLimit
+from clikqp.tasks.held_frame import HeldFrameTask
+
+TASKS = Path(__file__).resolve().parents[2] / "tasks"
+FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
+
+
+def shortened(tmp_path: Path, name: str, duration: float, edits: dict[str, str] | None = None
+              ) -> Path:
+    text = (TASKS / f"{name}.toml").read_text()
+    text = text.replace("duration = 4.0", f"duration = {duration}").replace(
+        "duration = 8.0", f"duration = {duration}")
+    for old, new in (edits or {}).items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("method", [0, 1])
+def test_g1_tracks_with_its_feet_held_and_its_com_kept(tmp_path, method):
+    scenario = load_scenario(shortened(tmp_path, "g1_reach", 0.3))
+    assert scenario.model.root_joint == "root_joint" and scenario.model.nv == 35
+    run, metrics = run_method(scenario, scenario.methods[method], "daqp")
+    assert metrics["max_error_m"] < 1e-3
+    assert max(metrics["violation_deg"]) == 0.0
+    for foot in FEET:
+        assert metrics[f"{foot}_slip_m"] < 1e-3
+        assert metrics[f"{foot}_slip_per_step_m"] < 1e-6
+    assert metrics["com_error_m"] < 1e-3
+    # The slip metric against Pinocchio's own forward kinematics of the last sample.
+    model = scenario.model.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, run.q[0])
+    start = data.oMf[model.getFrameId(FEET[0])].translation.copy()
+    pin.framesForwardKinematics(model, data, run.q[-1])
+    end = data.oMf[model.getFrameId(FEET[0])].translation
+    assert np.linalg.norm(end - start) <= metrics[f"{FEET[0]}_slip_m"] + 1e-12
+
+
+def test_tiago_drives_its_base_to_reach_beyond_its_arm(tmp_path):
+    scenario = load_scenario(shortened(tmp_path, "tiago_reach", 1.0))
+    run, metrics = run_method(scenario, scenario.methods[0], "daqp")
+    assert metrics["max_error_m"] < 1e-3
+    assert np.ptp(run.q[:, 0]) > 0.2  # the base drove forward
+    base_speed = np.abs(np.diff(run.q[:, :2], axis=0)).max() / scenario.dt
+    assert base_speed <= 1.5 + 1e-6  # floating_base_velocity: 1.5 m/s on each world axis
+
+
+def test_the_base_drift_is_the_roots_displacement_over_each_period(tmp_path):
+    path = shortened(tmp_path, "tiago_reach", 0.5, {"period = 4.0": "period = 0.25"})
+    scenario = load_scenario(path)
+    run, metrics = run_method(scenario, scenario.methods[0], "daqp")
+    # A planar root's world position is (x, y, 0): q's first two coordinates, every 250 steps.
+    expected = np.linalg.norm(np.diff(run.q[::250, :2], axis=0), axis=1)
+    np.testing.assert_allclose(metrics["base_drift_m"], expected, atol=1e-12)
+    assert len(expected) == 2 and expected.max() > 1e-4  # the base moved: not a zero test
+
+
+def test_the_catalog_builds_the_whole_body_tasks_and_limits(tmp_path):
+    extra = """
+[[tasks]]
+name = "hand_in_torso"
+type = "relative_frame"
+frame = "left_rubber_hand"
+root = "torso_link"
+relative = "position"
+gain = 5.0
+weight = 0.1
+
+[[tasks]]
+name = "shoulders"
+type = "joint_coupling"
+coupled_joints = "left_shoulder_roll_joint, right_shoulder_roll_joint"
+ratios = "1, 1"
+gain = 5.0
+
+[[tasks]]
+name = "damping"
+type = "damping"
+damping_cost = 1e-4
+
+[simulation]"""
+    path = shortened(tmp_path, "g1_reach", 0.05, {
+        "\n[simulation]": extra,
+        'limits = ["position", "velocity"]':
+            'limits = ["position", "velocity", "frame_box", "frame_distance"]\n'
+            'box_frame = "right_rubber_hand"\nbox_z_max = 2.0\n'
+            'distance_frame_a = "right_rubber_hand"\ndistance_frame_b = "torso_link"\n'
+            'min_distance = 0.05\nframe_limit_form = "barrier"\nframe_limit_gain = 10.0',
+    })
+    scenario = load_scenario(path)
+    tasks, _ = scenario.make_tasks()
+    assert [type(t).__name__ for t in tasks] == [
+        "PositionTask", "HeldFrameTask", "HeldFrameTask", "ComTask", "RelativeFrameTask",
+        "JointCouplingTask", "DampingTask"]
+    held = tasks[1]
+    assert isinstance(held, HeldFrameTask) and held.weight == 1e3
+    _, metrics = run_method(scenario, scenario.methods[0], "daqp")
+    assert metrics["max_error_m"] < 1e-3
+
+
+def test_a_frame_box_without_its_frame_is_refused_by_name(tmp_path):
+    path = shortened(tmp_path, "g1_reach", 0.05, {
+        'limits = ["position", "velocity"]': 'limits = ["position", "frame_box"]'})
+    with pytest.raises(ScenarioError, match="box_frame"):
+        load_scenario(path)
+
+
+def test_frame_box_corners_default_to_no_bound(tmp_path):
+    from clikqp.app.catalog import LIMITS
+
+    scenario = load_scenario(shortened(tmp_path, "g1_reach", 0.05))
+    params = {**scenario.methods[0].params, "box_frame": "right_rubber_hand", "box_z_max": 1.0}
+    limit = LIMITS.entry("frame_box").build(scenario, params)
+    assert isinstance(limit, FramePositionLimit)
+    np.testing.assert_array_equal(limit.upper, [np.inf, np.inf, 1.0])
+    assert np.all(np.isinf(limit.lower))
