@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 
 from clikqp.configuration import Configuration
 from clikqp.models.base import RobotModel
 from clikqp.models.dh import DHLink, ModifiedDHArm
+from clikqp.models.pinocchio_arm import PinocchioRobot
 from clikqp.models.planar import PlanarArm
 from clikqp.rotations import log3
 
@@ -21,6 +24,26 @@ def paper_spatial_arm() -> ModifiedDHArm:
         links, np.deg2rad([-360, -120, -100, -160]), np.deg2rad([360, 90, 90, 160]),
         tool=(0.2, 0.0, 0.0),
     )
+
+
+@cache
+def g1_robot() -> PinocchioRobot:
+    """The Unitree G1 humanoid on a free-flyer base (36 coordinates, 35 velocities)."""
+    return PinocchioRobot.from_example_robot("g1", root_joint="free_flyer")
+
+
+@cache
+def tiago_robot() -> PinocchioRobot:
+    """The TIAGo mobile manipulator on a planar base, its wheels locked (nv = 13)."""
+    return PinocchioRobot.from_example_robot("tiago", root_joint="planar")
+
+
+def random_whole_body_q(model: RobotModel, seed: int) -> np.ndarray:
+    """A configuration (nq,) inside the limits, unbounded coordinates within +-1 (rad or m)."""
+    rng = np.random.default_rng(seed)
+    lower = np.where(np.isfinite(model.lower), model.lower, -1.0)
+    upper = np.where(np.isfinite(model.upper), model.upper, 1.0)
+    return model.from_joint_positions(rng.uniform(lower, upper))
 
 
 def random_configuration(model: RobotModel, rng: np.random.Generator) -> np.ndarray:

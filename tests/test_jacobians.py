@@ -43,7 +43,13 @@ from clikqp.tasks.pose import PoseTask
 from clikqp.tasks.position import PositionTask
 from clikqp.tasks.posture import PostureTask
 from clikqp.tasks.relative_frame import RelativeFrameTask
-from tests.helpers import paper_planar_arm, paper_spatial_arm
+from tests.helpers import (
+    g1_robot,
+    paper_planar_arm,
+    paper_spatial_arm,
+    random_whole_body_q,
+    tiago_robot,
+)
 from tests.objectives.derivative_check import check_objective_derivatives, tangent_differences
 
 ARMS: dict[str, Callable[[], RobotModel]] = {
@@ -70,7 +76,7 @@ TASKS: dict[str, Callable[[RobotModel, str | None], Task]] = {
                                                            kind="orientation"),
     "held frame": lambda m, f: HeldFrameTask(f or m.end_frame),
     "linear holonomic": lambda m, f: LinearHolonomicTask(
-        m, np.linspace(-1.0, 1.0, 2 * m.nv).reshape(2, m.nv), reference=_random_q(m, 1)),
+        m, np.linspace(-1.0, 1.0, 2 * m.nv).reshape(2, m.nv), reference=random_whole_body_q(m, 1)),
     "joint coupling": lambda m, f: JointCouplingTask(
         m, m.joint_names[-2:], (1.0, -0.5), gain=2.0),
 }
@@ -82,14 +88,6 @@ def _other_frame(model: RobotModel, frame: str | None) -> str:
     if frame is not None and frame != model.end_frame:
         return frame
     return next(f for f in (names[len(names) // 2], names[1]) if f != model.end_frame)
-
-
-def _random_q(model: RobotModel, seed: int) -> np.ndarray:
-    """A configuration (nq,) inside the limits, unbounded coordinates within +-1 (rad or m)."""
-    rng = np.random.default_rng(seed)
-    lower = np.where(np.isfinite(model.lower), model.lower, -1.0)
-    upper = np.where(np.isfinite(model.upper), model.upper, 1.0)
-    return model.from_joint_positions(rng.uniform(lower, upper))
 
 
 def check_task_jacobian(task: Task, model: RobotModel, q: np.ndarray) -> None:
@@ -120,14 +118,14 @@ def test_every_task_jacobian_is_the_derivative_of_its_error(arm, name):
 # Whole-body robots: a free flyer (the Unitree G1) and a planar base (the TIAGo). The
 # differences are taken on the configuration's Lie group (pin.integrate of a tangent step).
 WHOLE_BODY: dict[str, Callable[[], RobotModel]] = {
-    "g1 free flyer": lambda: PinocchioArm.from_example_robot("g1", root_joint="free_flyer"),
-    "tiago planar": lambda: PinocchioArm.from_example_robot("tiago", root_joint="planar"),
+    "g1 free flyer": g1_robot,
+    "tiago planar": tiago_robot,
 }
 WHOLE_BODY_TASKS: dict[str, Callable[[RobotModel, str | None], Task]] = {
     **{name: TASKS[name] for name in ("position xyz", "pose", "orientation log",
                                       "relative pose", "relative orientation", "held frame",
                                       "linear holonomic", "joint coupling")},
-    "posture on the group": lambda m, f: PostureTask(_random_q(m, 2), gain=2.0, model=m),
+    "posture on the group": lambda m, f: PostureTask(random_whole_body_q(m, 2), gain=2.0, model=m),
     "com xyz": lambda m, f: ComTask(gain=2.0),
     "com xy costs": lambda m, f: ComTask(("y", "x"), cost=[2.0, 0.5]),
 }
@@ -143,7 +141,7 @@ def test_every_task_jacobian_on_a_floating_base(whole_body, name):
     frame = whole_body.frame_names[len(whole_body.frame_names) // 3]
     for seed in (21, 22):
         check_task_jacobian(WHOLE_BODY_TASKS[name](whole_body, frame), whole_body,
-                            _random_q(whole_body, seed))
+                            random_whole_body_q(whole_body, seed))
 
 
 def test_the_checker_catches_a_wrong_jacobian(arm):

@@ -4,8 +4,6 @@ runs where the limit must hold at every step."""
 
 from __future__ import annotations
 
-from functools import cache
-
 import numpy as np
 import pytest
 
@@ -21,6 +19,7 @@ from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.held_frame import HeldFrameTask
 from clikqp.tasks.pose import PoseTask
 from clikqp.tasks.position import PositionTask
+from tests.helpers import g1_robot, random_whole_body_q, tiago_robot
 from tests.objectives.derivative_check import tangent_differences
 
 DT = 1e-3
@@ -28,27 +27,13 @@ HAND = "right_rubber_hand"
 FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
 
 
-@cache
-def g1() -> PinocchioRobot:
-    return PinocchioRobot.from_example_robot("g1", root_joint="free_flyer")
-
-
-@cache
-def tiago() -> PinocchioRobot:
-    return PinocchioRobot.from_example_robot("tiago", root_joint="planar")
+g1, tiago, random_q = g1_robot, tiago_robot, random_whole_body_q
 
 
 def standing(model: PinocchioRobot) -> np.ndarray:
     positions = np.zeros(model.nv)
     positions[2] = 0.8
     return model.from_joint_positions(np.clip(positions, model.lower, model.upper))
-
-
-def random_q(model: PinocchioRobot, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    lower = np.where(np.isfinite(model.lower), model.lower, -1.0)
-    upper = np.where(np.isfinite(model.upper), model.upper, 1.0)
-    return model.from_joint_positions(rng.uniform(lower, upper))
 
 
 def margin_limits() -> dict[str, MarginLimit]:

@@ -7,7 +7,6 @@ and against finite differences taken on the configuration Lie group.
 from __future__ import annotations
 
 import math
-from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -23,24 +22,15 @@ from clikqp.models.pinocchio_arm import (
     rotation_vector,
 )
 from clikqp.models.robot_data import example_robot_urdf
+from tests.helpers import g1_robot, random_whole_body_q, tiago_robot
 from tests.objectives.derivative_check import tangent_differences
 
-
-@cache
-def g1() -> PinocchioRobot:
-    return PinocchioRobot.from_example_robot("g1", root_joint="free_flyer")
-
-
-@cache
-def tiago() -> PinocchioRobot:
-    return PinocchioRobot.from_example_robot("tiago", root_joint="planar")
+g1, tiago = g1_robot, tiago_robot
 
 
 def random_configuration(model: PinocchioRobot, rng: np.random.Generator) -> np.ndarray:
     """A configuration inside the joint limits, the unbounded coordinates within +-1."""
-    lower = np.where(np.isfinite(model.lower), model.lower, -1.0)
-    upper = np.where(np.isfinite(model.upper), model.upper, 1.0)
-    return model.from_joint_positions(rng.uniform(lower, upper))
+    return random_whole_body_q(model, int(rng.integers(1 << 30)))
 
 
 def test_example_robot_data_ships_the_whole_body_robots() -> None:

@@ -4,7 +4,6 @@ does with them, held feet that do not slip, and the velocity regularisers' rows.
 from __future__ import annotations
 
 from collections.abc import Callable
-from functools import cache
 
 import numpy as np
 import pytest
@@ -27,6 +26,7 @@ from clikqp.tasks.linear_holonomic import JointCouplingTask
 from clikqp.tasks.position import PositionTask
 from clikqp.tasks.posture import PostureTask
 from clikqp.tasks.relative_frame import RelativeFrameTask
+from tests.helpers import g1_robot, tiago_robot
 from tests.objectives.derivative_check import tangent_differences
 
 DT = 1e-3
@@ -34,14 +34,7 @@ FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
 HAND = "right_rubber_hand"
 
 
-@cache
-def g1() -> PinocchioRobot:
-    return PinocchioRobot.from_example_robot("g1", root_joint="free_flyer")
-
-
-@cache
-def tiago() -> PinocchioRobot:
-    return PinocchioRobot.from_example_robot("tiago", root_joint="planar")
+g1, tiago = g1_robot, tiago_robot
 
 
 def standing(model: PinocchioRobot) -> np.ndarray:

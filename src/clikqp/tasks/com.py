@@ -8,12 +8,11 @@ import numpy as np
 
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
-from clikqp.tasks.base import Task, target_vector
-from clikqp.tasks.position import axis_indices
-from clikqp.trajectories import Sample
+from clikqp.tasks.base import Task
+from clikqp.tasks.position import PointTarget, axis_indices
 
 
-class ComTask(Task):
+class ComTask(PointTarget, Task):
     """Bring the centre of mass to a target world position on the chosen axes (m).
 
     J is the centre-of-mass Jacobian (``pin.jacobianCenterOfMass``, world axes, (m, nv));
@@ -47,31 +46,9 @@ class ComTask(Task):
         return (f"ComTask(axes={self.axes}, gain={self.gain.tolist()}, "
                 f"target={self.target.tolist()} m)")
 
-    def set_target(
-        self,
-        position: np.ndarray,
-        velocity: np.ndarray | None = None,
-        acceleration: np.ndarray | None = None,
-    ) -> None:
-        """Set the target position (3,) m, velocity (3,) m/s, acceleration (3,) m/s^2
-        (all three axes; None: zero)."""
-        self.target[:] = target_vector(position, 3, "target centre of mass")
-        for array, value, what in ((self.target_velocity, velocity, "target velocity"),
-                                   (self.target_acceleration, acceleration,
-                                    "target acceleration")):
-            array[:] = 0.0 if value is None else target_vector(value, 3, what)
-
     def set_target_from_configuration(self, config: Configuration) -> None:
         """Set the target to the current centre of mass, at rest."""
-        self.target[:] = self.center_of_mass(config)
-        self.target_velocity.fill(0.0)
-        self.target_acceleration.fill(0.0)
-
-    def feed(self, sample: Sample) -> None:
-        """Take the sample's position, velocity and acceleration as target and feed-forward."""
-        self.target[:] = sample.position
-        self.target_velocity[:] = sample.velocity
-        self.target_acceleration[:] = sample.acceleration
+        self.hold(self.center_of_mass(config))
 
     def center_of_mass(self, config: Configuration) -> np.ndarray:
         """Return the centre of mass (3,) m at the configuration (the task's buffer)."""

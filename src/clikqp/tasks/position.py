@@ -26,7 +26,42 @@ def axis_indices(axes: Sequence[str]) -> np.ndarray:
     return np.array(rows)
 
 
-class PositionTask(Task):
+class PointTarget:
+    """A target point (3,) m with its velocity (3,) m/s and acceleration (3,) m/s^2, world
+    axes: the target of the position and centre-of-mass tasks."""
+
+    target: np.ndarray
+    target_velocity: np.ndarray
+    target_acceleration: np.ndarray
+
+    def set_target(
+        self,
+        position: np.ndarray,
+        velocity: np.ndarray | None = None,
+        acceleration: np.ndarray | None = None,
+    ) -> None:
+        """Set the target position (3,) m (all three axes), velocity (3,) m/s and
+        acceleration (3,) m/s^2 (None: zero)."""
+        self.target[:] = target_vector(position, 3, "target position")
+        for array, value, what in ((self.target_velocity, velocity, "target velocity"),
+                                   (self.target_acceleration, acceleration,
+                                    "target acceleration")):
+            array[:] = 0.0 if value is None else target_vector(value, 3, what)
+
+    def hold(self, position: np.ndarray) -> None:
+        """Set the target to `position` (3,) m, at rest."""
+        self.target[:] = position
+        self.target_velocity.fill(0.0)
+        self.target_acceleration.fill(0.0)
+
+    def feed(self, sample: Sample) -> None:
+        """Take the sample's position, velocity and acceleration as target and feed-forward."""
+        self.target[:] = sample.position
+        self.target_velocity[:] = sample.velocity
+        self.target_acceleration[:] = sample.acceleration
+
+
+class PositionTask(PointTarget, Task):
     """Bring a frame's origin to a target position on the chosen world axes (m).
 
     The paper's tasks are the x-y (case A) and x-z (case B) positions of the end frame.
@@ -69,31 +104,9 @@ class PositionTask(Task):
             self._slice = (int(self.rows[0]), step)
             self._axes = slice(self.rows[0], self.rows[-1] + 1, step)
 
-    def set_target(
-        self,
-        position: np.ndarray,
-        velocity: np.ndarray | None = None,
-        acceleration: np.ndarray | None = None,
-    ) -> None:
-        """Set the target position (3,) m (all three axes), velocity (3,) m/s and
-        acceleration (3,) m/s^2 (None: zero)."""
-        self.target[:] = target_vector(position, 3, "target position")
-        for array, value, what in ((self.target_velocity, velocity, "target velocity"),
-                                   (self.target_acceleration, acceleration,
-                                    "target acceleration")):
-            array[:] = 0.0 if value is None else target_vector(value, 3, what)
-
     def set_target_from_configuration(self, config: Configuration) -> None:
         """Set the target to the frame's current position, at rest."""
-        self.target[:] = config.frame_position(self.frame)
-        self.target_velocity.fill(0.0)
-        self.target_acceleration.fill(0.0)
-
-    def feed(self, sample: Sample) -> None:
-        """Take the sample's position, velocity and acceleration as target and feed-forward."""
-        self.target[:] = sample.position
-        self.target_velocity[:] = sample.velocity
-        self.target_acceleration[:] = sample.acceleration
+        self.hold(config.frame_position(self.frame))
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J (m, nv), rows of the frame's linear Jacobian, and v = pdot_d + K (p_d - p)."""
