@@ -13,6 +13,7 @@ from clikqp.objectives.manipulability import manipulability_series
 from clikqp.simulation import STEP_TOLERANCE, RunResult
 
 if TYPE_CHECKING:
+    from clikqp.limits.base import Limit
     from clikqp.tasks.base import Task
 
 __all__ = ["compute_metrics", "whole_body_metrics"]
@@ -222,7 +223,9 @@ def _nan_to_none(value: float) -> float | None:
     return None if np.isnan(value) else value
 
 
-def whole_body_metrics(run: RunResult, tasks: Sequence[Task], stride: int = 1) -> dict:
+def whole_body_metrics(
+    run: RunResult, tasks: Sequence[Task], limits: Sequence[Limit] = (), stride: int = 1
+) -> dict:
     """Return the whole-body metrics of a run whose stack held `tasks` (m).
 
     For each held frame (:class:`clikqp.tasks.HeldFrameTask`) ``<frame>_slip_m``, the
@@ -230,10 +233,14 @@ def whole_body_metrics(run: RunResult, tasks: Sequence[Task], stride: int = 1) -
     its largest motion in one step; for a centre-of-mass task ``com_error_m``, the largest
     distance of the centre of mass from its target on the task's axes; for a model with a
     floating root joint ``base_drift_m``, the root's displacement over each whole period
-    (empty without a period). `stride` evaluates every stride-th sample only (1: all).
+    (empty without a period); for a support polygon among `limits`
+    (:class:`clikqp.limits.ComPolygonLimit`) ``com_support_margin_m``, the smallest signed
+    distance of the centre of mass inside it (negative: it left the polygon).
+    `stride` evaluates every stride-th sample only (1: all).
     Empty for a run without such tasks or base. Evaluated after the run, from its q.
     """
     from clikqp.configuration import Configuration
+    from clikqp.limits.com_polygon import ComPolygonLimit
     from clikqp.tasks.com import ComTask
     from clikqp.tasks.held_frame import HeldFrameTask
 
@@ -242,19 +249,23 @@ def whole_body_metrics(run: RunResult, tasks: Sequence[Task], stride: int = 1) -
         return {}
     held = [t for t in tasks if isinstance(t, HeldFrameTask) and t.frame is not None]
     coms = [t for t in tasks if isinstance(t, ComTask)]
+    polygons = [limit for limit in limits if isinstance(limit, ComPolygonLimit)]
     root = model.root_joint
-    if not (held or coms or root):
+    if not (held or coms or root or polygons):
         return {}
     samples = run.q[::stride]
     frames = [t.frame for t in held] + ([root] if root else [])
     positions: dict[str, list[np.ndarray]] = {str(f): [] for f in frames}
     com_errors: list[float] = []
+    support: list[float] = []
     for q in samples:
         config = Configuration(model, q)
         for frame in positions:
             positions[frame].append(config.frame_position(frame).copy())
         for com in coms:
             com_errors.append(float(np.linalg.norm(com.compute_error(config))))
+        for polygon in polygons:
+            support.append(polygon.support_margin(config) + polygon.margin)
     metrics: dict = {}
     for task in held:
         path = np.array(positions[str(task.frame)])
@@ -265,6 +276,8 @@ def whole_body_metrics(run: RunResult, tasks: Sequence[Task], stride: int = 1) -
         )
     if coms:
         metrics["com_error_m"] = max(com_errors)
+    if polygons:
+        metrics["com_support_margin_m"] = min(support)
     if root:
         base = np.array(positions[root])
         per = None if run.period is None else round(run.period / (run.dt * stride))

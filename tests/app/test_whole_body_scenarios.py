@@ -43,6 +43,7 @@ def test_g1_tracks_with_its_feet_held_and_its_com_kept(tmp_path, method):
         assert metrics[f"{foot}_slip_m"] < 1e-3
         assert metrics[f"{foot}_slip_per_step_m"] < 1e-6
     assert metrics["com_error_m"] < 1e-3
+    assert 0.05 < metrics["com_support_margin_m"] < 0.08  # CoM x = 0.029 m, back edge -0.04
     # The slip metric against Pinocchio's own forward kinematics of the last sample.
     model = scenario.model.model
     data = model.createData()
@@ -98,8 +99,8 @@ damping_cost = 1e-4
 [simulation]"""
     path = shortened(tmp_path, "g1_reach", 0.05, {
         "\n[simulation]": extra,
-        'limits = ["position", "velocity"]':
-            'limits = ["position", "velocity", "frame_box", "frame_distance"]\n'
+        'limits = ["position", "velocity", "com_polygon"]':
+            'limits = ["position", "velocity", "com_polygon", "frame_box", "frame_distance"]\n'
             'box_frame = "right_rubber_hand"\nbox_z_max = 2.0\n'
             'distance_frame_a = "right_rubber_hand"\ndistance_frame_b = "torso_link"\n'
             'min_distance = 0.05\nframe_limit_form = "barrier"\nframe_limit_gain = 10.0',
@@ -117,7 +118,7 @@ damping_cost = 1e-4
 
 def test_a_frame_box_without_its_frame_is_refused_by_name(tmp_path):
     path = shortened(tmp_path, "g1_reach", 0.05, {
-        'limits = ["position", "velocity"]': 'limits = ["position", "frame_box"]'})
+        'limits = ["position", "velocity", "com_polygon"]': 'limits = ["position", "frame_box"]'})
     with pytest.raises(ScenarioError, match="box_frame"):
         load_scenario(path)
 
@@ -131,3 +132,12 @@ def test_frame_box_corners_default_to_no_bound(tmp_path):
     assert isinstance(limit, FramePositionLimit)
     np.testing.assert_array_equal(limit.upper, [np.inf, np.inf, 1.0])
     assert np.all(np.isinf(limit.lower))
+
+
+@pytest.mark.parametrize("polygon", ['"a b; c d; e f"', '"0 0; 1 0"'])
+def test_a_malformed_support_polygon_is_refused_by_name(tmp_path, polygon):
+    path = shortened(tmp_path, "g1_reach", 0.05, {
+        'support_polygon = "-0.04 -0.15; 0.13 -0.15; 0.13 0.15; -0.04 0.15"':
+            f"support_polygon = {polygon}"})
+    with pytest.raises(ScenarioError, match=r"support_polygon|com_polygon limit"):
+        load_scenario(path)

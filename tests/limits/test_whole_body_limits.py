@@ -10,12 +10,14 @@ import pytest
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.barrier import MarginLimit
+from clikqp.limits.com_polygon import ComPolygonLimit
 from clikqp.limits.floating_base import FloatingBaseVelocityLimit
 from clikqp.limits.frame_distance import FrameDistanceLimit
 from clikqp.limits.frame_position import FramePositionLimit
 from clikqp.models.pinocchio_arm import PinocchioRobot
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.weighted_qp import WeightedQP
+from clikqp.tasks.com import ComTask
 from clikqp.tasks.held_frame import HeldFrameTask
 from clikqp.tasks.pose import PoseTask
 from clikqp.tasks.position import PositionTask
@@ -40,10 +42,11 @@ def margin_limits() -> dict[str, MarginLimit]:
     return {
         "box": FramePositionLimit(HAND, [-5.0, -5.0, -np.inf], [5.0, np.inf, 5.0]),
         "distance": FrameDistanceLimit(HAND, "torso_link", 0.05),
+        "com polygon": ComPolygonLimit([[-0.5, -0.4], [0.6, -0.3], [0.4, 0.5], [-0.3, 0.2]]),
     }
 
 
-@pytest.mark.parametrize("name", ["box", "distance"])
+@pytest.mark.parametrize("name", ["box", "distance", "com polygon"])
 def test_margin_gradients_are_lie_group_derivatives(name):
     model = g1()
     limit = margin_limits()[name]
@@ -141,6 +144,42 @@ def test_a_planar_base_has_rows_only_on_its_moving_axes():
     G, h = FloatingBaseVelocityLimit(linear=0.5, angular=1.0).inequalities(config, DT)
     assert G.shape == (6, model.nv)  # x, y, yaw; both signs
     np.testing.assert_allclose(h, [0.5, 0.5, 1.0] * 2)
+
+
+def test_the_support_margin_is_the_distance_to_the_polygons_boundary():
+    """A unit square either way round, the centre of mass put at known points by the base."""
+    model = g1()
+    config = Configuration(model, standing(model))
+    com = ComTask().center_of_mass(config)
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]) + com[:2] - [0.2, 0.5]
+    for vertices in (square, square[::-1]):
+        limit = ComPolygonLimit(vertices)
+        assert limit.support_margin(config) == pytest.approx(0.2, abs=1e-12)
+        assert ComPolygonLimit(vertices - [0.9, 0.0]).support_margin(config) == pytest.approx(
+            -0.1, abs=1e-12)  # outside, 0.1 m beyond the right edge
+    with pytest.raises(ModelInputError, match="convex polygon"):
+        ComPolygonLimit([[0, 0], [1, 0], [0.2, 0.2], [0, 1]])
+
+
+@pytest.mark.parametrize("form", ["damper", "barrier"])
+def test_the_com_pulled_out_of_its_support_polygon_stays_inside(form):
+    """The centre of mass is asked 0.2 m forward; the polygon's front edge is 2 cm ahead."""
+    model = g1()
+    config = Configuration(model, standing(model))
+    com = ComTask(("x", "y"), gain=10.0)
+    start = com.center_of_mass(config).copy()
+    com.set_target(start + np.array([0.2, 0.0, 0.0]))
+    front = start[0] + 0.02
+    limit = ComPolygonLimit([[start[0] - 0.1, -0.2], [front, -0.2], [front, 0.2],
+                             [start[0] - 0.1, 0.2]], form=form,
+                            gain=0.5 if form == "damper" else 20.0)
+    resolver = HierarchicalQP([[HeldFrameTask(f) for f in FEET], [com]], [limit])
+    lowest = np.inf
+    for _ in range(300):
+        config.integrate(resolver.velocity(config, 0.0, DT), DT)
+        lowest = min(lowest, limit.support_margin(config))
+    assert lowest >= -1e-6
+    assert lowest < 5e-3  # it reached the edge: the limit, not the task, stopped it
 
 
 def test_bad_limit_inputs_are_typed_errors():

@@ -23,6 +23,7 @@ from clikqp.app.registry import Parameter, Registry
 from clikqp.errors import ModelInputError
 from clikqp.limits.acceleration import acceleration_limit_of
 from clikqp.limits.barrier import FORMS
+from clikqp.limits.com_polygon import ComPolygonLimit
 from clikqp.limits.floating_base import FloatingBaseVelocityLimit
 from clikqp.limits.frame_distance import FrameDistanceLimit
 from clikqp.limits.frame_position import FramePositionLimit
@@ -286,6 +287,32 @@ LIMITS.register(
      Parameter("min_distance", None, minimum=0.0, exclusive_minimum=True, summary="m"),
      _FORM, _FORM_GAIN, _INFLUENCE),
     "two frames' origins kept apart (damper or barrier rows)",
+)
+
+
+
+def _polygon(text: str) -> list[list[float]]:
+    """Return the vertices of "x y; x y; ..." (m) as a list of [x, y], or raise naming it."""
+    try:
+        vertices = [[float(v) for v in point.split()] for point in text.split(";")
+                    if point.strip()]
+    except ValueError as exc:
+        raise ModelInputError(
+            f"support_polygon must read \"x y; x y; ...\" (m), got {text!r}") from exc
+    return vertices
+
+
+LIMITS.register(
+    "com_polygon",
+    lambda scenario, p: ComPolygonLimit(
+        _polygon(_required(p, "support_polygon", "com_polygon")), p["support_margin"],
+        p["frame_limit_form"], p["frame_limit_gain"], p["frame_limit_influence"],
+    ),
+    (Parameter("support_polygon", None, kind="string",
+               summary='convex polygon "x y; x y; ..." (m, world) the centre of mass stays over'),
+     Parameter("support_margin", 0.0, minimum=0.0, summary="m kept inside its edges"),
+     _FORM, _FORM_GAIN, _INFLUENCE),
+    "the centre of mass's ground projection kept in a convex polygon (the feet)",
 )
 
 # ------------------------------------------------------------------------------ resolvers

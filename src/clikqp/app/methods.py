@@ -199,6 +199,6 @@ def run_method(
     }
     geometry = None if scenario.collision is None else scenario.collision.geometry(scenario.model)
     metrics.update(compute_metrics(run, geometry))
-    metrics.update(whole_body_metrics(run, tasks))
+    metrics.update(whole_body_metrics(run, tasks, hard_limits(scenario, spec)))
     metrics["events"] = run.events
     return run, metrics
