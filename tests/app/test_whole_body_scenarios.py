@@ -104,6 +104,7 @@ damping_cost = 1e-4
             'box_frame = "right_rubber_hand"\nbox_z_max = 2.0\n'
             'distance_frame_a = "right_rubber_hand"\ndistance_frame_b = "torso_link"\n'
             'min_distance = 0.05\nframe_limit_form = "barrier"\nframe_limit_gain = 10.0',
+        'resolution = "acceleration"': "",  # the relative frame task has no such rows
     })
     scenario = load_scenario(path)
     tasks, _ = scenario.make_tasks()
@@ -132,6 +133,14 @@ def test_frame_box_corners_default_to_no_bound(tmp_path):
     assert isinstance(limit, FramePositionLimit)
     np.testing.assert_array_equal(limit.upper, [np.inf, np.inf, 1.0])
     assert np.all(np.isinf(limit.lower))
+
+
+def test_the_acceleration_level_refuses_a_relative_frame_task_by_name(tmp_path):
+    task = '[[tasks]]\nname = "rel"\ntype = "relative_frame"\nframe = "left_rubber_hand"\n' \
+        'root = "torso_link"\ngain = 1.0\n\n[simulation]'
+    path = shortened(tmp_path, "g1_reach", 0.05, {"\n[simulation]": "\n" + task})
+    with pytest.raises(ScenarioError, match=r"RelativeFrameTask has no acceleration-level rows"):
+        load_scenario(path)
 
 
 @pytest.mark.parametrize("polygon", ['"a b; c d; e f"', '"0 0; 1 0"'])
