@@ -57,3 +57,29 @@ def test_clikqp_run_writes_it_only_where_accelerations_are_limited_or_resolved(t
     assert main(["run", str(TASKS / "xarm7_pose.toml"), "--out", str(without),
                  "--methods", "OM A"]) == 0
     assert not (without / "accelerations.png").exists()
+
+
+def test_joint_figures_of_a_floating_base_have_one_panel_per_velocity_coordinate(tmp_path):
+    """A planar base (nq = nv + 1): the figures plot the nv joint positions, not q."""
+    from clikqp.app.plots import plot_joint_comparison
+
+    urdf = tmp_path / "rover.urdf"
+    urdf.write_text("""<robot name="rover">
+  <link name="base"><inertial><mass value="1"/>
+    <inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="arm"/><link name="tip"/>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="arm"/>
+    <axis xyz="0 0 1"/><limit lower="-2" upper="2" velocity="2" effort="1"/></joint>
+  <joint name="tip_joint" type="fixed"><parent link="arm"/><child link="tip"/>
+    <origin xyz="0.5 0 0"/></joint>
+</robot>""")
+    scenario = load_scenario(TASKS / "paper_planar3.toml")
+    from clikqp.models.pinocchio_arm import PinocchioRobot
+
+    scenario.model = PinocchioRobot.from_urdf(urdf, "tip", root_joint="planar")
+    scenario.q0 = scenario.model.from_joint_positions([0.0, 0.0, 0.0, 0.5])
+    scenario.duration = 0.05
+    spec = next(spec for spec in scenario.methods if spec.resolver == "weighted_qp")
+    run = run_method(scenario, spec, "daqp")[0]
+    assert run.q.shape[1] == 5 and run.joint_positions.shape[1] == 4
+    assert plot_joint_comparison({"a": run}, tmp_path / "compared.png").is_file()

@@ -83,7 +83,7 @@ def plot_method_joints(run: RunResult, method: str, path: Path) -> Path:
 def plot_joint_comparison(runs: dict[str, RunResult], path: Path) -> Path:
     """Write each joint compared across methods (the paper's Fig. 3 / 5)."""
     first = next(iter(runs.values()))
-    n = first.q.shape[1]
+    n = first.joint_positions.shape[1]
     fig, axes = _joint_axes(n, "Each joint across methods (dashed: limits)")
     for j, ax in enumerate(axes):
         for name, run in runs.items():
@@ -261,7 +261,7 @@ def _pad_to_limits(
 ) -> None:
     """Keep both limits in view unless the range is far wider than the motion."""
     all_runs = list(runs) if runs is not None else [run]
-    q = np.concatenate([np.rad2deg(r.q[:, joint]) for r in all_runs])
+    q = np.concatenate([np.rad2deg(r.joint_positions[:, joint]) for r in all_runs])
     lo, hi = np.rad2deg(run.lower[joint]), np.rad2deg(run.upper[joint])
     span = max(q.max() - q.min(), 1.0)
     bottom = lo if q.min() - lo < 2 * span else q.min() - 0.2 * span
