@@ -144,6 +144,14 @@ def test_every_velocity_resolver_takes_the_new_tasks(resolver):
         assert np.abs(tasks[name].compute_error(config)).max() < 1e-3, name
 
 
+@pytest.mark.parametrize("resolver", ["sns", "projected_gradient"])
+def test_pseudoinverse_methods_refuse_the_velocity_regularisers(resolver):
+    model = tiago()
+    for task in (DampingTask(model.nv), LowAccelerationTask(model.nv, DT)):
+        with pytest.raises(ModelInputError, match=f"{type(task).__name__} regularises a QP"):
+            BUILDERS[resolver]([PositionTask(gain=1.0), task], [])
+
+
 def test_the_acceleration_level_takes_com_coupling_and_held_frames_and_refuses_the_rest():
     model = g1()
     config = Configuration(model, standing(model))

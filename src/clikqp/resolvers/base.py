@@ -243,6 +243,18 @@ def check_stack_items(
                 )
 
 
+def refuse_regularisers(resolver: str, tasks: Sequence[object]) -> None:
+    """Raise ModelInputError naming the first task that only regularises a QP (`regulariser`:
+    the damping and low-acceleration tasks' identity rows), which a pseudoinverse method
+    would solve as a task of its own."""
+    for task in tasks:
+        if getattr(task, "regulariser", False):
+            raise ModelInputError(
+                f"{resolver}: {type(task).__name__} regularises a QP (rows J = I); use "
+                "weighted_qp or hierarchical_qp, or leave it out"
+            )
+
+
 def check_solver_name(resolver: str, solver: object) -> str:
     """Return the solver's name, or raise ModelInputError if it is not a string."""
     if not isinstance(solver, str) or not solver:

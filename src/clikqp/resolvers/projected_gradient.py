@@ -17,6 +17,7 @@ from clikqp.resolvers.base import (
     check_dt,
     check_stack,
     check_stack_items,
+    refuse_regularisers,
 )
 from clikqp.resolvers.stacked import StackedTask
 from clikqp.tasks.base import Task
@@ -57,6 +58,7 @@ class ProjectedGradient(Resolver):
         if not (np.isfinite(damping) and damping >= 0.0):
             raise ModelInputError(f"damping must be finite and >= 0, got {damping}")
         check_stack_items(self.name, tasks, objectives)
+        refuse_regularisers(self.name, tasks)
         self.tasks = tuple(tasks)
         self.objectives = tuple(objectives)
         self.events: list[dict] = []

@@ -60,6 +60,7 @@ from clikqp.resolvers.base import (
     check_dt,
     check_stack,
     check_stack_items,
+    refuse_regularisers,
 )
 from clikqp.resolvers.stacked import StackedTask, refuse_row_limits
 from clikqp.tasks.base import Task
@@ -109,6 +110,7 @@ class SaturationInNullSpace(Resolver):
                 f"sns: rank_tolerance must be a number in (0, 1), got {rank_tolerance!r}"
             )
         check_stack_items(self.name, tasks, objectives, limits)
+        refuse_regularisers(self.name, tasks)
         refuse_row_limits(self.name, limits)
         self.tasks = tuple(tasks)
         self.objectives = tuple(objectives)

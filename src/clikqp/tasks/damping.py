@@ -16,8 +16,11 @@ class DampingTask(Task):
     gain (a velocity, not a configuration, is driven to zero). A task at the bottom of a
     hierarchical QP, it picks the least-velocity solution of the freedom left. No
     acceleration-level rows: the acceleration level refuses it (its own regularisation
-    already penalises qddot).
+    already penalises qddot). Pseudoinverse methods (SNS, the projected gradient) refuse it
+    (`regulariser`): they would solve its rows as a task.
     """
+
+    regulariser = True
 
     def __init__(self, nv: int, cost: float | np.ndarray = 1.0, weight: float = 1.0) -> None:
         if isinstance(nv, bool) or not isinstance(nv, int | np.integer) or nv < 1:
