@@ -252,5 +252,9 @@ def test_bad_inputs_are_typed_errors_naming_the_field():
         HeldFrameTask("base_link").feed(None)  # type: ignore[arg-type]
     from tests.helpers import paper_planar_arm
     arm = paper_planar_arm()
+    com = ComTask()
+    with pytest.raises(ModelInputError, match="set its target"):
+        com.compute(Configuration(arm, arm.middle))
+    com.set_target(np.zeros(3))
     with pytest.raises(ModelInputError, match="no masses"):
-        ComTask().compute(Configuration(arm, arm.middle))
+        com.compute(Configuration(arm, arm.middle))

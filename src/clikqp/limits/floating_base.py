@@ -2,16 +2,30 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
-from clikqp.limits.barrier import positive_number
 from clikqp.limits.base import Limit
+
+
+def _axis_bounds(value: object, what: str) -> np.ndarray:
+    """Return a number or 3 numbers as bounds (3,) > 0 (inf allowed), or raise naming them."""
+    try:
+        array = np.broadcast_to(np.array(value, dtype=float), (3,))
+    except (TypeError, ValueError) as exc:
+        raise ModelInputError(f"{what} must be a number or 3 numbers, got {value!r}") from exc
+    if np.isnan(array).any() or np.any(array <= 0.0):
+        raise ModelInputError(f"{what} must be > 0 (inf: no bound), got {value!r}")
+    return array
 
 
 class FloatingBaseVelocityLimit(Limit):
     """|v_base,i| <= linear (m/s), |omega_base,i| <= angular (rad/s), world axes.
+
+    `linear` and `angular` are a number or one bound per world axis (3,), inf for none.
 
     Rows G qdot <= h with G = [J; -J] of the base frame's world-aligned Jacobian J (the
     root joint's frame unless `frame` names another) and h the bounds: each world axis of
@@ -25,17 +39,17 @@ class FloatingBaseVelocityLimit(Limit):
 
     def __init__(
         self,
-        linear: float | None = None,
-        angular: float | None = None,
+        linear: float | Sequence[float] | np.ndarray | None = None,
+        angular: float | Sequence[float] | np.ndarray | None = None,
         frame: str | None = None,
     ) -> None:
         if linear is None and angular is None:
             raise ModelInputError("floating_base_velocity limit: give linear and/or angular")
         bound = np.full(6, np.inf)
-        if linear is not None:
-            bound[:3] = positive_number(linear, "floating_base_velocity limit linear (m/s)")
-        if angular is not None:
-            bound[3:] = positive_number(angular, "floating_base_velocity limit angular (rad/s)")
+        for part, value, what in ((slice(0, 3), linear, "linear (m/s)"),
+                                  (slice(3, 6), angular, "angular (rad/s)")):
+            if value is not None:
+                bound[part] = _axis_bounds(value, f"floating_base_velocity limit {what}")
         self.linear, self.angular, self.frame = linear, angular, frame
         self._bound = bound
 

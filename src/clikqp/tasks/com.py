@@ -44,7 +44,7 @@ class ComTask(PointTarget, Task):
     def __repr__(self) -> str:
         """Return the task's axes, gain and target."""
         return (f"ComTask(axes={self.axes}, gain={self.gain.tolist()}, "
-                f"target={self.target.tolist()} m)")
+                f"cost={self.cost.tolist()}, target={self.target.tolist()} m)")
 
     def set_target_from_configuration(self, config: Configuration) -> None:
         """Set the target to the current centre of mass, at rest."""
@@ -62,8 +62,13 @@ class ComTask(PointTarget, Task):
         config.model.center_of_mass(config.q, self._position, self._com_jacobian)
         return self._com_jacobian
 
+    def _check_target(self) -> None:
+        if not np.isfinite(self.target).all():
+            raise ModelInputError("centre-of-mass task: set its target before using it")
+
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J (m, nv) and v = cdot_d + K (c_d - c) (m,) m/s on the task axes."""
+        self._check_target()
         com_jacobian = self._kinematics(config)
         jacobian, velocity = self._buffers(config.nv)
         np.take(com_jacobian, self.rows, axis=0, out=jacobian)
@@ -74,6 +79,7 @@ class ComTask(PointTarget, Task):
 
     def compute_acceleration(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J (m, nv) and a = cddot_d + K_D (cdot_d - J qdot) + K_P e - Jdot qdot, m/s^2."""
+        self._check_target()
         com_jacobian = self._kinematics(config)
         drift = config.model.center_of_mass_drift(config.q, config.velocity)
         jacobian, _ = self._buffers(config.nv)
@@ -90,6 +96,5 @@ class ComTask(PointTarget, Task):
 
     def compute_error(self, config: Configuration) -> np.ndarray:
         """Return c_d - c on the task axes, shape (m,), metres."""
-        if not np.all(np.isfinite(self.target)):
-            raise ModelInputError("centre-of-mass task: set its target before using it")
+        self._check_target()
         return (self.target - self.center_of_mass(config))[self.rows]

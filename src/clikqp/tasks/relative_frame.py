@@ -71,7 +71,8 @@ class RelativeFrameTask(Task):
     def __repr__(self) -> str:
         """Return the frames, kind and gains."""
         return (f"RelativeFrameTask(frame={self.frame!r}, root={self.root!r}, "
-                f"kind={self.kind!r}, gain={self.gain.tolist()})")
+                f"kind={self.kind!r}, gain={self.gain.tolist()}, cost={self.cost.tolist()}, "
+                f"target_position={self.target_position.tolist()} m)")
 
     def set_target(self, position: np.ndarray | None = None,
                    rotation: np.ndarray | None = None) -> None:
