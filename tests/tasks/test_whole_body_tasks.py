@@ -17,6 +17,7 @@ from clikqp.resolvers.acceleration import AccelerationResolution
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.resolvers.sns import SaturationInNullSpace
+from clikqp.resolvers.weighted_least_norm import WeightedLeastNorm
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.base import Task
 from clikqp.tasks.com import ComTask
@@ -144,12 +145,13 @@ def test_every_velocity_resolver_takes_the_new_tasks(resolver):
         assert np.abs(tasks[name].compute_error(config)).max() < 1e-3, name
 
 
-@pytest.mark.parametrize("resolver", ["sns", "projected_gradient"])
+@pytest.mark.parametrize("resolver", ["sns", "projected_gradient", "weighted_least_norm"])
 def test_pseudoinverse_methods_refuse_the_velocity_regularisers(resolver):
     model = tiago()
+    build = BUILDERS.get(resolver, lambda tasks, limits: WeightedLeastNorm(tasks))
     for task in (DampingTask(model.nv), LowAccelerationTask(model.nv, DT)):
         with pytest.raises(ModelInputError, match=f"{type(task).__name__} regularises a QP"):
-            BUILDERS[resolver]([PositionTask(gain=1.0), task], [])
+            build([PositionTask(gain=1.0), task], [])
 
 
 def test_the_acceleration_level_takes_com_coupling_and_held_frames_and_refuses_the_rest():

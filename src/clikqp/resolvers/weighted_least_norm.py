@@ -26,7 +26,13 @@ from scipy.linalg.lapack import dgesv
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError, NonFiniteError
 from clikqp.objectives.joint_range import _NormalisedDistance
-from clikqp.resolvers.base import Resolver, check_dt, check_stack, check_stack_items
+from clikqp.resolvers.base import (
+    Resolver,
+    check_dt,
+    check_stack,
+    check_stack_items,
+    refuse_regularisers,
+)
 from clikqp.resolvers.stacked import StackedTask
 from clikqp.tasks.base import Task
 
@@ -99,6 +105,7 @@ class WeightedLeastNorm(Resolver):
                 f"weighted_least_norm: damping must be a finite number >= 0, got {damping!r}"
             )
         check_stack_items(self.name, tasks)
+        refuse_regularisers(self.name, tasks)
         self.tasks = tuple(tasks)
         self.damping2 = float(damping) ** 2
         self.events: list[dict] = []
