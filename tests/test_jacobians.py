@@ -74,7 +74,7 @@ TASKS: dict[str, Callable[[RobotModel, str | None], Task]] = {
                                                         kind="position"),
     "relative orientation": lambda m, f: RelativeFrameTask(_other_frame(m, f), m.end_frame,
                                                            kind="orientation"),
-    "held frame": lambda m, f: HeldFrameTask(f or m.end_frame),
+    "held frame": lambda m, f: HeldFrameTask(f or m.end_frame, orientation_cost=[1.0, 0.5, 0.1]),
     "linear holonomic": lambda m, f: LinearHolonomicTask(
         m, np.linspace(-1.0, 1.0, 2 * m.nv).reshape(2, m.nv), reference=random_whole_body_q(m, 1)),
     "joint coupling": lambda m, f: JointCouplingTask(

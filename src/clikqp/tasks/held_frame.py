@@ -22,13 +22,22 @@ class HeldFrameTask(PoseTask):
     put the task in the top level: there its rows are met exactly whenever they can be (an
     equality level: the lower levels keep J qdot = J qdot*), so the frame does not slip. In a
     weighted QP its `weight` (default 1e3) makes it dominate the other tasks. It follows no
-    trajectory.
+    trajectory. `position_cost` and `orientation_cost` (a number or 3) weight its rows as in
+    :class:`PoseTask` (an orientation cost of 0 holds the position alone, a point contact).
     """
 
-    def __init__(self, frame: str, gain: float = 10.0, weight: float = HELD_WEIGHT) -> None:
+    def __init__(
+        self,
+        frame: str,
+        gain: float = 10.0,
+        weight: float = HELD_WEIGHT,
+        position_cost: float | np.ndarray = 1.0,
+        orientation_cost: float | np.ndarray = 1.0,
+    ) -> None:
         if not isinstance(frame, str):
             raise ModelInputError(f"held frame: frame must be a frame name, got {frame!r}")
-        super().__init__(frame, position_gain=gain, orientation_gain=gain, weight=weight)
+        super().__init__(frame, position_gain=gain, orientation_gain=gain, weight=weight,
+                         position_cost=position_cost, orientation_cost=orientation_cost)
 
     def __repr__(self) -> str:
         """Return the frame, its held position and the gain."""
