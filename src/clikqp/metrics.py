@@ -238,6 +238,15 @@ def whole_body_metrics(
     distance of the centre of mass inside it (negative: it left the polygon).
     `stride` evaluates every stride-th sample only (1: all).
     Empty for a run without such tasks or base. Evaluated after the run, from its q.
+
+    Args:
+        run: the run (its model and q series).
+        tasks: the tasks of the run's stack (held frames and centre-of-mass tasks count).
+        limits: the run's limits (support polygons count).
+        stride: evaluate every stride-th sample (1: all).
+
+    Returns:
+        The metrics dict described above (m).
     """
     from clikqp.configuration import Configuration
     from clikqp.limits.com_polygon import ComPolygonLimit

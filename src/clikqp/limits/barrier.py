@@ -49,6 +49,12 @@ class MarginLimit(Limit):
     a barrier; `influence_distance` d_i (m) of the damper; `class_k` alpha of the barrier
     (default the identity), a function of the margins (r,) m returning (r,) m.
     Subclasses give :meth:`margins`.
+
+    Args:
+        form: "damper" or "barrier".
+        gain: xi (m/s) of a damper, gamma (1/s) of a barrier, > 0.
+        influence_distance: d_i (m, > 0): a damper's margin counts within it.
+        class_k: alpha, a function of the margins (r,) m returning (r,) m; None: identity.
     """
 
     has_box = False

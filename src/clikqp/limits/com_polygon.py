@@ -21,6 +21,14 @@ class ComPolygonLimit(MarginLimit):
     smallest margin over the edges is the signed distance to the polygon's boundary
     (negative outside). See :class:`MarginLimit` for `form`, `gain` and
     `influence_distance`. Needs a model with masses.
+
+    Args:
+        vertices: the polygon's corners (k, 2) m, world x and y, k >= 3, either order.
+        margin: distance (m, >= 0) kept inside every edge.
+        form: "damper" or "barrier" (see :class:`MarginLimit`).
+        gain: xi (m/s) of a damper, gamma (1/s) of a barrier.
+        influence_distance: d_i (m) of a damper.
+        class_k: alpha of a barrier; None: identity.
     """
 
     name = "com_polygon"

@@ -32,6 +32,12 @@ class FloatingBaseVelocityLimit(Limit):
     the base's velocity is bounded apart (a box in the world, whichever way the base
     faces). None leaves that part free. Rows that no joint moves (a planar base's z, roll
     and pitch) are dropped. `frame` default: the model's root joint (`root_joint`).
+
+    Args:
+        linear: the bound (m/s) on each world axis of the base's linear velocity, or one per
+            axis (3,); None: no bound.
+        angular: the bound (rad/s) on each world axis of its angular velocity, or (3,).
+        frame: the base's frame; None: the model's root joint.
     """
 
     name = "floating_base_velocity"

@@ -17,6 +17,15 @@ class FrameDistanceLimit(MarginLimit):
     The margin is m = d - d_min, d = |p_A - p_B|, its gradient n^T (Jv_A - Jv_B) with
     n = (p_A - p_B) / d (undefined at d = 0: refused there). See :class:`MarginLimit` for
     `form`, `gain` (xi m/s or gamma 1/s) and `influence_distance` (m).
+
+    Args:
+        frame_a: one frame.
+        frame_b: the other frame.
+        min_distance: d_min (m, > 0).
+        form: "damper" or "barrier" (see :class:`MarginLimit`).
+        gain: xi (m/s) of a damper, gamma (1/s) of a barrier.
+        influence_distance: d_i (m) of a damper.
+        class_k: alpha of a barrier; None: identity.
     """
 
     name = "frame_distance"

@@ -18,6 +18,15 @@ class FramePositionLimit(MarginLimit):
     the margins are upper - p and p - lower on the bounded sides, their gradients -+ the
     frame's linear Jacobian rows. See :class:`MarginLimit` for `form`, `gain` (xi m/s or
     gamma 1/s) and `influence_distance` (m).
+
+    Args:
+        frame: the frame whose origin stays in the box.
+        lower: the box's lower corner (3,) m, world axes; -inf: no bound.
+        upper: the box's upper corner (3,) m; inf: no bound.
+        form: "damper" or "barrier" (see :class:`MarginLimit`).
+        gain: xi (m/s) of a damper, gamma (1/s) of a barrier.
+        influence_distance: d_i (m) of a damper.
+        class_k: alpha of a barrier; None: identity.
     """
 
     name = "frame_position"

@@ -53,6 +53,12 @@ class PinocchioRobot(RobotModel):
     have infinite limits, so no limit and no joint-range objective acts on them.
     Joints that do not move the end frame (another branch of a tree) get zero Jacobian columns.
     Models with masses (URDF inertials) give their centre of mass (:meth:`center_of_mass`).
+
+    Args:
+        model: a Pinocchio model of the joints above (:func:`load_urdf_model`,
+            :func:`lock_joints`).
+        end_frame: the name of the frame that the tasks use by default.
+        name: the model's name; None: the Pinocchio model's.
     """
 
     def __init__(self, model: pin.Model, end_frame: str, name: str | None = None) -> None:
@@ -375,6 +381,18 @@ class PinocchioRobot(RobotModel):
         humanoid, a legged robot: q gains (x, y, z, qx, qy, qz, qw), qdot 6 coordinates) or a
         "planar" joint (a mobile base: q gains (x, y, cos, sin), qdot (vx, vy, w)); None
         (default) fixes it.
+
+        Args:
+            path: the URDF file.
+            end_frame: the frame the tasks use by default.
+            locked_joints: joints fixed at their neutral value or `locked_values`.
+            locked_values: locked positions (rad or m) by joint name.
+            name: the model's name; None: the URDF's.
+            lock_off_chain: also lock every joint that does not move `end_frame`.
+            root_joint: None, "free_flyer" or "planar".
+
+        Returns:
+            The robot model.
         """
         return cls.from_full_model(
             load_urdf_model(path, root_joint), end_frame, locked_joints, locked_values, name,
@@ -392,7 +410,19 @@ class PinocchioRobot(RobotModel):
         *,
         lock_off_chain: bool = False,
     ) -> PinocchioArm:
-        """Return the arm of a Pinocchio model after locking joints as in :meth:`from_urdf`."""
+        """Return the arm of a Pinocchio model after locking joints as in :meth:`from_urdf`.
+
+        Args:
+            full: the Pinocchio model before locking.
+            end_frame: the frame the tasks use by default.
+            locked_joints: joints fixed at their neutral value or `locked_values`.
+            locked_values: locked positions (rad or m) by joint name.
+            name: the model's name.
+            lock_off_chain: also lock every joint that does not move `end_frame`.
+
+        Returns:
+            The robot model.
+        """
         frame_id = _frame_id(full, end_frame)
         locked = list(dict.fromkeys(locked_joints))
         if lock_off_chain:
@@ -416,6 +446,15 @@ class PinocchioRobot(RobotModel):
         ``root_joint`` ("free_flyer" or "planar", see :meth:`from_urdf`) the whole robot is
         kept: nothing is locked off the chain and the default locked joints are the robot's
         `floating_locked` ones (TIAGo's wheels, which a planar base replaces).
+
+        Args:
+            name: the robot's short name (:func:`clikqp.models.list_example_robots`).
+            end_frame: the frame the tasks use; None: the robot's default.
+            locked_joints: joints to lock instead of the robot's default list.
+            root_joint: None, "free_flyer" or "planar".
+
+        Returns:
+            The robot model.
         """
         defaults = EXAMPLE_ARMS.get(name, ArmDefaults(()))
         full = load_urdf_model(example_robot_urdf(name), root_joint)
@@ -475,6 +514,13 @@ def load_urdf_model(path: str | PathLike[str], root_joint: str | None = None) ->
 
     ``root_joint``: None (the root link fixed to the world), "free_flyer" or "planar" (a
     Pinocchio free-flyer or planar joint named "root_joint" between world and root link).
+
+    Args:
+        path: the URDF file.
+        root_joint: None, "free_flyer" or "planar".
+
+    Returns:
+        The Pinocchio model.
     """
     urdf = Path(path)
     if root_joint is not None and root_joint not in ROOT_JOINTS:

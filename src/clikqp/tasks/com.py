@@ -22,6 +22,12 @@ class ComTask(PointTarget, Task):
     inertials). The acceleration level gives a = cddot_d + K_D (cdot_d - J qdot) +
     K_P (c_d - c) - Jdot qdot, the drift from Pinocchio's centre-of-mass acceleration.
     The target starts as NaN: set it before the first step.
+
+    Args:
+        axes: the world axes of the rows, a non-empty subset of ("x", "y", "z").
+        gain: K (1/s), a scalar or one value per axis.
+        weight: scale (>= 0) of the task's squared residual in weighted QPs; 0 disables it.
+        cost: weight (>= 0) of each row's squared residual, a scalar or one value per axis.
     """
 
     def __init__(

@@ -18,6 +18,11 @@ class DampingTask(Task):
     acceleration-level rows: the acceleration level refuses it (its own regularisation
     already penalises qddot). Pseudoinverse methods (SNS, the projected gradient) refuse it
     (`regulariser`): they would solve its rows as a task.
+
+    Args:
+        nv: the model's number of velocity coordinates.
+        cost: weight (>= 0) of each row, a scalar or (nv,) (1/2 cost qdot_i^2).
+        weight: scale (>= 0) of the task's residual in weighted QPs; 0 disables it.
     """
 
     regulariser = True
@@ -67,6 +72,12 @@ class LowAccelerationTask(DampingTask):
     since the last call, qdot_prev = (q_prev (-) q) / dt, exact for the explicit Euler (and
     Lie-group) step q = integrate(q_prev, qdot_prev dt) that `simulate` takes. `dt` (s) is
     the run's step. Zero before the first step.
+
+    Args:
+        nv: the model's number of velocity coordinates.
+        dt: the run's time step (s).
+        cost: weight (>= 0) of each row, a scalar or (nv,).
+        weight: scale (>= 0) of the task's residual in weighted QPs; 0 disables it.
     """
 
     def __init__(

@@ -24,6 +24,13 @@ class HeldFrameTask(PoseTask):
     weighted QP its `weight` (default 1e3) makes it dominate the other tasks. It follows no
     trajectory. `position_cost` and `orientation_cost` (a number or 3) weight its rows as in
     :class:`PoseTask` (an orientation cost of 0 holds the position alone, a point contact).
+
+    Args:
+        frame: the held frame's name.
+        gain: K (1/s) of every row: how fast a drift is corrected.
+        weight: scale (>= 0) of the task's residual in weighted QPs (default 1e3).
+        position_cost: weight (>= 0) of the position rows, a scalar or 3 values.
+        orientation_cost: weight (>= 0) of the orientation rows, a scalar or 3 values.
     """
 
     def __init__(

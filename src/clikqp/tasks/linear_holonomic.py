@@ -22,6 +22,15 @@ class LinearHolonomicTask(Task):
     configuration at zero joint positions). v = K e. The acceleration level takes the task
     when J is constant (A has no column on a free-flyer, planar or spherical joint):
     a = K_D (0 - J qdot) + K_P e.
+
+    Args:
+        model: the robot model (its nv, its Lie-group difference).
+        matrix: A (m, nv).
+        offset: b (m,), or a scalar for every row.
+        reference: q_ref (nq,); None: the configuration at zero joint positions.
+        gain: K (1/s), a scalar or (m,).
+        weight: scale (>= 0) of the task's squared residual in weighted QPs; 0 disables it.
+        cost: weight (>= 0) of each row's squared residual, a scalar or (m,).
     """
 
     def __init__(
@@ -105,7 +114,17 @@ class LinearHolonomicTask(Task):
 
 class JointCouplingTask(LinearHolonomicTask):
     """One row sum_i r_i q_i = b over named joints: q_1 = 0.5 q_2 is joints (j1, j2), ratios
-    (1, -0.5). Positions are measured from the model's zero joint positions (rad or m)."""
+    (1, -0.5). Positions are measured from the model's zero joint positions (rad or m).
+
+    Args:
+        model: the robot model.
+        joints: two or more joint names (velocity coordinates of `model.joint_names`).
+        ratios: r_i, one per joint.
+        offset: b (rad or m).
+        gain: K (1/s).
+        weight: scale (>= 0) of the task's squared residual in weighted QPs; 0 disables it.
+        cost: weight (>= 0) of the row's squared residual.
+    """
 
     def __init__(
         self,

@@ -20,6 +20,14 @@ class PostureTask(Task):
     difference q_ref (-) q = ``pin.difference(q, q_ref)`` (nv,) and its Jacobian the exact
     derivative -d difference / dq (the identity at q = q_ref); give the root's rows cost 0
     to leave a floating base free. The acceleration level takes vector spaces only.
+
+    Args:
+        reference: q_ref, an array (nq,) rad or a shared :class:`~clikqp.posture.PostureReference`.
+        gain: K (1/s), a scalar or one value per row.
+        weight: scale (>= 0) of the task's squared residual in weighted QPs; 0 disables it.
+        cost: weight (>= 0) of each row's squared residual, a scalar or one value per row.
+        model: the robot model, needed when its configurations are not a vector space
+            (then the task has nv rows); None: nq rows, q_ref - q.
     """
 
     def __init__(

@@ -33,6 +33,16 @@ class RelativeFrameTask(Task):
     motion. Costs weight position and orientation rows apart as in :class:`PoseTask`.
     No acceleration-level rows (the relative drift is not built): the acceleration level
     refuses the task.
+
+    Args:
+        frame: frame A, whose placement is controlled.
+        root: frame B, in whose axes A's placement is measured ("universe": the world).
+        kind: "pose" (6 rows), "position" or "orientation" (3 rows).
+        position_gain: K of the position rows (1/s).
+        orientation_gain: K of the orientation rows (1/s).
+        weight: scale (>= 0) of the task's squared residual in weighted QPs; 0 disables it.
+        position_cost: weight (>= 0) of the position rows, a scalar or 3 values.
+        orientation_cost: weight (>= 0) of the orientation rows, a scalar or 3 values.
     """
 
     def __init__(
