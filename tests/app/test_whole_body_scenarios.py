@@ -150,3 +150,21 @@ def test_a_malformed_support_polygon_is_refused_by_name(tmp_path, polygon):
             f"support_polygon = {polygon}"})
     with pytest.raises(ScenarioError, match=r"support_polygon|com_polygon limit"):
         load_scenario(path)
+
+
+def test_the_tiago_arm_alone_cannot_follow_the_curve(tmp_path):
+    """The same curve, start and method with the base fixed: the tool falls 0.6 m short."""
+    from dataclasses import replace
+
+    from clikqp.models.pinocchio_arm import PinocchioRobot
+
+    scenario = load_scenario(shortened(tmp_path, "tiago_reach", 2.0))
+    whole = scenario.model
+    arm = PinocchioRobot.from_example_robot(
+        "tiago", locked_joints=("torso_lift_joint", "wheel_left_joint", "wheel_right_joint"))
+    positions = dict(zip(whole.joint_names, whole.joint_positions(scenario.q0), strict=True))
+    scenario.model = arm
+    scenario.q0 = arm.from_joint_positions([positions[name] for name in arm.joint_names])
+    spec = replace(scenario.methods[0], limits=("position", "velocity"))
+    _, metrics = run_method(scenario, spec, "daqp")
+    assert metrics["max_error_m"] > 0.3
