@@ -177,3 +177,21 @@ def test_a_revolute_joint_with_zero_limits_is_unbounded(tmp_path: Path) -> None:
     assert robot.joint_names[-1] == "spin"
     assert robot.lower[-1] == -math.inf and robot.upper[-1] == math.inf
     assert robot.velocity_limit[-1] == 2.0
+
+
+def test_joint_limits_leave_the_unbounded_coordinates_free():
+    """Position and velocity boxes: infinite (no NaN, no overflow) on the free flyer's six
+    coordinates, finite on the joints; the joint-range objective ignores the root."""
+    from clikqp.limits.position import PositionLimit
+    from clikqp.limits.velocity import VelocityLimit
+    from clikqp.objectives.joint_range import LiegeoisObjective
+
+    model = g1()
+    config = Configuration(model, random_configuration(model, np.random.default_rng(11)))
+    for limit in (PositionLimit(model.lower, model.upper), VelocityLimit(model.velocity_limit)):
+        bounds = np.empty((2, model.nv))
+        limit.write(config, 1e-3, bounds)
+        assert np.all(bounds[0, :6] == -np.inf) and np.all(bounds[1, :6] == np.inf)
+        assert np.all(np.isfinite(bounds[:, 6:]))
+    gradient = LiegeoisObjective(model.lower, model.upper).compute_gradient(config)
+    assert np.all(gradient[:6] == 0.0) and np.any(gradient[6:] != 0.0)
