@@ -195,3 +195,19 @@ def test_joint_limits_leave_the_unbounded_coordinates_free():
         assert np.all(np.isfinite(bounds[:, 6:]))
     gradient = LiegeoisObjective(model.lower, model.upper).compute_gradient(config)
     assert np.all(gradient[:6] == 0.0) and np.any(gradient[6:] != 0.0)
+
+
+def test_a_floating_base_robot_pickles_with_its_own_data():
+    import pickle
+
+    model = g1()
+    copy = pickle.loads(pickle.dumps(model))
+    q = random_configuration(model, np.random.default_rng(12))
+    for frame in (model.end_frame, "root_joint"):
+        np.testing.assert_array_equal(Configuration(copy, q).frame_position(frame),
+                                      Configuration(model, q).frame_position(frame))
+    ours, theirs = np.empty(3), np.empty(3)
+    model.center_of_mass(q, ours, np.empty((3, model.nv)))
+    copy.center_of_mass(q, theirs, np.empty((3, model.nv)))
+    np.testing.assert_array_equal(ours, theirs)
+    assert copy.root_joint == "root_joint" and copy.joint_names == model.joint_names
