@@ -57,6 +57,22 @@ def _(r: dict[str, str]) -> None:
     assert float(r["max_joint_difference_rad"]) < 1e-6  # every solver gives the same motion
 
 
+@bound("humanoid_g1.py")
+def _(r: dict[str, str]) -> None:
+    assert float(r["max_hand_error_mm"]) < 1.0        # the circle followed to 1 mm
+    assert float(r["max_foot_slip_mm"]) < 0.1         # the feet held
+    assert float(r["max_com_error_mm"]) < 1.0         # the CoM over its start
+    assert r["within_limits"] == "True"
+
+
+@bound("mobile_tiago.py")
+def _(r: dict[str, str]) -> None:
+    assert float(r["tool_error_mm"]) < 1.0            # the target beyond the arm reached
+    assert float(r["base_travel_m"]) > 0.5            # by driving the base
+    limit = float(r["base_speed_limit_m_s"])
+    assert limit * 0.9 < float(r["max_base_speed_m_s"]) <= 1.01 * limit
+
+
 def result_line(stdout: str) -> dict[str, str]:
     lines = [line for line in stdout.splitlines() if line.startswith("RESULT ")]
     assert len(lines) == 1, f"expected one RESULT line in:\n{stdout}"
@@ -66,7 +82,7 @@ def result_line(stdout: str) -> dict[str, str]:
 def test_there_are_examples_and_each_has_its_bounds():
     names = {path.name for path in EXAMPLES}
     assert {"arm_panda.py", "two_frames_obstacle.py", "acceleration_level.py",
-            "compare_solvers.py"} <= names
+            "compare_solvers.py", "humanoid_g1.py", "mobile_tiago.py"} <= names
     assert names <= set(BOUNDS), f"examples without bounds here: {sorted(names - set(BOUNDS))}"
 
 

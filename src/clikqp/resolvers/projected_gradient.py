@@ -19,6 +19,7 @@ from clikqp.resolvers.base import (
     check_stack,
     check_stack_items,
     joint_motion_error,
+    refuse_regularisers,
 )
 from clikqp.resolvers.stacked import StackedTask
 from clikqp.tasks.base import Task
@@ -80,6 +81,7 @@ class ProjectedGradient(Resolver):
         if not (np.isfinite(damping) and damping >= 0.0):
             raise ModelInputError(f"damping must be finite and >= 0, got {damping}")
         check_stack_items(self.name, tasks, objectives)
+        refuse_regularisers(self.name, tasks)
         self.tasks = tuple(tasks)
         self.objectives = tuple(objectives)
         self.events: list[dict] = []

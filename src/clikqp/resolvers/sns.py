@@ -85,6 +85,7 @@ from clikqp.resolvers.base import (
     check_dt,
     check_stack,
     check_stack_items,
+    refuse_regularisers,
 )
 from clikqp.resolvers.stacked import StackedTask, refuse_row_limits
 from clikqp.resolvers.task_scale import largest_task_scale, nearest_at_scale
@@ -173,6 +174,7 @@ class SaturationInNullSpace(Resolver):
                 f"sns: variant must be one of {list(VARIANTS)}, got {variant!r}"
             )
         check_stack_items(self.name, tasks, objectives, limits)
+        refuse_regularisers(self.name, tasks)
         refuse_row_limits(self.name, limits)
         self.tasks = tuple(tasks)
         self.objectives = tuple(objectives)

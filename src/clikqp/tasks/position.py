@@ -26,7 +26,61 @@ def axis_indices(axes: Sequence[str]) -> np.ndarray:
     return np.array(rows)
 
 
-class PositionTask(Task):
+class PointTarget:
+    """A target point (3,) m with its velocity (3,) m/s and acceleration (3,) m/s^2, world
+    axes: the target of the position and centre-of-mass tasks."""
+
+    target: np.ndarray
+    target_velocity: np.ndarray
+    target_acceleration: np.ndarray
+    target_set: bool
+
+    def set_target(
+        self,
+        position: np.ndarray,
+        velocity: np.ndarray | None = None,
+        acceleration: np.ndarray | None = None,
+    ) -> None:
+        """Set the target and its feed-forward (all three axes, the task uses its own).
+
+        Args:
+            position: target position (3,), m, world axes.
+            velocity: target velocity (3,) m/s (None: 0).
+            acceleration: target acceleration (3,) m/s^2 (None: 0).
+
+        Raises:
+            ModelInputError: naming the argument (wrong shape, not finite); the target is
+                then unchanged.
+        """
+        if not (is_plain_vector(position, 3)
+                and (velocity is None or is_plain_vector(velocity, 3))
+                and (acceleration is None or is_plain_vector(acceleration, 3))):
+            position = target_vector(position, 3, "target position")
+            if velocity is not None:
+                velocity = target_vector(velocity, 3, "target velocity")
+            if acceleration is not None:
+                acceleration = target_vector(acceleration, 3, "target acceleration")
+        self.target[:] = position
+        write_or_zero(self.target_velocity, velocity)
+        write_or_zero(self.target_acceleration, acceleration)
+        self.target_set = True
+
+    def hold(self, position: np.ndarray) -> None:
+        """Set the target to `position` (3,) m, at rest."""
+        self.target[:] = position
+        self.target_velocity.fill(0.0)
+        self.target_acceleration.fill(0.0)
+        self.target_set = True
+
+    def feed(self, sample: Sample) -> None:
+        """Take the sample's position, velocity and acceleration as target and feed-forward."""
+        self.target[:] = sample.position
+        self.target_set = True
+        self.target_velocity[:] = sample.velocity
+        self.target_acceleration[:] = sample.acceleration
+
+
+class PositionTask(PointTarget, Task):
     """Bring a frame's origin to a target position on the chosen world axes (m).
 
     The paper's tasks are the x-y (case A) and x-z (case B) positions of the end frame.
@@ -77,55 +131,15 @@ class PositionTask(Task):
             self._slice = (int(self.rows[0]), step)
             self._axes = slice(self.rows[0], self.rows[-1] + 1, step)
 
-    def set_target(
-        self,
-        position: np.ndarray,
-        velocity: np.ndarray | None = None,
-        acceleration: np.ndarray | None = None,
-    ) -> None:
-        """Set the target and its feed-forward (all three axes, the task uses its own).
-
-        Args:
-            position: target position (3,), m, world axes.
-            velocity: target velocity (3,) m/s (None: 0).
-            acceleration: target acceleration (3,) m/s^2 (None: 0).
-
-        Raises:
-            ModelInputError: naming the argument (wrong shape, not finite); the target is
-                then unchanged.
-        """
-        if not (is_plain_vector(position, 3)
-                and (velocity is None or is_plain_vector(velocity, 3))
-                and (acceleration is None or is_plain_vector(acceleration, 3))):
-            position = target_vector(position, 3, "target position")
-            if velocity is not None:
-                velocity = target_vector(velocity, 3, "target velocity")
-            if acceleration is not None:
-                acceleration = target_vector(acceleration, 3, "target acceleration")
-        self.target[:] = position
-        write_or_zero(self.target_velocity, velocity)
-        write_or_zero(self.target_acceleration, acceleration)
-        self.target_set = True
-
     def set_target_from_configuration(self, config: Configuration) -> None:
         """Set the target to the frame's current position at `config`, at rest."""
-        self.target[:] = config.frame_position(self.frame)
-        self.target_velocity.fill(0.0)
-        self.target_acceleration.fill(0.0)
-        self.target_set = True
+        self.hold(config.frame_position(self.frame))
 
     def _target_arrays(self) -> tuple[np.ndarray, ...]:
         return (self.target,)
 
     def _describe(self) -> str:
         return f"axes={''.join(self.axes)!r}, " + super()._describe()
-
-    def feed(self, sample: Sample) -> None:
-        """Take the sample's position, velocity and acceleration as target and feed-forward."""
-        self.target[:] = sample.position
-        self.target_set = True
-        self.target_velocity[:] = sample.velocity
-        self.target_acceleration[:] = sample.acceleration
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J (m, nv), rows of the frame's linear Jacobian, and v = pdot_d + K (p_d - p)."""
