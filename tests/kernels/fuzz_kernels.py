@@ -43,6 +43,7 @@ for _name, _count in PROFILE_EXAMPLES.items():
     )
 
 OUT, IN, OPT, REAL, INDEX, FLAG, LAYOUT = "out", "in", "opt", "real", "index", "flag", "layout"
+CHAIN, TARGETS = "chain", "targets"  # chain_step's frozen tables and its tuple of targets
 Shape = tuple[int | str, ...]
 
 
@@ -114,6 +115,9 @@ KERNELS: dict[str, list[Param]] = {
     ],
     "serial_drift": [P("out", OUT, 6), P("jacobian", IN, 6, "n"), P("qdot", IN, "n")],
     "hold_step": [P("q", OUT, "n"), P("qdot", OUT, "n"), P("qddot", IN, "n"), P("dt", REAL)],
+    "chain_step": [
+        P("out", OUT, "n5", "n"), P("q", IN, "n"), P("frozen", CHAIN), P("targets", TARGETS),
+    ],
     "qp_check": [
         P("layout", LAYOUT), P("P", IN, "n", "n"), P("q", IN, "n"), P("G", OPT, "m", "n"),
         P("h", OPT, "m"), P("A", OPT, "k", "n"), P("b", OPT, "k"), P("lower", OPT, "n"),
@@ -128,7 +132,7 @@ KERNELS: dict[str, list[Param]] = {
 # edge, are held to each other on meaningful inputs by test_compiled.py).
 NUMERIC = {"axis_velocity", "normal_equations", "affine", "position_bounds", "clamp_bounds",
            "clip_finite", "euler_step", "dh_kinematics", "qp_check", "viable_bounds",
-           "position_acceleration", "serial_drift", "hold_step"}
+           "position_acceleration", "serial_drift", "hold_step", "chain_step"}
 
 HUGE = [2**31, -(2**31), 2**31 - 1, 2**62, -(2**62), sys.maxsize, -sys.maxsize - 1,
         sys.maxsize + 1, -sys.maxsize - 2, 2**64, -(2**64), 2**200]
@@ -175,6 +179,7 @@ def plans(draw: st.DrawFn, kernel: str) -> Plan:
     # Half the examples are well formed (any layout that is readable), so that the kernels'
     # arithmetic runs on strided, reversed and zero-size arrays too; the others are hostile.
     hostile = draw(st.booleans())
+    dims["n5"] = dims["n"] + 5  # chain_step's out: qdot, working set, H (n rows), g, bounds
     if kernel in ("axis_velocity", "position_acceleration"):  # 1 to 3 rows index a 3-vector
         dims["m"] = draw(st.integers(0, 4) if hostile else st.integers(1, 3))
     arrays: dict[str, tuple[Any, ...]] = {}
@@ -211,6 +216,9 @@ def plans(draw: st.DrawFn, kernel: str) -> Plan:
             scalars[param.name] = draw(INDICES if hostile else st.integers(low, 2))
         elif param.kind == FLAG:
             scalars[param.name] = draw(FLAGS if hostile else st.booleans())
+        elif param.kind in (CHAIN, TARGETS):  # (seed, corruption: 0 none, else which one)
+            scalars[param.name] = (draw(st.integers(0, 2**32 - 1)),
+                                   draw(st.integers(0, 9)) if hostile else 0)
         else:  # the layout of qp_check: mostly the data's own
             own = [dims["n"], dims["m"], dims["k"], draw(st.integers(0, 1)),
                    draw(st.integers(0, 1))]
@@ -263,6 +271,85 @@ def _laid_out(values: np.ndarray, layout: str, read_only: bool) -> np.ndarray:
     return array
 
 
+def _rotation(rng: np.random.Generator) -> np.ndarray:
+    """Return a random rotation matrix (3, 3) (log3 of a non-rotation has several answers)."""
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diagonal(r))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+def _chain_frozen(n: int, tasks: int, seed: int, corruption: int) -> Any:
+    """Return chain_step's frozen vector for n joints and `tasks` tasks: well formed (random
+    tree, placements, gains, weights, objective and box), or corrupted one way."""
+    rng = np.random.default_rng(seed)
+    frozen = np.zeros(2 + 25 * n + 25 * tasks)
+    frozen[:2] = n, tasks
+    joints = frozen[2:2 + 17 * n].reshape(n, 17)
+    for k in range(n):
+        axis = rng.normal(size=3)
+        joints[k, 0] = rng.integers(-1, k) if k else -1
+        joints[k, 1] = rng.integers(0, 2)
+        joints[k, 2:5] = axis / np.linalg.norm(axis)
+        joints[k, 5:14] = _rotation(rng).reshape(9)
+        joints[k, 14:17] = rng.uniform(-1.0, 1.0, 3)
+    rows = frozen[2 + 17 * n:2 + 17 * n + 25 * tasks].reshape(tasks, 25)
+    for s in range(tasks):
+        rows[s, 0] = rng.integers(-1, n) if n else -1
+        rows[s, 1:10] = _rotation(rng).reshape(9)
+        rows[s, 10:19] = rng.uniform(-1.0, 1.0, 9)
+        rows[s, 19:25] = rng.uniform(0.0, 2.0, 6)
+    objective = frozen[2 + 17 * n + 25 * tasks:2 + 20 * n + 25 * tasks].reshape(3, n)
+    objective[0] = rng.uniform(0.1, 2.0, n)
+    objective[1:] = rng.uniform(-1.0, 1.0, (2, n))
+    box = frozen[2 + 20 * n + 25 * tasks:].reshape(5, n)
+    box[0], box[1] = rng.uniform(-3.0, -1.0, n), rng.uniform(1.0, 3.0, n)
+    box[2], box[3], box[4] = rng.uniform(-2.0, 0.0, n), rng.uniform(0.0, 2.0, n), 10.0
+    where = int(rng.integers(frozen.size))
+    if corruption == 1:
+        frozen[where] = (np.nan, np.inf, -np.inf, 0.5, 1e300, -7.0)[int(rng.integers(6))]
+    elif corruption == 2 and n:
+        joints[int(rng.integers(n)), int(rng.integers(2))] = rng.choice([-2.0, 2.0, 0.5, 99.0])
+    elif corruption == 3 and tasks:
+        rows[int(rng.integers(tasks)), 0] = rng.choice([-2.0, float(n), 0.5, np.nan])
+    elif corruption == 4:
+        frozen[int(rng.integers(2))] += rng.choice([-1.0, 1.0, 0.5])
+    elif corruption == 5:
+        return frozen[:-1] if frozen.size else frozen
+    elif corruption == 6:
+        wide = np.zeros(2 * frozen.size)
+        wide[::2] = frozen
+        return wide[::2]  # the values, not contiguous
+    elif corruption == 7:
+        return list(frozen)
+    return frozen
+
+
+def _chain_targets(tasks: int, seed: int, corruption: int) -> Any:
+    """Return chain_step's targets: a tuple of `tasks` (position, rotation, twist) tuples,
+    well formed or corrupted one way."""
+    rng = np.random.default_rng(seed)
+    targets = [[rng.uniform(-1, 1, 3), _rotation(rng), rng.uniform(-1, 1, 6)]
+               for _ in range(tasks)]
+    if tasks and corruption:
+        item = targets[int(rng.integers(tasks))]
+        k = int(rng.integers(3))
+        if corruption == 1:
+            item[k].flat[0] = rng.choice([np.nan, np.inf])
+        elif corruption == 2:
+            item[k] = item[k].reshape(-1)[:-1]
+        elif corruption == 3:
+            item[k] = None
+        elif corruption == 4:
+            item.pop()
+        elif corruption == 5:
+            item[k] = item[k].astype(np.float32)
+    if corruption == 6:
+        return [tuple(item) for item in targets]
+    if corruption == 7:
+        targets.append(targets[0] if targets else [])
+    return tuple(tuple(item) for item in targets)
+
+
 def build(kernel: str, plan: Plan) -> tuple[list[Any], dict[str, np.ndarray]]:
     """Return the argument list for `kernel` from the plan, and its ndarray arguments."""
     arguments: dict[str, Any] = {}
@@ -295,11 +382,17 @@ def build(kernel: str, plan: Plan) -> tuple[list[Any], dict[str, np.ndarray]]:
                 arguments[target] = flat[offset:offset + base.size - offset]
             else:
                 arguments[target] = base
+    if kernel == "chain_step":
+        n = plan.dims["n"]
+        tasks = plan.dims["k"] if plan.scalars["frozen"][1] != 8 else 9  # 9 > the 8 allowed
+        arguments["frozen"] = _chain_frozen(n, tasks, *plan.scalars["frozen"])
+        arguments["targets"] = _chain_targets(tasks, *plan.scalars["targets"])
     values_in_order = [
         arguments[p.name] if p.name in arguments else plan.scalars[p.name]
         for p in KERNELS[kernel]
     ]
-    return values_in_order, {k: v for k, v in arguments.items() if isinstance(v, np.ndarray)}
+    return values_in_order, {k: v for k, v in arguments.items() if isinstance(v, np.ndarray)
+                             and not (kernel == "chain_step" and k == "frozen")}
 
 
 def _finite(arrays: dict[str, np.ndarray], scalars: dict[str, Any]) -> bool:

@@ -27,7 +27,7 @@ KERNEL_NAMES = [
     "log3", "pose_velocity", "axis_velocity", "normal_equations", "affine", "position_bounds",
     "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_qp", "qp_check",
     "low_rank_minimiser", "viable_bounds", "position_acceleration", "pose_acceleration",
-    "serial_drift", "hold_step",
+    "serial_drift", "hold_step", "chain_step",
 ]
 
 

@@ -59,6 +59,7 @@ position_acceleration = _implementation.position_acceleration
 pose_acceleration = _implementation.pose_acceleration
 serial_drift = _implementation.serial_drift
 hold_step = _implementation.hold_step
+chain_step = _implementation.chain_step
 
 
 def describe() -> str:
@@ -74,6 +75,7 @@ __all__ = [
     "COMPILED",
     "affine",
     "axis_velocity",
+    "chain_step",
     "clamp_bounds",
     "clip_finite",
     "describe",

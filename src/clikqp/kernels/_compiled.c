@@ -1300,6 +1300,356 @@ static PyObject *k_hold_step(PyObject *self, PyObject *const *args, Py_ssize_t n
     return PyBool_FromLong(finite);
 }
 
+/* ---- chain_step: the whole velocity-level step of a frozen stack in one call ---------------
+ *
+ * A kinematic tree of 1-DoF joints (revolute or prismatic, q[k] the k-th joint's coordinate,
+ * parents before children), pose tasks on frames of it (log orientation error), an objective
+ * with a constant diagonal Hessian and an affine gradient, and a joint box from position and
+ * velocity limits: forward kinematics and world-aligned frame Jacobians, the task rows, the
+ * normal equations, the box, and the box-constrained QP solved exactly by a primal active set
+ * warm started from the last step's. reference.chain_step is its numpy definition. */
+
+#define CHAIN_JOINT_COLS 17 /* parent, type, axis (3), placement rotation (9), translation (3) */
+#define CHAIN_TASK_COLS 25  /* parent joint, placement rotation (9), translation (3), gains (6),
+                               row weights (6) */
+#define CHAIN_MAX_JOINTS 64
+#define CHAIN_MAX_TASKS 8
+
+/* An integer-valued table entry in [low, high], or -2 with ValueError set. */
+static int chain_index(double value, int low, int high, const char *what, Py_ssize_t row) {
+    if (!(value >= low && value <= high) || value != floor(value)) {
+        PyErr_Format(PyExc_ValueError, "%s of row %zd must be an integer in [%d, %d]", what, row,
+                     low, high);
+        return -2;
+    }
+    return (int)value;
+}
+
+/* c = a b for row-major 3 x 3 matrices; t = a v. */
+static void mul33(const double *a, const double *b, double *c) {
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            c[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
+}
+static void mul3(const double *a, const double *v, double *t) {
+    for (int i = 0; i < 3; i++) t[i] = a[3 * i] * v[0] + a[3 * i + 1] * v[1] + a[3 * i + 2] * v[2];
+}
+
+/* The box QP min 1/2 x'Hx + g'x, lo <= x <= hi (H n x n SPD, row-major), by a primal active set
+ * from x = the bounds of the warm set `side` (-1 lower, +1 upper, 0 free), free variables at 0
+ * clipped into the box. Returns 0 solved, 3 over the iteration limit, 4 H not positive definite
+ * on the free set. side holds the final working set. */
+static int box_qp(const double *H, const double *g, const double *lo, const double *hi,
+                  Py_ssize_t n, double *x, int *side, double *m, double *r, Py_ssize_t *idx) {
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (lo[i] == hi[i]) side[i] = 2; /* fixed: never released */
+        else if (side[i] == -1 && isfinite(lo[i])) side[i] = -1;
+        else if (side[i] == 1 && isfinite(hi[i])) side[i] = 1;
+        else side[i] = 0;
+        x[i] = side[i] == -1 || side[i] == 2 ? lo[i] : side[i] == 1 ? hi[i]
+               : (0.0 < lo[i] ? lo[i] : 0.0 > hi[i] ? hi[i] : 0.0);
+    }
+    double scale = 1.0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (fabs(g[i]) > scale) scale = fabs(g[i]);
+        if (H[i * n + i] > scale) scale = H[i * n + i];
+    }
+    const double dual_tol = 1e-13 * scale;
+    const int max_iterations = 4 * (int)n + 20;
+    int at_minimum = 0;
+    for (int iteration = 0; iteration < max_iterations; iteration++) {
+        if (!at_minimum) {
+            /* Newton step on the free variables: H_FF (x_F + p) = -(g_F + H_FW x_W). */
+            Py_ssize_t k = 0;
+            for (Py_ssize_t i = 0; i < n; i++)
+                if (side[i] == 0) idx[k++] = i;
+            for (Py_ssize_t a = 0; a < k; a++) {
+                Py_ssize_t i = idx[a];
+                double v = g[i];
+                for (Py_ssize_t j = 0; j < n; j++)
+                    if (side[j] != 0) v += H[i * n + j] * x[j];
+                r[a] = -v;
+                for (Py_ssize_t b = 0; b < k; b++) m[a * k + b] = H[i * n + idx[b]];
+            }
+            if (k > 0) {
+                if (!cholesky(m, k)) return 4;
+                for (Py_ssize_t a = 0; a < k; a++) { /* L y = r, then L' z = y */
+                    double v = r[a];
+                    for (Py_ssize_t b = 0; b < a; b++) v -= m[a * k + b] * r[b];
+                    r[a] = v / m[a * k + a];
+                }
+                for (Py_ssize_t a = k - 1; a >= 0; a--) {
+                    double v = r[a];
+                    for (Py_ssize_t b = a + 1; b < k; b++) v -= m[b * k + a] * r[b];
+                    r[a] = v / m[a * k + a];
+                }
+            }
+            /* The longest step towards that minimiser that stays in the box. */
+            double alpha = 1.0;
+            Py_ssize_t blocking = -1;
+            int blocking_side = 0;
+            for (Py_ssize_t a = 0; a < k; a++) {
+                Py_ssize_t i = idx[a];
+                double p = r[a] - x[i];
+                if (p < 0.0 && r[a] < lo[i]) {
+                    double s = (lo[i] - x[i]) / p;
+                    if (s < alpha) { alpha = s; blocking = i; blocking_side = -1; }
+                } else if (p > 0.0 && r[a] > hi[i]) {
+                    double s = (hi[i] - x[i]) / p;
+                    if (s < alpha) { alpha = s; blocking = i; blocking_side = 1; }
+                }
+            }
+            if (alpha < 0.0) alpha = 0.0;
+            for (Py_ssize_t a = 0; a < k; a++) {
+                Py_ssize_t i = idx[a];
+                x[idx[a]] = blocking < 0 ? r[a] : x[i] + alpha * (r[a] - x[i]);
+                if (x[i] < lo[i]) x[i] = lo[i]; /* rounding only: the step kept the box */
+                if (x[i] > hi[i]) x[i] = hi[i];
+            }
+            if (blocking >= 0) {
+                side[blocking] = blocking_side;
+                x[blocking] = blocking_side < 0 ? lo[blocking] : hi[blocking];
+                continue;
+            }
+            at_minimum = 1;
+        }
+        /* At the minimiser on the working set: release the bound of the most negative
+         * multiplier (the gradient pushing the variable back into the box), if any. */
+        Py_ssize_t release_index = -1;
+        double worst = -dual_tol;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            if (side[i] != -1 && side[i] != 1) continue;
+            double gradient = g[i];
+            for (Py_ssize_t j = 0; j < n; j++) gradient += H[i * n + j] * x[j];
+            double multiplier = side[i] == -1 ? gradient : -gradient;
+            if (multiplier < worst) { worst = multiplier; release_index = i; }
+        }
+        if (release_index < 0) return 0;
+        side[release_index] = 0;
+        at_minimum = 0;
+    }
+    return 3;
+}
+
+PyDoc_STRVAR(chain_step_doc,
+"chain_step(out, q, frozen, targets) -> int\n\n"
+"One velocity-level step of a frozen stack on a tree of n 1-DoF joints and t pose tasks.\n"
+"out (n + 5, n): row 0 the QP's minimiser qdot rad/s, row 1 the working set (-1 lower bound,\n"
+"+1 upper, 0 free, 2 fixed; read as the warm start), rows 2 .. n + 1 the Hessian H, then g,\n"
+"lower, upper. q (n,) rad or m. frozen (2 + 25 n + 25 t,): n, t, then the joints (n, 17):\n"
+"parent joint (-1: the world), type (0 revolute, 1 prismatic), unit axis (3), placement in\n"
+"the parent (rotation (9, row-major), translation (3)); the tasks (t, 25): the frame's parent\n"
+"joint, the frame's placement in it (9 + 3), gains (6) 1/s, row weights (6); the objective\n"
+"(3, n): Hessian diagonal, slope, offset (linear term slope * q - offset); the box (5, n):\n"
+"position lower, upper, velocity lower, upper, position scale (gain / dt). targets: a tuple\n"
+"of t tuples, each task's target position (3,), rotation (3, 3) and twist (6,). Returns 0\n"
+"solved, 1 q or a target not finite, 2 bounds that conflict (lower > upper, or NaN), 3\n"
+"active-set iteration limit, 4 H not positive definite (rows 0 and 1 are then unchanged).");
+
+static PyObject *k_chain_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (check_nargs(nargs, 4, "chain_step") < 0) return NULL;
+    Py_ssize_t n = vector_length(args[1], "q");
+    if (n < 0) return NULL;
+    if (n < 1 || n > CHAIN_MAX_JOINTS) {
+        PyErr_Format(PyExc_ValueError, "q must have 1 to %d joints, got %zd", CHAIN_MAX_JOINTS, n);
+        return NULL;
+    }
+    Py_ssize_t size = vector_length(args[2], "frozen");
+    if (size < 0) return NULL;
+    Py_ssize_t nt = (size - 2 - 25 * n) / 25;
+    if (size < 2 + 25 * n || (size - 2 - 25 * n) % 25 != 0 || nt > CHAIN_MAX_TASKS) {
+        PyErr_Format(PyExc_ValueError,
+                     "frozen must have 2 + 25 n + 25 t values (n = %zd joints, t <= %d tasks), "
+                     "got %zd", n, CHAIN_MAX_TASKS, size);
+        return NULL;
+    }
+    if (!PyTuple_Check(args[3]) || PyTuple_GET_SIZE(args[3]) != nt) {
+        PyErr_Format(PyExc_TypeError, "targets must be a tuple of %zd tuples", nt);
+        return NULL;
+    }
+    Array a[3], t[3 * CHAIN_MAX_TASKS];
+    const Spec specs[3] = {{"out", n + 5, n, 1}, {"q", n, VEC, 0}, {"frozen", size, VEC, 0}};
+    if (get_arrays(args, a, specs, 3) < 0) return NULL;
+    const double *fz = a[2].p;
+    if (a[2].rs != 1 || fz[0] != (double)n || fz[1] != (double)nt) {
+        release(a, 3);
+        PyErr_Format(PyExc_ValueError,
+                     "frozen must be contiguous and start with n = %zd and t = %zd", n, nt);
+        return NULL;
+    }
+    static const char *target_names[3] = {"target position", "target rotation", "target twist"};
+    const Py_ssize_t target_rows[3] = {3, 3, 6}, target_cols[3] = {VEC, 3, VEC};
+    for (Py_ssize_t s = 0; s < nt; s++) {
+        PyObject *item = PyTuple_GET_ITEM(args[3], s);
+        if (!PyTuple_Check(item) || PyTuple_GET_SIZE(item) != 3) {
+            release(t, (int)(3 * s));
+            release(a, 3);
+            PyErr_Format(PyExc_TypeError, "targets[%zd] must be a tuple of 3 arrays", s);
+            return NULL;
+        }
+        for (int k = 0; k < 3; k++) {
+            if (get_array(PyTuple_GET_ITEM(item, k), &t[3 * s + k], target_rows[k],
+                          target_cols[k], 0, target_names[k]) < 0) {
+                release(t, (int)(3 * s + k));
+                release(a, 3);
+                return NULL;
+            }
+        }
+    }
+    Array out = a[0], q = a[1];
+    const double *joints = fz + 2, *tasks = joints + 17 * n, *objective = tasks + 25 * nt,
+                 *box = objective + 3 * n;
+#define JT(k, c) joints[(k) * CHAIN_JOINT_COLS + (c)]
+#define TT(k, c) tasks[(k) * CHAIN_TASK_COLS + (c)]
+#define OB(r, i) objective[(r) * n + (i)]
+#define BX(r, i) box[(r) * n + (i)]
+    int status = 0;
+    double R[CHAIN_MAX_JOINTS][9], origin[CHAIN_MAX_JOINTS][3], axis[CHAIN_MAX_JOINTS][3];
+    int parent[CHAIN_MAX_JOINTS], prismatic[CHAIN_MAX_JOINTS];
+    double H[CHAIN_MAX_JOINTS * CHAIN_MAX_JOINTS], g[CHAIN_MAX_JOINTS];
+    double lo[CHAIN_MAX_JOINTS], hi[CHAIN_MAX_JOINTS], x[CHAIN_MAX_JOINTS];
+    double m[CHAIN_MAX_JOINTS * CHAIN_MAX_JOINTS], r[CHAIN_MAX_JOINTS];
+    double J[6][CHAIN_MAX_JOINTS];
+    Py_ssize_t idx[CHAIN_MAX_JOINTS];
+    int side[CHAIN_MAX_JOINTS];
+    for (Py_ssize_t k = 0; k < n; k++) {
+        if (!isfinite(EL(q, k))) status = 1;
+        parent[k] = chain_index(JT(k, 0), -1, (int)k - 1, "joints parent", k);
+        if (parent[k] == -2) goto error;
+        prismatic[k] = chain_index(JT(k, 1), 0, 1, "joints type", k);
+        if (prismatic[k] == -2) goto error;
+    }
+    for (Py_ssize_t k = 0; k < 3 * nt && !status; k++)
+        for (Py_ssize_t i = 0; i < t[k].rows; i++)
+            for (Py_ssize_t j = 0; j < t[k].cols; j++)
+                if (!isfinite(AT(t[k], i, j))) status = 1;
+    if (status) goto done;
+    /* Forward kinematics: each joint's rotation, origin and world axis at q. */
+    for (Py_ssize_t k = 0; k < n; k++) {
+        double place[9], base[9], shift[3], u[3];
+        for (int c = 0; c < 9; c++) place[c] = JT(k, 5 + c);
+        for (int c = 0; c < 3; c++) u[c] = JT(k, 2 + c);
+        if (parent[k] < 0) {
+            memcpy(base, place, sizeof base);
+            for (int c = 0; c < 3; c++) origin[k][c] = JT(k, 14 + c);
+        } else {
+            const int p = parent[k];
+            double tp[3] = {JT(k, 14), JT(k, 15), JT(k, 16)};
+            mul33(R[p], place, base);
+            mul3(R[p], tp, shift);
+            for (int c = 0; c < 3; c++) origin[k][c] = origin[p][c] + shift[c];
+        }
+        mul3(base, u, axis[k]);
+        const double qk = EL(q, k);
+        if (prismatic[k]) {
+            memcpy(R[k], base, sizeof base);
+            for (int c = 0; c < 3; c++) origin[k][c] += qk * axis[k][c];
+        } else { /* base Rot(u, qk), Rodrigues: cos I + sin [u]x + (1 - cos) u u^T */
+            const double s = sin(qk), c = cos(qk), c1 = 1.0 - c;
+            const double rot[9] = {c + c1 * u[0] * u[0], c1 * u[0] * u[1] - s * u[2],
+                                   c1 * u[0] * u[2] + s * u[1], c1 * u[1] * u[0] + s * u[2],
+                                   c + c1 * u[1] * u[1], c1 * u[1] * u[2] - s * u[0],
+                                   c1 * u[2] * u[0] - s * u[1], c1 * u[2] * u[1] + s * u[0],
+                                   c + c1 * u[2] * u[2]};
+            mul33(base, rot, R[k]);
+        }
+    }
+    /* Task rows into the normal equations. */
+    memset(H, 0, sizeof(double) * (size_t)(n * n));
+    memset(g, 0, sizeof(double) * (size_t)n);
+    for (Py_ssize_t s = 0; s < nt; s++) {
+        int p = chain_index(TT(s, 0), -1, (int)n - 1, "tasks parent", s);
+        if (p == -2) goto error;
+        double place[9], tf[3], Rf[9], pf[3], rel[9], w[3], v[6], Rd[9];
+        for (int c = 0; c < 9; c++) place[c] = TT(s, 1 + c);
+        for (int c = 0; c < 3; c++) tf[c] = TT(s, 10 + c);
+        if (p < 0) {
+            memcpy(Rf, place, sizeof place);
+            memcpy(pf, tf, sizeof tf);
+        } else {
+            mul33(R[p], place, Rf);
+            mul3(R[p], tf, pf);
+            for (int c = 0; c < 3; c++) pf[c] += origin[p][c];
+        }
+        read3x3(&t[3 * s + 1], Rd);
+        for (int i = 0; i < 3; i++) /* R_d R_f^T */
+            for (int j = 0; j < 3; j++)
+                rel[3 * i + j] = Rd[3 * i] * Rf[3 * j] + Rd[3 * i + 1] * Rf[3 * j + 1] +
+                                 Rd[3 * i + 2] * Rf[3 * j + 2];
+        so3_log(rel, w);
+        for (int i = 0; i < 3; i++) {
+            v[i] = EL(t[3 * s + 2], i) + TT(s, 13 + i) * (EL(t[3 * s], i) - pf[i]);
+            v[3 + i] = EL(t[3 * s + 2], 3 + i) + TT(s, 16 + i) * w[i];
+        }
+        for (int i = 0; i < 6; i++)
+            for (Py_ssize_t j = 0; j < n; j++) J[i][j] = 0.0;
+        for (int j = p; j >= 0; j = parent[j]) { /* the joints on the frame's path */
+            const double *u = axis[j];
+            if (prismatic[j]) {
+                for (int c = 0; c < 3; c++) J[c][j] = u[c];
+            } else {
+                double d[3] = {pf[0] - origin[j][0], pf[1] - origin[j][1], pf[2] - origin[j][2]};
+                J[0][j] = u[1] * d[2] - u[2] * d[1];
+                J[1][j] = u[2] * d[0] - u[0] * d[2];
+                J[2][j] = u[0] * d[1] - u[1] * d[0];
+                for (int c = 0; c < 3; c++) J[3 + c][j] = u[c];
+            }
+        }
+        for (int row = 0; row < 6; row++) {
+            const double weight = TT(s, 19 + row);
+            if (weight == 0.0) continue;
+            for (Py_ssize_t i = 0; i < n; i++) {
+                const double wji = weight * J[row][i];
+                if (wji == 0.0) continue;
+                g[i] -= wji * v[row];
+                for (Py_ssize_t j = i; j < n; j++) H[i * n + j] += wji * J[row][j];
+            }
+        }
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        const double qi = EL(q, i);
+        for (Py_ssize_t j = 0; j < i; j++) H[i * n + j] = H[j * n + i];
+        H[i * n + i] += OB(0, i);
+        g[i] += OB(1, i) * qi - OB(2, i);
+        /* The box: the position limits over the step, within the velocity limits. */
+        double low = BX(4, i) * (BX(0, i) - qi);
+        double high = BX(4, i) * (BX(1, i) - qi);
+        if (BX(2, i) > low) low = BX(2, i); /* a NaN bound stays NaN */
+        if (BX(3, i) < high) high = BX(3, i);
+        lo[i] = low;
+        hi[i] = high;
+        if (!(low <= high)) status = 2;
+        double sv = AT(out, 1, i);
+        side[i] = sv == -1.0 ? -1 : sv == 1.0 ? 1 : 0;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        for (Py_ssize_t j = 0; j < n; j++) AT(out, 2 + i, j) = H[i * n + j];
+        AT(out, n + 2, i) = g[i];
+        AT(out, n + 3, i) = lo[i];
+        AT(out, n + 4, i) = hi[i];
+        if (!isfinite(g[i])) status = 1;
+    }
+    if (status) goto done;
+    status = box_qp(H, g, lo, hi, n, x, side, m, r, idx);
+    if (status == 0)
+        for (Py_ssize_t i = 0; i < n; i++) {
+            AT(out, 0, i) = x[i];
+            AT(out, 1, i) = (double)side[i];
+        }
+done:
+    release(t, (int)(3 * nt));
+    release(a, 3);
+    return PyLong_FromLong(status);
+error:
+    release(t, (int)(3 * nt));
+    release(a, 3);
+    return NULL;
+#undef JT
+#undef TT
+#undef OB
+#undef BX
+}
+
 static PyMethodDef methods[] = {
     {"log3", (PyCFunction)(void (*)(void))k_log3, METH_FASTCALL, log3_doc},
     {"pose_velocity", (PyCFunction)(void (*)(void))k_pose_velocity, METH_FASTCALL,
@@ -1330,6 +1680,7 @@ static PyMethodDef methods[] = {
     {"serial_drift", (PyCFunction)(void (*)(void))k_serial_drift, METH_FASTCALL,
      serial_drift_doc},
     {"hold_step", (PyCFunction)(void (*)(void))k_hold_step, METH_FASTCALL, hold_step_doc},
+    {"chain_step", (PyCFunction)(void (*)(void))k_chain_step, METH_FASTCALL, chain_step_doc},
     {NULL, NULL, 0, NULL},
 };
 

@@ -686,3 +686,170 @@ def hold_step(q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray, dt: float, /) 
     q[...] = stepped_q
     qdot[...] = stepped_qdot
     return True
+
+
+# ----------------------------------------------------------------------------------------------
+# chain_step: the whole velocity-level step of a frozen stack (clikqp.resolvers.frozen)
+# ----------------------------------------------------------------------------------------------
+
+CHAIN_JOINT_COLS = 17
+CHAIN_TASK_COLS = 25
+CHAIN_MAX_JOINTS = 64
+CHAIN_MAX_TASKS = 8
+
+
+def _table_index(value: float, low: int, high: int, what: str, row: int) -> int:
+    if not (low <= value <= high) or value != np.floor(value):
+        raise ValueError(f"{what} of row {row} must be an integer in [{low}, {high}]")
+    return int(value)
+
+
+def _rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Return Rot(axis, angle) (3, 3) for a unit axis (Rodrigues)."""
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+
+
+def _box_qp(
+    H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray, side: np.ndarray
+) -> tuple[int, np.ndarray]:
+    """Return (status, x) of min 1/2 x'Hx + g'x in lo <= x <= hi by the primal active set of
+    chain_step (side: the warm working set, updated); status 0 solved, 3 iteration limit, 4 H
+    not positive definite on the free set."""
+    n = g.shape[0]
+    fixed = lo == hi
+    side[:] = np.where(fixed, 2, np.where((side == -1) & np.isfinite(lo), -1,
+                                          np.where((side == 1) & np.isfinite(hi), 1, 0)))
+    x = np.where((side == -1) | (side == 2), lo, np.where(side == 1, hi, np.clip(0.0, lo, hi)))
+    scale = max(1.0, float(np.max(np.abs(g))), float(np.max(np.diagonal(H))))
+    dual_tol = 1e-13 * scale
+    at_minimum = False
+    for _ in range(4 * n + 20):
+        if not at_minimum:
+            free = np.flatnonzero(side == 0)
+            bound = side != 0
+            if free.size:
+                block = H[np.ix_(free, free)]
+                rhs = -(g[free] + H[np.ix_(free, bound)] @ x[bound])
+                try:
+                    target = np.linalg.solve(np.linalg.cholesky(block).T,
+                                             np.linalg.solve(np.linalg.cholesky(block), rhs))
+                except np.linalg.LinAlgError:
+                    return 4, x
+            else:
+                target = np.empty(0)
+            alpha, blocking, blocking_side = 1.0, -1, 0
+            for a, i in enumerate(free):
+                p = target[a] - x[i]
+                if p < 0.0 and target[a] < lo[i]:
+                    s = (lo[i] - x[i]) / p
+                    if s < alpha:
+                        alpha, blocking, blocking_side = s, int(i), -1
+                elif p > 0.0 and target[a] > hi[i]:
+                    s = (hi[i] - x[i]) / p
+                    if s < alpha:
+                        alpha, blocking, blocking_side = s, int(i), 1
+            alpha = max(alpha, 0.0)
+            x[free] = target if blocking < 0 else x[free] + alpha * (target - x[free])
+            x[free] = np.minimum(np.maximum(x[free], lo[free]), hi[free])
+            if blocking >= 0:
+                side[blocking] = blocking_side
+                x[blocking] = lo[blocking] if blocking_side < 0 else hi[blocking]
+                continue
+            at_minimum = True
+        gradient = H @ x + g
+        multipliers = np.where(side == -1, gradient, np.where(side == 1, -gradient, np.inf))
+        worst = int(np.argmin(multipliers))
+        if not multipliers[worst] < -dual_tol:
+            return 0, x
+        side[worst] = 0
+        at_minimum = False
+    return 3, x
+
+
+def chain_step(out: np.ndarray, q: np.ndarray, frozen: np.ndarray, targets: tuple, /) -> int:
+    """One velocity-level step of a frozen stack on a tree of n 1-DoF joints and t pose tasks:
+    write qdot, the working set and the QP [H; g; lower; upper] into out (n + 5, n); return 0
+    solved, 1 q or a target not finite, 2 conflicting bounds, 3 active-set iteration limit,
+    4 H not positive definite. The layout of frozen (2 + 25 n + 25 t,) is chain_step_doc's in
+    `_compiled.c`; clikqp.resolvers.frozen builds it."""
+    n = _length(q, "q")
+    if not 1 <= n <= CHAIN_MAX_JOINTS:
+        raise ValueError(f"q must have 1 to {CHAIN_MAX_JOINTS} joints, got {n}")
+    size = _length(frozen, "frozen")
+    nt, rest = divmod(size - 2 - 25 * n, 25)
+    if size < 2 + 25 * n or rest or nt > CHAIN_MAX_TASKS:
+        raise ValueError(f"frozen must have 2 + 25 n + 25 t values (n = {n} joints, t <= "
+                         f"{CHAIN_MAX_TASKS} tasks), got {size}")
+    if not isinstance(targets, tuple) or len(targets) != nt:
+        raise TypeError(f"targets must be a tuple of {nt} tuples")
+    out = _array(out, "out", (n + 5, n), writable=True)
+    q = _array(q, "q", (n,))
+    frozen = _array(frozen, "frozen", (size,))
+    _exclusive({"out": out}, {"q": q, "frozen": frozen})
+    if not (frozen.strides[0] == 8 and frozen[0] == n and frozen[1] == nt):
+        raise ValueError(f"frozen must be contiguous and start with n = {n} and t = {nt}")
+    names, shapes = ("target position", "target rotation", "target twist"), ((3,), (3, 3), (6,))
+    target_arrays: list[list[np.ndarray]] = []
+    for s, item in enumerate(targets):
+        if not isinstance(item, tuple) or len(item) != 3:
+            raise TypeError(f"targets[{s}] must be a tuple of 3 arrays")
+        target_arrays.append([_array(a, names[k], shapes[k]) for k, a in enumerate(item)])
+    joints = frozen[2:2 + 17 * n].reshape(n, CHAIN_JOINT_COLS)
+    tasks = frozen[2 + 17 * n:2 + 17 * n + 25 * nt].reshape(nt, CHAIN_TASK_COLS)
+    objective = frozen[2 + 17 * n + 25 * nt:2 + 20 * n + 25 * nt].reshape(3, n)
+    box = frozen[2 + 20 * n + 25 * nt:].reshape(5, n)
+    parents = [_table_index(joints[k, 0], -1, k - 1, "joints parent", k) for k in range(n)]
+    prismatic = [_table_index(joints[k, 1], 0, 1, "joints type", k) for k in range(n)]
+    if not (np.isfinite(q).all() and all(np.isfinite(a).all() for t in target_arrays for a in t)):
+        return 1
+    rotations, origins, axes = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    for k in range(n):
+        place, shift = joints[k, 5:14].reshape(3, 3), joints[k, 14:17]
+        p = parents[k]
+        base = place if p < 0 else rotations[p] @ place
+        origins[k] = shift if p < 0 else origins[p] + rotations[p] @ shift
+        axes[k] = base @ joints[k, 2:5]
+        if prismatic[k]:
+            rotations[k] = base
+            origins[k] += q[k] * axes[k]
+        else:
+            rotations[k] = base @ _rotation_about(joints[k, 2:5], q[k])
+    H, g = np.zeros((n, n)), np.zeros(n)
+    for s in range(nt):
+        p = _table_index(tasks[s, 0], -1, n - 1, "tasks parent", s)
+        place, shift = tasks[s, 1:10].reshape(3, 3), tasks[s, 10:13]
+        rotation = place if p < 0 else rotations[p] @ place
+        position = shift if p < 0 else origins[p] + rotations[p] @ shift
+        target_position, target_rotation, twist = target_arrays[s]
+        error = np.r_[target_position - position,
+                      pin.log3(np.ascontiguousarray(target_rotation @ rotation.T))]
+        v = twist + tasks[s, 13:19] * error
+        J = np.zeros((6, n))
+        j = p
+        while j >= 0:
+            if prismatic[j]:
+                J[:3, j] = axes[j]
+            else:
+                J[:3, j] = np.cross(axes[j], position - origins[j])
+                J[3:, j] = axes[j]
+            j = parents[j]
+        weights = tasks[s, 19:25]
+        H += J.T @ (weights[:, None] * J)
+        g -= J.T @ (weights * v)
+    H[np.diag_indices(n)] += objective[0]
+    g += objective[1] * q - objective[2]
+    lower = box[4] * (box[0] - q)
+    upper = box[4] * (box[1] - q)
+    lower = np.where(box[2] > lower, box[2], lower)  # a NaN bound stays NaN
+    upper = np.where(box[3] < upper, box[3], upper)
+    out[2:n + 2], out[n + 2], out[n + 3], out[n + 4] = H, g, lower, upper
+    if not np.isfinite(g).all():
+        return 1
+    if not (lower <= upper).all():
+        return 2
+    side = np.where(out[1] == -1.0, -1, np.where(out[1] == 1.0, 1, 0))
+    status, x = _box_qp(H, g, lower, upper, side)
+    if status == 0:
+        out[0], out[1] = x, side
+    return status

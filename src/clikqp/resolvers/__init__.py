@@ -8,6 +8,7 @@ at the acceleration level. Every resolver returns a joint velocity (nv,) rad/s p
 from clikqp.resolvers.acceleration import AccelerationResolution
 from clikqp.resolvers.base import ObjectiveTerm, Resolver
 from clikqp.resolvers.fallback import FallbackResolver
+from clikqp.resolvers.frozen import FrozenStack
 from clikqp.resolvers.hierarchical_qp import HierarchicalQP
 from clikqp.resolvers.projected_gradient import ProjectedGradient
 from clikqp.resolvers.sns import SaturationInNullSpace
@@ -17,6 +18,7 @@ from clikqp.resolvers.weighted_qp import WeightedQP
 __all__ = [
     "AccelerationResolution",
     "FallbackResolver",
+    "FrozenStack",
     "HierarchicalQP",
     "ObjectiveTerm",
     "ProjectedGradient",

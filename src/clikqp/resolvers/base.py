@@ -96,6 +96,26 @@ class ObjectiveCost:
             self._offset += self.scale * term.gain * form[0] * form[1]
 
     @property
+    def versioned(self) -> bool:
+        """Return True if some objective has a movable reference (its version may change)."""
+        return bool(self._versions)
+
+    def refresh(self) -> bool:
+        """Recompute the affine form if a movable reference changed; return True if it did."""
+        if self._versions and self._objective_versions() != self._versions:
+            self._update_affine_form()
+            return True
+        return False
+
+    def affine_form(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (slope, offset) (nv,) with linear = slope * q - offset (copies).
+
+        Only meaningful when every gradient is diagonal-affine (`diagonal_hessian` then
+        says whether the Hessian is a constant diagonal too).
+        """
+        return self._slope.copy(), self._offset.copy()
+
+    @property
     def diagonal_hessian(self) -> bool:
         """Return True if the objective Hessian is a constant diagonal matrix."""
         return self._affine and self._constant_hessian
