@@ -30,7 +30,7 @@ minimiser, at the speed of the numpy path.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from operator import attrgetter
 
 import numpy as np
@@ -152,7 +152,8 @@ class FrozenStack(Resolver):
         limits: at most one `PositionLimit` and one `VelocityLimit`.
         regularization: lambda, the weight of the velocity damping (> 0), as in WeightedQP.
 
-    `step(q, dt)` is the hot path; `velocity(config, t, dt)` the `Resolver` interface.
+    `step(q, dt)` is the hot path (`advance(q, dt)` also moves q by dt qdot in place);
+    `velocity(config, t, dt)` is the `Resolver` interface.
     `compiled` says whether steps run the compiled kernel; `events` records the steps that
     fell back to the weighted QP (an active set that did not settle).
     """
@@ -222,6 +223,14 @@ class FrozenStack(Resolver):
                 stacklevel=2,
             )
         self._kernel = kernels.chain_step
+        self._versioned = self._cost.versioned  # the objectives are fixed: so is this
+        # Each step reads the tasks' target arrays anew (a task may replace them).
+        if len(self.tasks) == 1:
+            only = self.tasks[0]
+            self._targets: Callable[[], tuple] = lambda: (_TARGETS(only),)
+        else:
+            tasks = self.tasks
+            self._targets = lambda: tuple(map(_TARGETS, tasks))
 
     def _read_limits(self, n: int) -> None:
         velocity: VelocityLimit | None = None
@@ -259,18 +268,33 @@ class FrozenStack(Resolver):
         """
         if dt != self._dt:
             self._set_dt(dt)
-        if self._cost.versioned and self._cost.refresh():
+        if self._versioned and self._cost.refresh():
             self._write_affine()
         if not self.compiled:
             return self._reference_step(q, dt)
         try:
-            status = self._kernel(self._out, q, self._frozen, tuple(map(_TARGETS, self.tasks)))
+            status = self._kernel(self._out, q, self._frozen, self._targets())
         except (TypeError, ValueError):
             self.model.check_configuration(q)  # names the problem with q (ModelInputError)
             raise
         if status:
             return self._recover(status, q, dt)
         return self._qdot_view
+
+    def advance(self, q: np.ndarray, dt: float) -> np.ndarray:
+        """Run `step` and move q (nv,) in place by the explicit Euler step q += dt qdot.
+
+        Args:
+            q: joint positions (nv,) rad or m, a writable float64 array, updated in place.
+            dt: the step (s).
+
+        Returns:
+            qdot (nv,) rad/s, the step's velocity (read-only, overwritten by the next step).
+        """
+        qdot = self.step(q, dt)
+        if not kernels.euler_step(q, qdot, dt):  # pragma: no cover - qdot is finite
+            raise NonFiniteError(f"{self.name}: q + dt qdot is not finite")
+        return qdot
 
     def _reference_step(self, q: np.ndarray, dt: float) -> np.ndarray:
         """The weighted QP (daqp) on the same stack: the path without the compiled kernels."""
