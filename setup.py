@@ -2,6 +2,7 @@
 
 import sys
 
+import numpy
 from setuptools import Extension, setup
 
 GCC_STYLE_FLAGS = ["-O2", "-std=c99", "-Wall", "-Wextra", "-Wno-unused-parameter"]
@@ -11,6 +12,9 @@ setup(
         Extension(
             "clikqp.kernels._compiled",
             ["src/clikqp/kernels/_compiled.c"],
+            # numpy's C API reads an argument's data, shape and strides without the buffer
+            # protocol's per-call format string (a third of a small kernel's cost).
+            include_dirs=[numpy.get_include()],
             extra_compile_args=[] if sys.platform == "win32" else GCC_STYLE_FLAGS,
             # Without a C compiler the install still succeeds: clikqp then runs the numpy
             # reference kernels and says so with a warning at import.

@@ -270,3 +270,17 @@ def test_an_unsettled_active_set_falls_back_to_the_weighted_qp(panda, monkeypatc
     np.testing.assert_allclose(qdot, wqp.velocity(config, 0.0, 1e-3), atol=1e-12)
     assert frozen.events[-1]["kind"] == "compiled_fallback"
     assert "iteration limit" in frozen.events[-1]["reason"]
+
+
+@needs_compiled
+def test_advance_moves_q_by_the_steps_velocity_in_place(panda):
+    task = PoseTask(position_gain=100.0)
+    frozen, _ = stacks(panda, [task], 0.05)
+    q = np.deg2rad([0, -45, 0, -135, 0, 90, 45])
+    aim(task, Configuration(panda, q), np.random.default_rng(4))
+    before = q.copy()
+    qdot = np.array(frozen.step(before, 1e-3))
+    returned = frozen.advance(q, 1e-3)
+    np.testing.assert_array_equal(returned, qdot)
+    np.testing.assert_array_equal(q, before + 1e-3 * qdot)
+    assert not returned.flags.writeable

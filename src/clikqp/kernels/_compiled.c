@@ -18,6 +18,8 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -49,10 +51,34 @@ static int is_aligned(const Py_buffer *v) {
 #define VEC (-1) /* the cols of a vector argument: shape (rows,) */
 
 /* Acquire `object` as a float64 array of shape (rows, cols) (cols == VEC: a vector of rows). */
+/* A numpy array of native float64 read through numpy's own fields: what its buffer export
+ * would give (the same data, shape and strides; nothing to release), without building the
+ * buffer's format string on every call. 0 if it is not such an array (the caller then takes
+ * the buffer protocol, with its errors). */
+static int numpy_view(PyObject *object, Py_buffer *v, int writable) {
+    if (!PyArray_CheckExact(object)) return 0;
+    PyArrayObject *array = (PyArrayObject *)object;
+    if (PyArray_TYPE(array) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(array) ||
+        (writable && !PyArray_ISWRITEABLE(array)) || sizeof(npy_intp) != sizeof(Py_ssize_t))
+        return 0;
+    memset(v, 0, sizeof *v);
+    v->buf = PyArray_DATA(array);
+    v->obj = NULL; /* PyBuffer_Release does nothing: the caller holds the argument */
+    v->len = PyArray_NBYTES(array);
+    v->itemsize = 8;
+    v->readonly = !PyArray_ISWRITEABLE(array);
+    v->ndim = PyArray_NDIM(array);
+    v->format = "d";
+    v->shape = (Py_ssize_t *)PyArray_DIMS(array);
+    v->strides = (Py_ssize_t *)PyArray_STRIDES(array);
+    return 1;
+}
+
 static int get_array(PyObject *object, Array *a, Py_ssize_t rows, Py_ssize_t cols,
                      int writable, const char *name) {
     int flags = PyBUF_STRIDES | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(object, &a->view, flags) < 0) {
+    if (!numpy_view(object, &a->view, writable) &&
+        PyObject_GetBuffer(object, &a->view, flags) < 0) {
         PyErr_Clear();
         PyErr_Format(PyExc_TypeError, "%s must be a %sfloat64 array, got %.80s", name,
                      writable ? "writable " : "", Py_TYPE(object)->tp_name);
@@ -89,7 +115,8 @@ fail:
 /* The length of a vector argument, or -1 with TypeError set. */
 static Py_ssize_t vector_length(PyObject *object, const char *name) {
     Py_buffer view;
-    if (PyObject_GetBuffer(object, &view, PyBUF_STRIDES | PyBUF_FORMAT) < 0) {
+    if (!numpy_view(object, &view, 0) &&
+        PyObject_GetBuffer(object, &view, PyBUF_STRIDES | PyBUF_FORMAT) < 0) {
         PyErr_Clear();
         PyErr_Format(PyExc_TypeError, "%s must be a float64 array, got %.80s", name,
                      Py_TYPE(object)->tp_name);
@@ -1690,4 +1717,7 @@ static struct PyModuleDef module = {
     -1, methods, NULL, NULL, NULL, NULL,
 };
 
-PyMODINIT_FUNC PyInit__compiled(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__compiled(void) {
+    import_array(); /* numpy's C API (numpy_view); returns NULL with ImportError on failure */
+    return PyModule_Create(&module);
+}
