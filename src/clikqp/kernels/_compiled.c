@@ -618,6 +618,20 @@ static int cholesky(double *m, Py_ssize_t k) {
     return 1;
 }
 
+/* Solve L L' z = r in place (r overwritten by z), L the factor cholesky left in m. */
+static void cholesky_solve(const double *m, double *r, Py_ssize_t k) {
+    for (Py_ssize_t a = 0; a < k; a++) { /* L y = r, then L' z = y */
+        double v = r[a];
+        for (Py_ssize_t c = 0; c < a; c++) v -= m[a * k + c] * r[c];
+        r[a] = v / m[a * k + a];
+    }
+    for (Py_ssize_t a = k - 1; a >= 0; a--) {
+        double v = r[a];
+        for (Py_ssize_t c = a + 1; c < k; c++) v -= m[c * k + a] * r[c];
+        r[a] = v / m[a * k + a];
+    }
+}
+
 /* Solve the k x k system m z = r in place by Gaussian elimination with partial pivoting
  * (m and r overwritten, z in r); 0 if a pivot vanishes. */
 static int lu_solve(double *m, double *r, Py_ssize_t k) {
@@ -711,16 +725,7 @@ static int solve_working_set(PolishQP *w) {
         for (Py_ssize_t c = 0; c < size; c++) m[a * size + c] = kkt_entry(w, a, c);
     if (size == k) {
         if (!cholesky(m, k)) return 0;
-        for (Py_ssize_t a = 0; a < k; a++) { /* L z = r, then L' x = z */
-            double v = sol[a];
-            for (Py_ssize_t c = 0; c < a; c++) v -= m[a * k + c] * sol[c];
-            sol[a] = v / m[a * k + a];
-        }
-        for (Py_ssize_t a = k - 1; a >= 0; a--) {
-            double v = sol[a];
-            for (Py_ssize_t c = a + 1; c < k; c++) v -= m[c * k + a] * sol[c];
-            sol[a] = v / m[a * k + a];
-        }
+        cholesky_solve(m, sol, k);
     } else if (!lu_solve(m, sol, size)) {
         return 0;
     }
@@ -1400,16 +1405,7 @@ static int box_qp(const double *H, const double *g, const double *lo, const doub
             }
             if (k > 0) {
                 if (!cholesky(m, k)) return 4;
-                for (Py_ssize_t a = 0; a < k; a++) { /* L y = r, then L' z = y */
-                    double v = r[a];
-                    for (Py_ssize_t b = 0; b < a; b++) v -= m[a * k + b] * r[b];
-                    r[a] = v / m[a * k + a];
-                }
-                for (Py_ssize_t a = k - 1; a >= 0; a--) {
-                    double v = r[a];
-                    for (Py_ssize_t b = a + 1; b < k; b++) v -= m[b * k + a] * r[b];
-                    r[a] = v / m[a * k + a];
-                }
+                cholesky_solve(m, r, k);
             }
             /* The longest step towards that minimiser that stays in the box. */
             double alpha = 1.0;
