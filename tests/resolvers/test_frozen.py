@@ -119,6 +119,7 @@ def check_step(frozen: FrozenStack, wqp: WeightedQP, config: Configuration, dt: 
     assert residuals["primal"] == 0.0 and residuals["dual"] <= 1e-12
     assert residuals["complementarity"] <= 1e-9
     assert np.all(own.lb <= qdot) and np.all(qdot <= own.ub)  # the box holds exactly
+    assert not frozen.events  # the compiled active set settled: no step fell back
     return int(np.sum((qdot == own.lb) | (qdot == own.ub)))
 
 
