@@ -1049,16 +1049,7 @@ static PyObject *k_low_rank_minimiser(PyObject *self, PyObject *const *args, Py_
         if (low * low < LOW_RANK_PIVOT_RATIO * high * high) status = -1;
     }
     if (status == 1) {
-        for (Py_ssize_t r = 0; r < m; r++) { /* L z = y, then L^T y = z */
-            double s = y[r];
-            for (Py_ssize_t c = 0; c < r; c++) s -= gram[r * m + c] * y[c];
-            y[r] = s / gram[r * m + r];
-        }
-        for (Py_ssize_t r = m - 1; r >= 0; r--) {
-            double s = y[r];
-            for (Py_ssize_t c = r + 1; c < m; c++) s -= gram[c * m + r] * y[c];
-            y[r] = s / gram[r * m + r];
-        }
+        cholesky_solve(gram, y, m); /* L z = y, then L^T y = z */
         for (Py_ssize_t i = 0; i < n; i++) {
             double s = 0.0;
             for (Py_ssize_t r = 0; r < m; r++) s += AT(J, r, i) * y[r];
