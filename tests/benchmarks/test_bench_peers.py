@@ -85,3 +85,37 @@ def test_a_tiny_run_prints_the_table_and_writes_its_records(tmp_path, capsys):
     for record in records:
         assert record["step_us"] > 0.0 and record["steps"] == 20
         assert np.isfinite(record["position_max_mm"])
+
+
+@pytest.mark.skipif(mink_version() is None, reason="mink or mujoco is not installed")
+def test_mujocos_capsules_are_clikqps_geometry(tmp_path):
+    """The collision comparison's MuJoCo model: every pair's distance equals coal's on
+    clikqp's geometry, at random states."""
+    import mujoco
+    import pinocchio as pin
+
+    from benchmarks.bench_collision import SCENARIO, ClikqpStepper
+    from benchmarks.peers.collision import mujoco_with_capsules
+    from benchmarks.peers.problem import ARM_JOINTS, geometry_free_urdf
+    from clikqp.app.scenario import load_scenario
+
+    scenario = load_scenario(SCENARIO)
+    geometry = ClikqpStepper(scenario, scenario.collision).collision.geometry
+    model, pairs = mujoco_with_capsules(geometry_free_urdf(tmp_path), geometry)
+    data = mujoco.MjData(model)
+    arm = scenario.model.model
+    arm_data, geometry_data = arm.createData(), pin.GeometryData(geometry.geometry_model)
+    index = [model.joint(name).qposadr[0] for name in ARM_JOINTS]
+    rng = np.random.default_rng(0)
+    assert len(pairs) == 40
+    for _ in range(5):
+        q = scenario.q0 + rng.normal(0.0, 0.3, 7)
+        data.qpos[:] = 0.0
+        data.qpos[index] = q
+        mujoco.mj_kinematics(model, data)
+        pin.computeDistances(arm, arm_data, geometry.geometry_model, geometry_data, q)
+        for k, (a, b) in enumerate(pairs):
+            distance = mujoco.mj_geomDistance(model, data, model.geom(a[0]).id,
+                                              model.geom(b[0]).id, 10.0, None)
+            assert distance == pytest.approx(
+                geometry_data.distanceResults[k].min_distance, abs=1e-9)
