@@ -304,6 +304,10 @@ class FrozenStack(Resolver):
 
     def _recover(self, status: int, q: np.ndarray, dt: float) -> np.ndarray:
         if status == 1:
+            for task in self.tasks:  # a target never set: the task's own error, if it has one
+                require = getattr(task, "require_target", None)
+                if require is not None:
+                    require(self._probe)
             bad = [f"task {k} ({type(task).__name__}) target" for k, task in
                    enumerate(self.tasks) if not all(np.isfinite(a).all() for a in _TARGETS(task))]
             what = "joint positions q" if not np.isfinite(q).all() else ", ".join(bad)
