@@ -151,17 +151,24 @@ def test_the_compiled_step_follows_a_run_warm_started(panda):
 
 
 @needs_compiled
-def test_a_tree_with_prismatic_and_unaligned_joints_and_two_tasks(tree):
+@pytest.mark.parametrize("second", ["pose", "position"])
+def test_a_tree_with_prismatic_and_unaligned_joints_and_two_tasks(tree, second):
     rng = np.random.default_rng(11)
     tip = PoseTask("tip", position_gain=20.0, orientation_gain=10.0)
-    hand = PoseTask("hand", position_gain=30.0, orientation_gain=5.0, weight=0.5,
-                    orientation_cost=[0.0, 1.0, 2.0])
+    hand = (PoseTask("hand", position_gain=30.0, orientation_gain=5.0, weight=0.5,
+                     orientation_cost=[0.0, 1.0, 2.0]) if second == "pose" else
+            PositionTask("hand", axes=("z", "x"), gain=[30.0, 12.0], weight=0.5,
+                         cost=[2.0, 0.5]))
     posture = PostureReference(np.zeros(tree.nv))
     frozen, wqp = stacks(tree, [tip, hand], 0.2, posture)
     for _ in range(40):
         config = Configuration(tree, random_state(tree, rng))
         aim(tip, config, rng)
-        aim(hand, config, rng)
+        if second == "pose":
+            aim(hand, config, rng)
+        else:
+            hand.set_target(config.frame_position("hand") + rng.normal(0.0, 0.05, 3),
+                            rng.normal(0.0, 0.2, 3))
         posture.set(random_state(tree, rng))  # a moved reference is read at the next step
         check_step(frozen, wqp, config, 5e-3)
 
@@ -237,7 +244,7 @@ def test_bad_steps_raise_typed_errors(panda):
 
 @pytest.mark.parametrize("what", ["task", "limit", "objective", "two velocity limits"])
 def test_stacks_it_cannot_compile_are_refused_by_name(panda, what):
-    tasks = [PositionTask()] if what == "task" else [PoseTask()]
+    tasks = [PoseTask(error="euler")] if what == "task" else [PoseTask()]
     objectives = ([ObjectiveTerm(PNormObjective(panda.lower, panda.upper), 1.0)]
                   if what == "objective" else [])
     limits = {"limit": [AccelerationLimit(panda.acceleration_limit)],

@@ -11,7 +11,8 @@ What it accepts, and refuses (ModelInputError, naming the item) at construction:
 
 - the model: a `PinocchioArm` whose joints are all 1-DoF revolute or prismatic joints (any
   tree; nq == nv, at most 64 joints);
-- tasks: `PoseTask` with the log orientation error (any frame, gains, weight, costs), at most 8;
+- tasks: `PoseTask` with the log orientation error and `PositionTask` (any frame, axes, gains,
+  weight, costs), at most 8;
 - objectives: terms whose gradients are diagonal-affine with a constant diagonal Hessian
   (the joint-range criterion OM A, the posture objective);
 - limits: at most one `PositionLimit` and one `VelocityLimit` (a box only: limits that give
@@ -31,6 +32,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Sequence
+from functools import partial
 from operator import attrgetter
 
 import numpy as np
@@ -54,6 +56,7 @@ from clikqp.resolvers.base import (
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.base import Task
 from clikqp.tasks.pose import PoseTask
+from clikqp.tasks.position import PositionTask
 
 __all__ = ["FrozenStack"]
 
@@ -120,25 +123,45 @@ def joint_table(model: RobotModel) -> np.ndarray:
 
 
 def task_row(model: PinocchioArm, task: Task) -> np.ndarray:
-    """Return a pose task as chain_step reads it, shape (25,): the frame's parent joint row,
-    its placement in that joint (9 + 3), the gains (6) 1/s and the row weights (6) (task
-    weight times row cost). Raises ModelInputError for a task chain_step cannot run."""
-    if type(task) is not PoseTask or task.kind != "log":
+    """Return a task as chain_step reads it, shape (25,): the frame's parent joint row, its
+    placement in that joint (9 + 3), the gains (6) 1/s and the row weights (6) (task weight
+    times row cost) of the rows [x, y, z, rx, ry, rz]; a position task's other rows weigh 0.
+    Raises ModelInputError for a task chain_step cannot run."""
+    row = np.zeros(25)
+    if type(task) is PositionTask:
+        row[13 + task.rows] = np.broadcast_to(task.gain, (task.dim,))
+        row[19 + task.rows] = task.weight * np.broadcast_to(task.cost, (task.dim,))
+    elif type(task) is PoseTask and task.kind == "log":
+        row[13:19] = np.broadcast_to(task.gain, (6,))
+        row[19:25] = task.weight * np.broadcast_to(task.cost, (6,))
+    else:
         what = type(task).__name__ + ("" if type(task) is not PoseTask else f" ({task.kind})")
         raise ModelInputError(
-            f"FrozenStack compiles pose tasks with the log error only, got {what} "
-            "(use WeightedQP)"
+            f"FrozenStack compiles pose tasks with the log error and position tasks only, got "
+            f"{what} (use WeightedQP)"
         )
     pin_model = model.model
     frame_name = model.check_frame(task.frame)
     frame = pin_model.frames[pin_model.getFrameId(frame_name)]
-    row = np.empty(25)
     row[0] = frame.parentJoint - 1
     row[1:10] = np.asarray(frame.placement.rotation).reshape(9)
     row[10:13] = frame.placement.translation
-    row[13:19] = np.broadcast_to(task.gain, (6,))
-    row[19:25] = task.weight * np.broadcast_to(task.cost, (6,))
     return row
+
+
+def target_reader(task: Task) -> Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Return a function giving the task's (position (3,), rotation (3, 3), twist (6,))
+    target as chain_step reads it, from the task's arrays at the time of the call."""
+    if type(task) is PoseTask:
+        return partial(_TARGETS, task)
+    assert isinstance(task, PositionTask)
+    twist, rotation = np.zeros(6), np.eye(3)  # the orientation rows weigh 0
+
+    def position_target() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        twist[:3] = task.target_velocity
+        return task.target, rotation, twist
+
+    return position_target
 
 
 class FrozenStack(Resolver):
@@ -147,7 +170,7 @@ class FrozenStack(Resolver):
 
     Args:
         model: the robot (a `PinocchioArm` of 1-DoF joints).
-        tasks: `PoseTask`s (log error); their targets are read at every step.
+        tasks: `PoseTask`s (log error) and `PositionTask`s; targets are read at every step.
         objectives: `ObjectiveTerm`s with a constant diagonal Hessian and affine gradient.
         limits: at most one `PositionLimit` and one `VelocityLimit`.
         regularization: lambda, the weight of the velocity damping (> 0), as in WeightedQP.
@@ -225,12 +248,13 @@ class FrozenStack(Resolver):
         self._kernel = kernels.chain_step
         self._versioned = self._cost.versioned  # the objectives are fixed: so is this
         # Each step reads the tasks' target arrays anew (a task may replace them).
-        if len(self.tasks) == 1:
+        self._readers = tuple(target_reader(task) for task in self.tasks)
+        if len(self.tasks) == 1 and type(self.tasks[0]) is PoseTask:
             only = self.tasks[0]
             self._targets: Callable[[], tuple] = lambda: (_TARGETS(only),)
         else:
-            tasks = self.tasks
-            self._targets = lambda: tuple(map(_TARGETS, tasks))
+            readers = self._readers
+            self._targets = lambda: tuple(read() for read in readers)
 
     def _read_limits(self, n: int) -> None:
         velocity: VelocityLimit | None = None
@@ -309,7 +333,8 @@ class FrozenStack(Resolver):
                 if require is not None:
                     require(self._probe)
             bad = [f"task {k} ({type(task).__name__}) target" for k, task in
-                   enumerate(self.tasks) if not all(np.isfinite(a).all() for a in _TARGETS(task))]
+                   enumerate(self.tasks)
+                   if not all(np.isfinite(a).all() for a in self._readers[k]())]
             what = "joint positions q" if not np.isfinite(q).all() else ", ".join(bad)
             raise NonFiniteError(f"{self.name}: {what or 'the QP data'} not finite "
                                  f"(q = {np.asarray(q).tolist()})")
