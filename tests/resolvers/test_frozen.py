@@ -229,6 +229,11 @@ def test_bad_steps_raise_typed_errors(panda):
     task.set_target_from_configuration(Configuration(panda, q))
     with pytest.raises(ModelInputError, match="shape"):
         frozen.step(q[:3], 1e-3)
+    with pytest.raises(ModelInputError):
+        frozen.step("seven joints", 1e-3)
+    np.testing.assert_array_equal(frozen.step(q.tolist(), 1e-3), frozen.step(q, 1e-3))
+    with pytest.raises(ModelInputError, match="writable float64"):
+        frozen.advance(q.tolist(), 1e-3)
     with pytest.raises(NonFiniteError, match="joint positions q"):
         frozen.step(np.full(7, np.nan), 1e-3)
     outside = q.copy()

@@ -299,8 +299,12 @@ class FrozenStack(Resolver):
         try:
             status = self._kernel(self._out, q, self._frozen, self._targets())
         except (TypeError, ValueError):
-            self.model.check_configuration(q)  # names the problem with q (ModelInputError)
-            raise
+            # Not a float64 array of nv: ModelInputError naming the problem, or the numbers
+            # as the kernel reads them (a list, integers, another dtype).
+            checked = np.ascontiguousarray(self.model.check_configuration(q), dtype=float)
+            if checked is q:  # pragma: no cover - the kernel took such a q
+                raise
+            return self.step(checked, dt)
         if status:
             return self._recover(status, q, dt)
         return self._qdot_view
@@ -316,7 +320,14 @@ class FrozenStack(Resolver):
             qdot (nv,) rad/s, the step's velocity (read-only, overwritten by the next step).
         """
         qdot = self.step(q, dt)
-        if not kernels.euler_step(q, qdot, dt):  # pragma: no cover - qdot is finite
+        try:
+            moved = kernels.euler_step(q, qdot, dt)
+        except (TypeError, ValueError):
+            raise ModelInputError(
+                f"{self.name}: advance moves q in place: q must be a writable float64 array "
+                f"of shape ({self.nv},), got {type(q).__name__} of shape {np.shape(q)}"
+            ) from None
+        if not moved:  # pragma: no cover - qdot is finite
             raise NonFiniteError(f"{self.name}: q + dt qdot is not finite")
         return qdot
 
