@@ -22,7 +22,8 @@ import numpy as np
 import pinocchio as pin
 
 from benchmarks.bench_collision import SCENARIO, ClikqpStepper, Monitor, interleaved
-from benchmarks.peers.problem import ARM_JOINTS, POSTURE_COST, geometry_free_urdf
+from benchmarks.peers.problem import geometry_free_urdf
+from benchmarks.peers.runners import MinkStack
 from clikqp.app.scenario import load_scenario
 from clikqp.collision.bodies import PinocchioGeometry
 
@@ -68,48 +69,29 @@ class MinkCollisionStepper:
         import mink
 
         model, pairs = mujoco_with_capsules(urdf, geometry)
-        self.mink, self.model = mink, model
-        self.configuration = mink.Configuration(model)
-        self.index = np.array([model.joint(name).qposadr[0] for name in ARM_JOINTS])
-        self.q0 = self.configuration.q.copy()
-        self.q0[self.index] = scenario.q0
-        self.frame_task = mink.FrameTask("panda_hand_tcp", "body", position_cost=1.0,
-                                         orientation_cost=1.0)
-        posture = mink.PostureTask(model, cost=POSTURE_COST)
-        middle = self.q0.copy()
-        middle[self.index] = scenario.model.middle
-        posture.set_target(middle)
-        self.tasks = [self.frame_task, posture]
-        velocity = dict(zip(ARM_JOINTS, scenario.model.velocity_limit, strict=True))
+        self.mink = mink
         self.collision = mink.CollisionAvoidanceLimit(
             model, pairs, minimum_distance_from_collisions=d_min,
             collision_detection_distance=d_detect,
         )
-        self.limits = [mink.ConfigurationLimit(model, gain=1.0),
-                       mink.VelocityLimit(model, velocity), self.collision]
+        self.stack = MinkStack(model, scenario.model, scenario.q0, extra=[self.collision])
         self.pairs = len(self.collision.geom_id_pairs)
         self.trajectory, self.dt = scenario.trajectory, scenario.dt
-        self.rewind()
 
     def rewind(self) -> None:
         """Go back to the start configuration."""
-        self.configuration.update(self.q0)
+        self.stack.rewind()
 
     def current_q(self) -> np.ndarray:
         """Return the arm's joints (rad) after the last step."""
-        return self.configuration.q[self.index]
+        return self.stack.arm_q()
 
     def step(self, k: int) -> None:
         """Run step k: target of t_{k+1}, solve_ik (daqp), integrate."""
-        configuration = self.configuration
-        configuration.update()
         sample = self.trajectory.evaluate((k + 1) * self.dt)
         transform = np.eye(4)
         transform[:3, :3], transform[:3, 3] = sample.rotation, sample.position
-        self.frame_task.set_target(self.mink.SE3.from_matrix(transform))
-        velocity = self.mink.solve_ik(configuration, self.tasks, self.dt, "daqp",
-                                      limits=self.limits)
-        configuration.integrate_inplace(velocity, self.dt)
+        self.stack.solve_step(self.mink.SE3.from_matrix(transform), self.dt)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -141,7 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     medians = {}
     for stepper, ns in zip(steppers, times, strict=True):
         us = ns / 1e3
-        medians[stepper.label] = (float(np.median(us)), float(np.median(us[with_rows])))
+        medians[stepper.label] = (float(np.median(us)), float(np.median(us[with_rows]))
+                                  if with_rows.any() else float("nan"))
         print(f"{stepper.label:>8} {medians[stepper.label][0]:12.1f} "
               f"{medians[stepper.label][1]:24.1f} "
               f"{monitor.min_distance[stepper.label] * 1e3:18.2f} "

@@ -8,6 +8,7 @@ a run of consecutive steps, `track` runs every step once untimed and returns the
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ from benchmarks.step.pink_runner import PinkRunner, pink_version
 from benchmarks.step.problem import make_clikqp
 from clikqp.configuration import Configuration
 from clikqp.ik import solve_ik
+from clikqp.models.pinocchio_arm import PinocchioArm
 from clikqp.resolvers import FrozenStack, WeightedQP
 
 Array = np.ndarray
@@ -196,6 +198,49 @@ def mink_version() -> str | None:
     return importlib.metadata.version("mink")
 
 
+class MinkStack:
+    """mink's side of the Panda problem on a MuJoCo model: FrameTask on panda_hand_tcp (costs
+    1), PostureTask (cost POSTURE_COST, the joint-range middle), ConfigurationLimit (gain 1),
+    VelocityLimit and any `extra` limits; `solve_step` is one control step (daqp)."""
+
+    def __init__(self, model: Any, arm: PinocchioArm, q0: Array, extra: Sequence[Any] = ()
+                 ) -> None:
+        import mink
+
+        self.mink = mink
+        self.configuration = mink.Configuration(model)
+        self.index = np.array([model.joint(name).qposadr[0] for name in ARM_JOINTS])
+        self.q0 = self.configuration.q.copy()
+        self.q0[self.index] = q0
+        self.frame_task = mink.FrameTask("panda_hand_tcp", "body", position_cost=1.0,
+                                         orientation_cost=1.0)
+        posture = mink.PostureTask(model, cost=POSTURE_COST)
+        middle = self.q0.copy()
+        middle[self.index] = arm.middle
+        posture.set_target(middle)
+        self.tasks = [self.frame_task, posture]
+        velocity = dict(zip(ARM_JOINTS, arm.velocity_limit, strict=True))
+        self.limits: list[Any] = [mink.ConfigurationLimit(model, gain=1.0),
+                                  mink.VelocityLimit(model, velocity), *extra]
+        self.rewind()
+
+    def solve_step(self, target: Any, dt: float) -> None:
+        """configuration.update, FrameTask.set_target(target), solve_ik, integrate_inplace."""
+        configuration = self.configuration
+        configuration.update()
+        self.frame_task.set_target(target)
+        velocity = self.mink.solve_ik(configuration, self.tasks, dt, "daqp", limits=self.limits)
+        configuration.integrate_inplace(velocity, dt)
+
+    def arm_q(self) -> Array:
+        """Return the arm's 7 joints (rad)."""
+        return self.configuration.q[self.index]
+
+    def rewind(self) -> None:
+        """Go back to the start configuration."""
+        self.configuration.update(self.q0)
+
+
 class MinkPeer(InProcessRunner):
     """mink's step on the same URDF loaded by MuJoCo (geometry-free copy, fixed links kept):
     configuration.update, FrameTask.set_target (t + dt), solve_ik (daqp), integrate_inplace."""
@@ -206,40 +251,20 @@ class MinkPeer(InProcessRunner):
         import mink
         import mujoco
 
-        model = mujoco.MjModel.from_xml_path(str(urdf))
-        self.mink, self.dt = mink, problem.dt
-        self.configuration = mink.Configuration(model)
-        self.index = np.array([model.joint(name).qposadr[0] for name in ARM_JOINTS])
-        self.q0 = self.configuration.q.copy()
-        self.q0[self.index] = problem.q0
-        self.frame_task = mink.FrameTask("panda_hand_tcp", "body", position_cost=1.0,
-                                         orientation_cost=1.0)
-        posture = mink.PostureTask(model, cost=POSTURE_COST)
-        middle = self.q0.copy()
-        middle[self.index] = problem.arm.middle
-        posture.set_target(middle)
-        self.tasks = [self.frame_task, posture]
-        velocity = dict(zip(ARM_JOINTS, problem.arm.velocity_limit, strict=True))
-        self.limits: list[Any] = [mink.ConfigurationLimit(model, gain=1.0),
-                                  mink.VelocityLimit(model, velocity)]
-        transforms = problem.transforms()
-        self.targets = [mink.SE3.from_matrix(transform) for transform in transforms]
+        self.stack = MinkStack(mujoco.MjModel.from_xml_path(str(urdf)), problem.arm,
+                               problem.q0)
+        self.dt = problem.dt
+        self.targets = [mink.SE3.from_matrix(transform) for transform in problem.transforms()]
         self.note = (f"mink {mink_version()} (MuJoCo {mujoco.__version__}): "
                      "configuration.update + FrameTask.set_target + solve_ik(FrameTask + "
                      f"PostureTask(cost {POSTURE_COST:g}), ConfigurationLimit(gain 1) + "
                      "VelocityLimit, daqp) + integrate_inplace")
-        self.rewind()
 
     def step(self, k: int) -> None:
-        configuration = self.configuration
-        configuration.update()
-        self.frame_task.set_target(self.targets[k + 1])
-        velocity = self.mink.solve_ik(configuration, self.tasks, self.dt, "daqp",
-                                      limits=self.limits)
-        configuration.integrate_inplace(velocity, self.dt)
+        self.stack.solve_step(self.targets[k + 1], self.dt)
 
     def arm_q(self) -> Array:
-        return self.configuration.q[self.index]
+        return self.stack.arm_q()
 
     def rewind(self) -> None:
-        self.configuration.update(self.q0)
+        self.stack.rewind()
