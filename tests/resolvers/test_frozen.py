@@ -232,6 +232,8 @@ def test_bad_steps_raise_typed_errors(panda):
     with pytest.raises(ModelInputError):
         frozen.step("seven joints", 1e-3)
     np.testing.assert_array_equal(frozen.step(q.tolist(), 1e-3), frozen.step(q, 1e-3))
+    np.testing.assert_array_equal(frozen.step(Configuration(panda, q), 1e-3),
+                                  frozen.step(q, 1e-3))
     with pytest.raises(ModelInputError, match="writable float64"):
         frozen.advance(q.tolist(), 1e-3)
     with pytest.raises(NonFiniteError, match="joint positions q"):

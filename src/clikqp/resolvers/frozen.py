@@ -282,23 +282,35 @@ class FrozenStack(Resolver):
         if self._position is not None:
             self._box[4] = self._position.gain / dt
 
-    def step(self, q: np.ndarray, dt: float) -> np.ndarray:
-        """Return the QP's minimiser qdot (nv,) rad/s at joint positions q (nv,) for a step dt s.
+    def step(self, q: np.ndarray | Configuration, dt: float) -> np.ndarray:
+        """Return the QP's minimiser qdot (nv,) rad/s at joint positions q for a step dt.
 
-        The array is read-only and is overwritten by the next step: copy it to keep it.
-        Raises NonFiniteError for a q or target that is not finite, InfeasibleQPError when
-        the position and velocity bounds conflict (q outside its limits), ModelInputError
-        for a q of another shape.
+        Args:
+            q: joint positions (nv,) rad or m (a float64 array is read as it is; other
+                sequences are converted), or a Configuration (its joint positions).
+            dt: the step (s), > 0.
+
+        Returns:
+            qdot (nv,) rad/s, read-only, overwritten by the next step: copy it to keep it.
+
+        Raises:
+            NonFiniteError: q or a target is not finite.
+            InfeasibleQPError: the position and velocity bounds conflict (q outside its
+                limits by more than a step at the velocity limit can undo).
+            ModelInputError: q of another shape, or not numbers; dt not positive.
         """
         if dt != self._dt:
             self._set_dt(dt)
         if self._versioned and self._cost.refresh():
             self._write_affine()
         if not self.compiled:
-            return self._reference_step(q, dt)
+            return self._reference_step(
+                q.joint_positions if isinstance(q, Configuration) else np.asarray(q), dt)
         try:
             status = self._kernel(self._out, q, self._frozen, self._targets())
         except (TypeError, ValueError):
+            if isinstance(q, Configuration):  # its joint positions
+                return self.step(q.joint_positions, dt)
             # Not a float64 array of nv: ModelInputError naming the problem, or the numbers
             # as the kernel reads them (a list, integers, another dtype).
             checked = np.ascontiguousarray(self.model.check_configuration(q), dtype=float)
@@ -306,7 +318,7 @@ class FrozenStack(Resolver):
                 raise
             return self.step(checked, dt)
         if status:
-            return self._recover(status, q, dt)
+            return self._recover(status, np.asarray(q), dt)  # q was the kernel's: an array
         return self._qdot_view
 
     def advance(self, q: np.ndarray, dt: float) -> np.ndarray:
@@ -364,7 +376,16 @@ class FrozenStack(Resolver):
         return self._reference_step(q, dt)
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
-        """Return qdot (nv,) rad/s at the configuration's q (a new array; t stamps nothing)."""
+        """Return qdot (nv,) rad/s at the configuration's joint positions (a new array).
+
+        Args:
+            config: the configuration (its joint positions are read, not its kinematics).
+            t: the time (s), unused (the tasks hold their targets).
+            dt: the step (s).
+
+        Returns:
+            qdot (nv,) rad/s.
+        """
         return np.array(self.step(config.joint_positions, dt))
 
     def last_qp(self) -> QP:
