@@ -27,7 +27,7 @@ KERNEL_NAMES = [
     "log3", "pose_velocity", "axis_velocity", "normal_equations", "affine", "position_bounds",
     "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_qp", "qp_check",
     "low_rank_minimiser", "viable_bounds", "position_acceleration", "pose_acceleration",
-    "serial_drift", "hold_step",
+    "serial_drift", "hold_step", "chain_step",
 ]
 
 
@@ -860,3 +860,14 @@ def test_viable_bounds_refuses_overlapping_outputs_and_a_wrong_table(kernel):
     with pytest.raises(ValueError, match=r"table must have shape \(9, 2\)"):
         kernel.viable_bounds(np.zeros((2, 2)), np.zeros(2), np.zeros(2), np.zeros(2),
                              np.zeros((8, 2)), 1e-3)
+
+
+def test_the_stale_build_check_knows_every_kernel():
+    import inspect
+    import re
+
+    source = inspect.getsource(kernels)
+    assigned = set(re.findall(r"^(\w+) = _implementation\.\1$", source, re.M))
+    assert assigned == set(kernels._KERNEL_NAMES)
+    for name in assigned:
+        assert callable(getattr(kernels.reference, name)), name

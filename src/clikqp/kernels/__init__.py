@@ -35,6 +35,24 @@ except ImportError as _error:  # pragma: no cover - depends on the build
 else:
     MISSING_REASON = ""
 
+_KERNEL_NAMES = (
+    "log3", "pose_velocity", "axis_velocity", "normal_equations", "affine", "position_bounds",
+    "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_qp", "qp_check",
+    "low_rank_minimiser", "viable_bounds", "position_acceleration", "pose_acceleration",
+    "serial_drift", "hold_step", "chain_step",
+)
+if _compiled is not None:
+    _stale = [name for name in _KERNEL_NAMES if not hasattr(_compiled, name)]
+    if _stale:  # a build older than this source: never half compiled, half reference
+        MISSING_REASON = (f"clikqp.kernels._compiled is older than its source (no {_stale})")
+        warnings.warn(
+            f"{MISSING_REASON}: clikqp runs its numpy reference kernels. Reinstall "
+            "(pip install -e .) to rebuild them.",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        _compiled = None
+
 _PURE = os.environ.get(PURE_PYTHON_VARIABLE, "") == "1"
 _implementation: ModuleType = reference if (_compiled is None or _PURE) else _compiled
 
@@ -59,6 +77,7 @@ position_acceleration = _implementation.position_acceleration
 pose_acceleration = _implementation.pose_acceleration
 serial_drift = _implementation.serial_drift
 hold_step = _implementation.hold_step
+chain_step = _implementation.chain_step
 
 
 def describe() -> str:
@@ -74,6 +93,7 @@ __all__ = [
     "COMPILED",
     "affine",
     "axis_velocity",
+    "chain_step",
     "clamp_bounds",
     "clip_finite",
     "describe",
