@@ -4,12 +4,14 @@ from __future__ import annotations
 
 __all__ = [
     "ClikqpError",
+    "DamagedFileError",
     "FailedRunsError",
     "InfeasibleQPError",
     "ModelInputError",
     "NonFiniteError",
     "OutputError",
     "ScenarioError",
+    "SizeLimitError",
     "SolverFailureError",
     "SolverNotAvailableError",
     "StartOutsideLimitsError",
@@ -138,6 +140,25 @@ class UsageError(ClikqpError):
     """The command line asks for something its inputs do not have (an unknown method name)."""
 
     exit_code = 2
+
+
+class SizeLimitError(UsageError):
+    """An input asks for more memory or work than is accepted, refused before any of it is
+    allocated: names the field or flag, the value, the estimate and the limit."""
+
+    def __init__(self, where: str, value: object, estimate: str, limit: str, hint: str = ""):
+        self.where, self.value, self.estimate, self.limit = where, value, estimate, limit
+        super().__init__(f"{where}: {value!r} is too large: {estimate}, above the limit of "
+                         f"{limit}" + (f"; {hint}" if hint else ""))
+
+
+class DamagedFileError(UsageError):
+    """Files clikqp wrote earlier cannot be read back (truncated, empty, not its format):
+    names each file, what is wrong with it and the way out."""
+
+    def __init__(self, message: str, paths: list[str]):
+        self.paths = paths
+        super().__init__(message)
 
 
 class OutputError(ClikqpError):

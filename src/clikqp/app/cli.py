@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import errno
+import math
 import os
 import re
 import signal
@@ -22,7 +23,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn, TextIO
 
-from clikqp import kernels
+from clikqp import __version__, kernels
 from clikqp.app.bench import Job, bench_figures, run_jobs, validate_jobs
 from clikqp.app.methods import method_solvers, uses_qp_solver
 from clikqp.app.plots import (
@@ -151,6 +152,7 @@ def _run_batch(
 
 
 def _run(args: argparse.Namespace, session: _Session) -> None:
+    view = check_view(args.view, args.animate)
     scenario = load_scenario(args.scenario)
     _check_names(args.methods, [scenario])
     jobs: list[Job] = [
@@ -171,7 +173,7 @@ def _run(args: argparse.Namespace, session: _Session) -> None:
     if runs and args.animate:
         from clikqp.app.animation import animate_scenario
 
-        animations = animate_scenario(scenario, runs, out, args.view, session.console.print)
+        animations = animate_scenario(scenario, runs, out, view, session.console.print)
     session.console.print(
         f"\nwrote {results.path}" + (f" and {len(figures)} figures" if figures else "")
         + "".join(f"\nwrote {path}" for path in animations)
@@ -249,6 +251,37 @@ def _sweep(args: argparse.Namespace, session: _Session) -> None:
     sweep_command(args, session.console.print)
 
 
+class _VersionAsked(Exception):
+    """`clikqp --version`: print the version and stop, before any subcommand is parsed."""
+
+
+class _VersionAction(argparse.Action):
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> NoReturn:
+        raise _VersionAsked()
+
+
+#: The accepted --view angles (deg): elevation from below to above, azimuth a turn each way.
+VIEW_RANGES = {"ELEV": (-90.0, 90.0), "AZIM": (-360.0, 360.0)}
+
+
+def check_view(view: Sequence[float] | None, animate: bool) -> tuple[float, float] | None:
+    """Return --view's (elevation, azimuth) deg; raise UsageError naming the flag and the
+    value unless both are finite and in VIEW_RANGES, and --animate is given."""
+    if view is None:
+        return None
+    if not animate:
+        raise UsageError(f"--view {view[0]:g} {view[1]:g}: only used with --animate")
+    for value, (name, (low, high)) in zip(view, VIEW_RANGES.items(), strict=True):
+        if not (math.isfinite(value) and low <= value <= high):
+            raise UsageError(f"--view: {name} must be a finite angle in [{low:g}, {high:g}] "
+                             f"deg (got {value:g})")
+    return float(view[0]), float(view[1])
+
+
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose usage errors end like every other error: one line, code 2."""
 
@@ -259,6 +292,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the `clikqp` command."""
     parser = _Parser(prog="clikqp", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run every method of a scenario file, print metrics, plot")
     run.add_argument("scenario", help="scenario TOML file, e.g. tasks/paper_planar3.toml")
@@ -327,6 +361,8 @@ def _execute(argv: Sequence[str] | None, session: _Session) -> tuple[int, str]:
     try:
         args = build_parser().parse_args(argv)
         args.handler(args, session)
+    except _VersionAsked:
+        session.console.print(f"clikqp {__version__}")
     except KeyboardInterrupt as exc:
         terminated = isinstance(exc, Terminated)
         return ((EXIT_TERMINATED, "terminated (SIGTERM)") if terminated

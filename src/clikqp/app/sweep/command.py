@@ -26,6 +26,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     sweep.add_argument("--out", help="output folder (default out/<sweep name>)")
     sweep.add_argument("--resume", action="store_true",
                        help="finish the sweep in --out: skip the rows on disk")
+    sweep.add_argument("--recompute-damaged", action="store_true",
+                       help="with --resume (implied): move damaged chunk files to "
+                            "OUT/damaged/ and run their runs again")
     sweep.add_argument("--no-plots", action="store_true", help="skip the box plots")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     return sweep
@@ -36,8 +39,9 @@ def sweep_command(args: argparse.Namespace, say: Callable[[str], None]) -> None:
     from clikqp.app.sweep.store import RunStore, require_pyarrow
 
     require_pyarrow()
+    from clikqp.app.sweep.limits import check_run_count
     from clikqp.app.sweep.plots import box_plots
-    from clikqp.app.sweep.runner import plan, run_sweep
+    from clikqp.app.sweep.runner import check_scheduler, plan, run_sweep
     from clikqp.app.sweep.spec import load_spec
     from clikqp.app.sweep.summary import Columns, groups, summarize
     from clikqp.app.sweep.tables import write_summary
@@ -46,16 +50,20 @@ def sweep_command(args: argparse.Namespace, say: Callable[[str], None]) -> None:
         value = getattr(args, option)
         if value is not None and value < 1:
             raise UsageError(f"--{option}: must be at least 1 (got {value})")
+    if args.scheduler is not None:
+        check_scheduler(args.scheduler)
     spec = load_spec(args.spec)
     runs = args.runs or spec.runs
+    check_run_count(spec, runs, flag=args.runs is not None, workers=args.workers)
     out = prepare_output_dir(Path(args.out) if args.out else Path("out") / slug(spec.name, "sweep"))
     store = RunStore(out)
-    todo = len(plan(spec, runs, store.keys())) if args.resume else runs
+    resume = args.resume or args.recompute_damaged
+    todo = len(plan(spec, runs, store.keys())) if resume else runs
     on_disk = runs - todo
     try:
         with progress_bar(todo, args.quiet, f"{on_disk} on disk" if on_disk else None) as update:
-            outcome = run_sweep(spec, out, runs, args.workers, args.scheduler, args.resume,
-                                progress=update)
+            outcome = run_sweep(spec, out, runs, args.workers, args.scheduler, resume,
+                                progress=update, recompute_damaged=args.recompute_damaged)
     except KeyboardInterrupt:
         say(f"interrupted: {len(store.parts())} chunks kept in {store.folder}; "
             "--resume finishes the sweep")

@@ -112,6 +112,12 @@ def _scenario_model(arm: ArmSpec, spec: SweepSpec) -> RobotModel:
     return _MODELS[key]
 
 
+def max_joints(spec: SweepSpec) -> int:
+    """Return the largest number of joints an arm of the spec can draw."""
+    return max(arm.links[1] if arm.kind == "random_planar" else _scenario_model(arm, spec).nv
+               for arm in spec.arms)
+
+
 def _tasks(arm: ArmSpec) -> list[dict[str, Any]]:
     if arm.kind == "random_planar":
         return [{"type": "position", "axes": ["x", "y"], "gain": 100.0}]

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from clikqp.app.sweep.job import Key, run_task
+from clikqp.app.sweep.limits import check_run_count
 from clikqp.app.sweep.spec import SweepSpec
 from clikqp.app.sweep.store import MissingExtraError, RunStore
 from clikqp.errors import UsageError
@@ -83,20 +84,57 @@ def process_pool(spec: SweepSpec, tasks: Sequence[Task], workers: int) -> Iterat
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def dask_cluster(spec: SweepSpec, tasks: Sequence[Task], address: str) -> Iterator[Rows]:
-    """Yield each task's rows as it finishes on the Dask cluster whose scheduler is at
-    `address` (the spec is sent once to every worker)."""
+def _require_distributed() -> None:
     try:
-        from distributed import Client
-        from distributed import as_completed as completed
+        import distributed  # noqa: F401
     except ImportError as exc:
         raise MissingExtraError(
             "clikqp sweep --scheduler needs dask's distributed, which is not installed: "
             "pip install 'clikqp[sweep]'"
         ) from exc
+
+
+def scheduler_schemes() -> tuple[str, ...]:
+    """Return the address schemes --scheduler accepts: Dask's communication backends but
+    `inproc` (which only reaches a scheduler inside this very process)."""
+    _require_distributed()
+    from distributed.comm.registry import backends
+
+    return tuple(sorted(name for name in backends if name != "inproc"))
+
+
+def check_scheduler(address: str) -> str:
+    """Return a Dask scheduler address `[scheme://]host:port` (tcp without a scheme) as
+    given; raise UsageError naming --scheduler, the value and the accepted schemes unless
+    it has a known scheme, a host and a port in 1..65535 (MissingExtraError without dask)."""
+    schemes = scheduler_schemes()
+    scheme, sep, rest = address.strip().partition("://")
+    if not sep:
+        scheme, rest = "tcp", address.strip()
+    host, colon, port = rest.rpartition(":")
+    problem = ""
+    if scheme not in schemes:
+        problem = f"unknown scheme {scheme!r}"
+    elif not colon or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        problem = "expected host:port with a port in 1..65535"
+    if problem:
+        raise UsageError(
+            f"--scheduler: {address!r} is not a Dask scheduler address: {problem}; expected "
+            f"[scheme://]host:port, e.g. tcp://127.0.0.1:8786 (schemes: {', '.join(schemes)})"
+        )
+    return address
+
+
+def dask_cluster(spec: SweepSpec, tasks: Sequence[Task], address: str) -> Iterator[Rows]:
+    """Yield each task's rows as it finishes on the Dask cluster whose scheduler is at
+    `address` (the spec is sent once to every worker)."""
+    check_scheduler(address)
+    from distributed import Client
+    from distributed import as_completed as completed
+
     try:
         client = Client(address, timeout=CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError) as exc:
         raise UsageError(f"--scheduler: cannot connect to {address}: {exc}") from exc
     try:
         shared = client.scatter(spec, broadcast=True)
@@ -118,8 +156,10 @@ def executor(
     spec: SweepSpec, tasks: Sequence[Task], workers: int, scheduler: str | None
 ) -> tuple[Iterator[Rows], str]:
     """Return the iterator of the tasks' rows for the chosen executor, and its description."""
-    if scheduler:
+    if scheduler is not None:
+        check_scheduler(scheduler)
         return dask_cluster(spec, tasks, scheduler), f"Dask scheduler {scheduler}"
+    workers = min(workers, max(1, len(tasks)))  # a process per task at most
     if workers <= 1:
         return in_process(spec, tasks), "1 process (in process)"
     return process_pool(spec, tasks, workers), f"{workers} worker processes"
@@ -138,16 +178,20 @@ def run_sweep(
     resume: bool = False,
     progress: Callable[[int], object] | None = None,
     stop_after_chunks: int | None = None,
+    recompute_damaged: bool = False,
 ) -> SweepOutcome:
     """Run the sweep's missing runs into `out/runs.parquet` and return what was done.
 
     `workers` defaults to every core (1 runs in process); `scheduler` (a Dask address) takes
-    precedence. `progress(1)` is called after each finished run.
+    precedence. `progress(1)` is called after each finished run. `recompute_damaged` moves
+    damaged chunk files aside and runs their runs again (see :mod:`.store`); sizes past the
+    limits of :mod:`.limits` raise SizeLimitError before anything runs.
     """
     runs = spec.runs if runs is None else runs
+    check_run_count(spec, runs, flag=False, workers=workers)
     workers = available_cores() if workers is None else workers
     store = RunStore(out)
-    store.open(spec.fingerprint, spec.path, resume)
+    store.open(spec.fingerprint, spec.path, resume or recompute_damaged, recompute_damaged)
     tasks = plan(spec, runs, store.keys())
     results, described = executor(spec, tasks, workers, scheduler)
     start = time.perf_counter()

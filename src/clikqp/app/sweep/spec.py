@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from clikqp.app.scenario import FieldReader, load_scenario
+from clikqp.app.sweep.limits import check_curve, check_steps
 from clikqp.errors import ClikqpError, ScenarioError
 
 if sys.version_info >= (3, 11):
@@ -123,12 +124,19 @@ def read_toml(path: Path) -> dict[str, Any]:
 
 def load_spec(path: str | Path) -> SweepSpec:
     """Return the checked SweepSpec of a TOML file: its fields, then the first run of every
-    arm built through the scenario reader and every method x solver job built once."""
-    from clikqp.app.sweep.draw import check_jobs
+    arm built through the scenario reader and every method x solver job built once, the
+    methods `[summary] compare` names and the longest run's size (SizeLimitError)."""
+    from clikqp.app.sweep.draw import check_jobs, max_joints
 
     path = Path(path)
     spec = parse_spec(read_toml(path), path)
+    check_steps(spec, max_joints(spec))
     spec.jobs = check_jobs(spec)
+    known = list(dict.fromkeys(method for method, _, _ in spec.jobs))
+    unknown = [name for name in spec.summary.compare if name not in known]
+    if unknown:
+        raise ScenarioError(str(path), "summary.compare", f"unknown method(s) {unknown}; the "
+                            f"spec's methods: {known}", list(spec.summary.compare))
     return spec
 
 
@@ -213,7 +221,7 @@ def _read_summary(root: FieldReader) -> SummaryOptions:
         closed_deg=table.number("closed_deg", 0.1, positive=True),
         claim_rate=table.number("claim_rate", 0.9, positive=True),
         bootstrap=_integer(table, "bootstrap", 2000, 100),
-        compare=tuple(compare),
+        compare=tuple(dict.fromkeys(compare)),  # a name given twice is compared once
     )
     if options.claim_rate >= 1.0:
         raise table.fail("claim_rate", "must be below 1", options.claim_rate)
@@ -257,6 +265,7 @@ def parse_spec(data: dict[str, Any], path: str | Path = "<sweep>") -> SweepSpec:
     tolerance = curve.number("ik_tolerance", 1e-4, positive=True)
     redraws = _integer(curve, "max_redraws", 20, 1)
     curve.check_unknown()
+    check_curve(f"{path}: field 'curve.", samples, redraws)
 
     gains = root.table_("gains", {})
     task_gain = _range(gains, "task", None, positive=True)
