@@ -302,6 +302,7 @@ class PinocchioGeometry(CollisionGeometry):
                         geometry.addCollisionPair(pin.CollisionPair(i, j))
             if srdf is not None:
                 srdf_path = _existing_file(srdf, "srdf")
+                srdf_pairs(model, srdf_path)
                 try:
                     pin.removeCollisionPairs(model, geometry, str(srdf_path))
                 except (ValueError, RuntimeError) as exc:
@@ -362,6 +363,45 @@ class PinocchioGeometry(CollisionGeometry):
         """Return the pair's nearest points (p1, p2) (3,) m after the last update."""
         result = self._results[pair]
         return np.array(result.getNearestPoint1()), np.array(result.getNearestPoint2())
+
+
+def srdf_pairs(model: Any, path: Path) -> list[Pair]:
+    """Return the (link1, link2) pairs an SRDF file's `disable_collisions` elements name.
+
+    Args:
+        model: the Pinocchio model the pairs are removed from (its bodies are the links).
+        path: the SRDF file.
+
+    Returns:
+        The pairs, in the file's order.
+
+    Raises:
+        ModelInputError: naming the file, if it is not XML, if an element lacks `link1` or
+            `link2`, or if a pair names a link the model does not have (Pinocchio would
+            skip that pair without a word), with the pair, the link and the model's links.
+    """
+    import xml.etree.ElementTree as ElementTree
+
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (ElementTree.ParseError, OSError) as exc:
+        raise ModelInputError(f"srdf: {path} is not an SRDF (XML) file: {exc}") from exc
+    links = [str(f.name) for f in model.frames if model.existBodyName(str(f.name))]
+    pairs = []
+    for k, element in enumerate(root.iter("disable_collisions")):
+        pair = (element.get("link1"), element.get("link2"))
+        if pair[0] is None or pair[1] is None:
+            raise ModelInputError(f"srdf: {path}: disable_collisions element {k} lacks "
+                                  f"link1 or link2 (got {dict(element.attrib)})")
+        for link in pair:
+            if not model.existBodyName(link):
+                raise ModelInputError(
+                    f"srdf: {path}: disable_collisions pair ({pair[0]}, {pair[1]}) names "
+                    f"link {link!r}, which model {str(model.name)!r} does not have; its "
+                    f"links: {', '.join(links)}"
+                )
+        pairs.append((pair[0], pair[1]))
+    return pairs
 
 
 def _existing_file(path: str | PathLike[str], name: str) -> Path:
