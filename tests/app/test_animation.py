@@ -14,7 +14,15 @@ import pytest
 from PIL import Image
 
 from clikqp.app import animation
-from clikqp.app.animation import FPS, chain_frames, frame_samples, render
+from clikqp.app.animation import (
+    FPS,
+    MOTION_TOLERANCE,
+    chain_frames,
+    distinct_motions,
+    frame_samples,
+    most_different,
+    render,
+)
 from clikqp.app.cli import main
 from clikqp.app.methods import run_method
 from clikqp.app.scenario import load_scenario
@@ -144,6 +152,25 @@ def _robot_fraction(png: Path) -> float:
     return float(light.mean())
 
 
+def _dump_dom(html: Path, profile: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+         "--disable-background-networking", "--proxy-server=127.0.0.1:9",
+         f"--user-data-dir={profile}", "--virtual-time-budget=10000", "--dump-dom",
+         html.resolve().as_uri()],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+    )
+
+
+def test_the_replay_has_its_method_time_play_pause_and_slider(panda_out):
+    out, _ = panda_out
+    html = (out / "replay.html").read_text(encoding="utf-8")
+    controls = html[html.rindex('<div id="clikqp-replay"'):]
+    assert '<button id="clikqp-play"' in controls and 'type="range"' in controls
+    assert '{"method": "OM A", "duration": 2.0, "step": 0.04}' in controls  # 51 frames
+    assert controls.index("</script>") < controls.index("</body>")  # inside the page
+
+
 def test_replay_shows_the_robot_in_headless_chromium(panda_out, tmp_path):
     if not CHROMIUM.exists():
         pytest.skip(f"{CHROMIUM} is missing: install Debian's chromium package to run the "
@@ -163,12 +190,61 @@ def test_replay_shows_the_robot_in_headless_chromium(panda_out, tmp_path):
              "empty": (empty, tmp_path / "empty.png")}
     browsers = [_screenshot(html, png, tmp_path / f"profile_{name}")
                 for name, (html, png) in shots.items()]
+    dom = _dump_dom(out / "replay.html", tmp_path / "profile_dom")
     for browser in browsers:
         assert browser.wait(timeout=120) == 0
+    page, _ = dom.communicate(timeout=120)
+    bar = re.search(r'<div id="clikqp-replay"[^>]*>', page)
+    assert bar is not None and "method: OM A" in page
+    assert re.search(r"t = \d\.\d\d s / 2\.00 s", page)
+    loops = re.search(r'data-loops="(\d+)"', bar.group(0))
+    print(f"replay restarted {loops.group(1) if loops else 0} times in 10 s of virtual time")
+    assert loops is not None and int(loops.group(1)) >= 1  # a 2 s replay loops
     robot, background = (_robot_fraction(png) for _, png in shots.values())
     print(f"light pixels in the centre: replay {robot:.2%}, empty scene {background:.2%}")
     assert robot > 0.01, f"only {robot:.2%} of the centre shows the robot"
     assert background < 0.002, f"the empty scene has {background:.2%} light pixels"
+
+
+def _chain_gap(a, b) -> float:
+    """The largest distance (m) between two runs' chain points at the animation frames,
+    from the forward kinematics directly."""
+    frames = chain_frames(a.model)
+    gap = 0.0
+    for sample in frame_samples(a.t):
+        ca, cb = Configuration(a.model, a.q[sample]), Configuration(b.model, b.q[sample])
+        gap = max(gap, max(np.linalg.norm(ca.frame_position(f) - cb.frame_position(f))
+                           for f in frames))
+    return gap
+
+
+def test_methods_that_move_alike_share_a_group_and_the_most_different_are_kept():
+    runs = _runs("paper_planar3.toml", 0.4, ["free", "OM A", "OM B p=6"])
+    runs["OM A again"] = runs["OM A"]
+    groups = distinct_motions(runs)
+    gaps = {(a, b): _chain_gap(runs[a], runs[b]) for a in runs for b in runs}
+    assert groups == {"free": ["free"], "OM A": ["OM A", "OM A again"],
+                      "OM B p=6": ["OM B p=6"]}
+    assert min(gaps["free", "OM A"], gaps["free", "OM B p=6"], gaps["OM A", "OM B p=6"]) \
+        > MOTION_TOLERANCE
+    farthest = max(("OM A", "OM B p=6"), key=lambda name: gaps["free", name])
+    assert most_different(groups, runs, 2) == [
+        name for name in ("free", "OM A", "OM B p=6") if name in ("free", farthest)]
+
+
+def test_unchosen_methods_get_a_panel_per_distinct_motion(tmp_path):
+    scenario = load_scenario(ROOT / "tasks" / "paper_planar3.toml")
+    scenario.duration = 0.2
+    names = ["free", "OM A", "WQP OM A"]
+    runs = {s.name: run_method(scenario, s, "daqp")[0] for s in scenario.methods
+            if s.name in names}
+    said: list[str] = []
+    groups = distinct_motions(runs)
+    written = animation.animate_scenario(scenario, runs, tmp_path, say=said.append,
+                                         progress=False)
+    assert f"{len(groups)} distinct motions among 3 methods" in " ".join(said)
+    with Image.open(written[0]) as gif:  # one panel per group, 3.6 in at 100 dpi each
+        assert gif.size[0] == round(len(groups) * 3.6 * 100)
 
 
 class _NoChain(RobotModel):

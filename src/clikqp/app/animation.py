@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import math
+import os
+import subprocess
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -25,6 +28,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import animation as mpl_animation
 from matplotlib.colors import LinearSegmentedColormap
+from matplotlib.ticker import MaxNLocator
 
 from clikqp.app.report import atomic_path, describe_os_error, write_text_atomic
 from clikqp.collision.shapes import Box, Capsule, Obstacle, Sphere, rotation_from_z
@@ -41,6 +45,10 @@ FPS = 25
 NEAR_LIMIT = 0.15
 #: Panels per row of an animation.
 COLUMNS = 4
+#: Two methods move alike (one panel) when their drawn chains stay this close (m).
+MOTION_TOLERANCE = 1e-3
+#: At most this many panels when the methods were not chosen (`--methods` chooses).
+MAX_PANELS = 4
 PANEL_INCHES = {2: 3.6, 3: 4.2}  # width of one panel, by the dimension drawn
 DPI = {2: 100, 3: 80}
 _JOINT_COLORS = LinearSegmentedColormap.from_list("near_limit", ["#2c3e50", "#f39c12", "#e41a1c"])
@@ -126,6 +134,59 @@ def default_view(chains: np.ndarray) -> tuple[float, float]:
     return elevation, azimuth
 
 
+def distinct_motions(
+    runs: dict[str, RunResult], fps: int = FPS, tolerance: float = MOTION_TOLERANCE
+) -> dict[str, list[str]]:
+    """Return the runs grouped by motion: each group's first method (in the runs' order)
+    with the methods whose drawn chain stays within `tolerance` (m) of that method's at
+    every animation frame, every point of the chain (the group's first included).
+
+    Args:
+        runs: runs of one scenario (same model and length), by method name.
+        fps: the animation's frames per second (the frames compared).
+        tolerance: the largest distance (m) between two chains' points that counts as alike.
+
+    Returns:
+        {first method: [it and the methods that move alike]}, in the runs' order.
+    """
+    first = next(iter(runs.values()))
+    if first.model is None:
+        raise OutputError("the runs do not carry their model; cannot compare their motions")
+    frames = chain_frames(first.model)
+    samples = frame_samples(first.t, fps)
+    chains = {name: frame_positions(first.model, run.q[samples], frames)
+              for name, run in runs.items()}
+    groups: dict[str, list[str]] = {}
+    for name, chain in chains.items():
+        lead = next((g for g in groups if chain.shape == chains[g].shape
+                     and np.linalg.norm(chain - chains[g], axis=-1).max() <= tolerance), None)
+        groups.setdefault(lead or name, []).append(name)
+    return groups
+
+
+def most_different(
+    groups: dict[str, list[str]], runs: dict[str, RunResult], count: int, fps: int = FPS
+) -> list[str]:
+    """Return `count` of the groups' first methods, farthest apart first: the first group,
+    then each time the group whose chain is farthest (largest point distance over the
+    frames) from every one chosen; in the runs' order."""
+    leads = list(groups)
+    if len(leads) <= count:
+        return leads
+    first = runs[leads[0]]
+    assert first.model is not None
+    frames = chain_frames(first.model)
+    samples = frame_samples(first.t, fps)
+    chains = {n: frame_positions(first.model, runs[n].q[samples], frames) for n in leads}
+    chosen = [leads[0]]
+    while len(chosen) < count:
+        def gap(name: str) -> float:
+            return min(float(np.linalg.norm(chains[name] - chains[c], axis=-1).max())
+                       for c in chosen)
+        chosen.append(max((n for n in leads if n not in chosen), key=gap))
+    return [n for n in leads if n in chosen]
+
+
 def _sphere_grid(center: np.ndarray, radius: float, n: int = 14) -> tuple[np.ndarray, ...]:
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(0, np.pi, n))
     return (center[0] + radius * np.cos(u) * np.sin(v), center[1] + radius * np.sin(u) * np.sin(v),
@@ -184,6 +245,7 @@ class _Panel:
     chain: np.ndarray  # (N, F, 3) frame positions at the animation's samples
     joint_index: np.ndarray  # which chain points are joints (one per velocity coordinate)
     nearness: np.ndarray  # (N, nv)
+    title: str = ""  # the panel's title: the method, and those that move alike
 
 
 def _joint_points(model: RobotModel, frames: Sequence[str]) -> np.ndarray:
@@ -239,6 +301,8 @@ def desired_points(run: RunResult) -> tuple[np.ndarray, tuple[str, ...]]:
 
 
 def _panel_artists(ax: Any, panel: _Panel, dim: int, obstacles: Sequence[Obstacle]) -> dict:
+    """Draw a panel's still parts (desired curve, obstacles, title); return its moving
+    artists (links, joints, traced path, time), marked animated: drawn frame by frame."""
     desired, axes = desired_points(panel.run)
     label = "desired" if len(axes) >= dim else f"desired on {', '.join(axes)}"
     ax.plot(*desired[:, :dim].T, color="k", alpha=0.25, linewidth=3, label=label)
@@ -256,7 +320,9 @@ def _panel_artists(ax: Any, panel: _Panel, dim: int, obstacles: Sequence[Obstacl
         artists["time"] = ax.text2D(0.02, 0.98, "", **where)
     else:
         artists["time"] = ax.text(0.02, 0.98, "", **where)
-    ax.set_title(panel.name, fontsize=9)
+    for artist in artists.values():
+        artist.set_animated(True)
+    ax.set_title(panel.title, fontsize=9)
     return artists
 
 
@@ -268,8 +334,23 @@ def render(
     fps: int = FPS,
     progress: bool = True,
     mp4: bool | None = None,
+    titles: dict[str, str] | None = None,
 ) -> Rendered:
-    """Write the animation of runs (same model) to a GIF at `path`, one panel per method."""
+    """Write the animation of runs (same model) to a GIF at `path`, one panel per method.
+
+    Args:
+        runs: the runs to draw, by method name (one panel each, in this order).
+        path: the GIF file to write (atomically).
+        obstacles: the scenario's obstacles, drawn in every panel.
+        view: (elevation, azimuth) deg of the 3-D panels; default: from the motion.
+        fps: frames per second of simulated time (and of the GIF: real time).
+        progress: show a progress bar on stderr.
+        mp4: also write `path` with suffix .mp4 through ffmpeg (default: where installed).
+        titles: a panel's title by method name (default: the name).
+
+    Returns:
+        What was written and drawn (the chain each panel drew at every frame).
+    """
     if not runs:
         raise OutputError(f"{path}: no run to animate")
     first = next(iter(runs.values()))
@@ -285,30 +366,31 @@ def render(
             raise OutputError(f"{path}: run {name!r} differs from the others in model or length")
         chain = frame_positions(run.model, run.q[samples], frames)
         panels.append(_Panel(name, run, chain, _joint_points(model, frames),
-                             limit_nearness(run, samples)))
+                             limit_nearness(run, samples), (titles or {}).get(name, name)))
     fig, axes = _figure(panels, obstacles, dim, view)
     artists = [_panel_artists(ax, p, dim, obstacles) for ax, p in zip(axes, panels, strict=False)]
     axes[0].legend(loc="upper right", fontsize=7, frameon=False)
     rendered = Rendered(path, len(samples), samples, drawn={p.name: [] for p in panels})
-
-    def update(k: int) -> list:
-        for panel, panel_artists in zip(panels, artists, strict=True):
-            chain = _set_artists(panel_artists, panel, k, int(samples[k]), dim)
-            if len(rendered.drawn[panel.name]) == k:  # a writer may draw frame 0 twice
-                rendered.drawn[panel.name].append(chain)
-        return []
-
+    ffmpeg = mpl_animation.writers.is_available("ffmpeg") if mp4 is None else mp4
+    if ffmpeg:
+        rendered.mp4 = path.with_suffix(".mp4")
     try:
-        movie = mpl_animation.FuncAnimation(fig, update, frames=len(samples), blit=False,
-                                            repeat=False)
-        gif = mpl_animation.PillowWriter(fps=fps)
-        save_figure(movie, path, gif, DPI[dim], progress, "GIF", len(samples))
-        ffmpeg = mpl_animation.writers.is_available("ffmpeg") if mp4 is None else mp4
-        if ffmpeg:
-            rendered.mp4 = path.with_suffix(".mp4")
-            writer = mpl_animation.FFMpegWriter(fps=fps, codec="libx264",
-                                                extra_args=["-pix_fmt", "yuv420p"])
-            save_figure(movie, rendered.mp4, writer, DPI[dim], progress, "MP4", len(samples))
+        fig.set_dpi(DPI[dim])
+        fig.canvas.draw()  # the still parts, once: every frame starts from them
+        background = fig.canvas.copy_from_bbox(fig.bbox)  # type: ignore[attr-defined]
+
+        def frame(k: int) -> np.ndarray:
+            fig.canvas.restore_region(background)  # type: ignore[attr-defined]
+            for ax, panel, panel_artists in zip(axes, panels, artists, strict=False):
+                chain = _set_artists(panel_artists, panel, k, int(samples[k]), dim)
+                rendered.drawn[panel.name].append(chain)
+                for artist in panel_artists.values():
+                    if dim == 3 and hasattr(artist, "do_3d_projection"):
+                        artist.do_3d_projection()
+                    ax.draw_artist(artist)
+            return np.asarray(fig.canvas.buffer_rgba())  # type: ignore[attr-defined]
+
+        write_frames(frame, len(samples), path, fps, rendered.mp4, progress)
     finally:
         plt.close(fig)
     return rendered
@@ -321,7 +403,7 @@ def _figure(
     columns = min(COLUMNS, len(panels))
     rows = math.ceil(len(panels) / columns)
     size = PANEL_INCHES[dim]
-    fig = plt.figure(figsize=(size * columns, size * rows + 0.3))
+    fig = plt.figure(figsize=(size * columns, size * rows + 0.3), dpi=DPI[dim])
     limits = _limits(panels, obstacles, dim)
     if dim == 3 and view is None:
         view = default_view(np.concatenate([p.chain for p in panels], axis=1))
@@ -331,14 +413,19 @@ def _figure(
             ax = fig.add_subplot(rows, columns, i + 1, projection="3d")
             ax.view_init(elev=view[0], azim=view[1])  # type: ignore[index]
             ax.set_zlim(*limits[2])
-            ax.set_box_aspect((1.0, 1.0, 1.0))
-            ax.tick_params(labelsize=6)
+            ax.set_box_aspect((1.0, 1.0, 1.0), zoom=0.85)  # room for the axis labels
+            ax.tick_params(labelsize=6, pad=0)
             ax.grid(False)  # the panes give the depth; grid lines would double the GIF's size
+            ax.set_zlabel("z (m)", fontsize=7, labelpad=-4)
+            for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+                axis.set_major_locator(MaxNLocator(4))
         else:
             ax = fig.add_subplot(rows, columns, i + 1)
             ax.set_aspect("equal")
             ax.grid(alpha=0.3)
             ax.tick_params(labelsize=7)
+        ax.set_xlabel("x (m)", fontsize=7, labelpad=-4 if dim == 3 else 1)
+        ax.set_ylabel("y (m)", fontsize=7, labelpad=-4 if dim == 3 else 1)
         ax.set_xlim(*limits[0])
         ax.set_ylim(*limits[1])
         axes.append(ax)
@@ -351,25 +438,82 @@ def _figure(
     return fig, axes
 
 
-def save_figure(
-    movie: Any, path: Path, writer: Any, dpi: int, progress: bool, what: str, total: int
+def write_frames(
+    frame: Callable[[int], np.ndarray], total: int, path: Path, fps: int,
+    mp4: Path | None = None, progress: bool = True,
 ) -> None:
-    """Write a matplotlib animation of `total` frames atomically, a progress bar on stderr."""
+    """Write `total` frames, `frame(k)` an (H, W, 4) RGBA image, as a looping GIF at `fps`
+    frames per second to `path` (and an H.264 MP4 through ffmpeg to `mp4`), atomically, with
+    a progress bar on stderr."""
+    from PIL import Image
     from tqdm import tqdm
 
-    bar = tqdm(total=total, unit="frame", desc=f"{what} {path.name}", file=sys.stderr,
+    bar = tqdm(total=total, unit="frame", desc=f"GIF {path.name}", file=sys.stderr,
                disable=not progress or sys.stderr is None, leave=False)
+    images = []
     try:
-        with atomic_path(path, keep_suffix=True) as tmp:
-            movie.save(str(tmp), writer=writer, dpi=dpi,
-                       progress_callback=lambda i, n: bar.update(1))
-    except (OSError, ValueError, RuntimeError) as exc:
+        with contextlib.ExitStack() as stack:
+            encoder = stack.enter_context(_Ffmpeg(mp4, fps)) if mp4 is not None else None
+            for k in range(total):
+                rgba = frame(k)
+                if encoder is not None:
+                    encoder.write(rgba)
+                # one byte a pixel; the fast octree palette (Pillow's default median cut
+                # took 43 ms a frame, more than drawing it)
+                images.append(Image.fromarray(np.ascontiguousarray(rgba[..., :3])).quantize(
+                    256, method=Image.Quantize.FASTOCTREE))
+                bar.update(1)
+            with atomic_path(path, keep_suffix=True) as tmp:
+                images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                               duration=1000 // fps, loop=0)
+    except OSError as exc:
         if isinstance(exc, OutputError):
             raise
-        reason = describe_os_error(exc) if isinstance(exc, OSError) else str(exc)
-        raise OutputError(f"cannot write {path}: {reason}", path) from exc
+        raise OutputError(f"cannot write {path}: {describe_os_error(exc)}", path) from exc
     finally:
         bar.close()
+
+
+class _Ffmpeg:
+    """An H.264 encoder fed raw RGBA frames on ffmpeg's stdin; renames its temporary file
+    onto `path` when every frame is encoded."""
+
+    def __init__(self, path: Path, fps: int) -> None:
+        self.path, self.fps = path, fps
+        self.tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp{path.suffix}")
+        self.process: subprocess.Popen[bytes] | None = None
+
+    def __enter__(self) -> _Ffmpeg:
+        return self
+
+    def write(self, rgba: np.ndarray) -> None:
+        """Encode one (H, W, 4) uint8 frame (the first frame sets the size)."""
+        if self.process is None:
+            height, width = rgba.shape[:2]
+            self.process = subprocess.Popen(
+                [matplotlib.rcParams["animation.ffmpeg_path"], "-y", "-loglevel", "error",
+                 "-f", "rawvideo", "-pix_fmt", "rgba", "-s", f"{width}x{height}",
+                 "-r", str(self.fps), "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+                 "-c:v", "libx264", "-pix_fmt", "yuv420p", str(self.tmp)],
+                stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+        assert self.process.stdin is not None
+        self.process.stdin.write(np.ascontiguousarray(rgba).tobytes())
+
+    def __exit__(self, kind: object, error: object, trace: object) -> None:
+        if self.process is None:
+            return
+        try:
+            _, stderr = self.process.communicate()
+            if kind is None and self.process.returncode != 0:
+                raise OutputError(f"cannot write {self.path}: ffmpeg exited "
+                                  f"{self.process.returncode}: "
+                                  f"{' '.join(stderr.decode(errors='replace').split())}",
+                                  self.path)
+            if kind is None:
+                os.replace(self.tmp, self.path)
+        finally:
+            with contextlib.suppress(OSError):
+                self.tmp.unlink()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -413,13 +557,68 @@ def _meshcat_obstacle(obstacle: Obstacle) -> list[tuple[Any, np.ndarray]]:
     raise OutputError(f"cannot draw obstacle {obstacle.name!r} of type {type(obstacle).__name__}")
 
 
+#: The replay's own controls, laid over meshcat's viewer: which method plays, the time, a
+#: play/pause button and a time slider; the replay loops until paused (the bar's
+#: `data-loops` counts the restarts). `__DATA__` becomes a JSON object {method, duration
+#: (s), step (s)}.
+REPLAY_CONTROLS = """
+<div id="clikqp-replay" style="position:fixed;left:0;right:0;bottom:0;padding:8px 14px;
+ background:rgba(20,24,28,0.78);color:#fff;font:14px sans-serif;display:flex;gap:12px;
+ align-items:center;z-index:10">
+ <button id="clikqp-play" style="font:14px sans-serif;min-width:5.5em;padding:4px 10px">
+  Pause</button>
+ <input id="clikqp-slider" type="range" min="0" value="0" style="flex:1">
+ <span id="clikqp-time" style="font-variant-numeric:tabular-nums;min-width:9em"></span>
+ <span id="clikqp-method" style="font-weight:bold"></span>
+</div>
+<script>
+(function () {
+  var data = __DATA__;
+  var animator = viewer.animator, paused = false, loops = 0;
+  var bar = document.getElementById("clikqp-replay");
+  var button = document.getElementById("clikqp-play");
+  var slider = document.getElementById("clikqp-slider");
+  var clock = document.getElementById("clikqp-time");
+  document.getElementById("clikqp-method").textContent = "method: " + data.method;
+  slider.max = data.duration; slider.step = data.step;
+  function now() {
+    return animator.actions.reduce(function (t, a) { return Math.max(t, a.time); }, 0);
+  }
+  function show(t) {
+    clock.textContent = "t = " + t.toFixed(2) + " s / " + data.duration.toFixed(2) + " s";
+    slider.value = t;
+  }
+  button.onclick = function () {
+    paused = !paused;
+    if (paused) { animator.pause(); } else { animator.play(); }
+    button.textContent = paused ? "Play" : "Pause";
+  };
+  slider.oninput = function () {
+    paused = true; animator.pause(); button.textContent = "Play";
+    animator.seek(parseFloat(slider.value)); show(parseFloat(slider.value));
+  };
+  function tick() {
+    if (!paused && !animator.playing) {  // it ended: loop
+      animator.reset(); animator.play(); loops += 1; bar.dataset.loops = loops;
+    }
+    if (!paused) { show(now()); }
+    requestAnimationFrame(tick);
+  }
+  show(0); tick();
+})();
+</script>
+"""
+
+
 def replay_html(
     run: RunResult,
     visual: Any,
     obstacles: Sequence[Obstacle] = (),
     fps: int = FPS,
+    method: str = "",
 ) -> str:
-    """Return a self-contained HTML replay (meshcat) of a URDF arm's run with time controls."""
+    """Return a self-contained HTML replay (meshcat) of a URDF arm's run, with the controls
+    of REPLAY_CONTROLS (the method's name, the time, play/pause, a time slider; it loops)."""
     import meshcat
     import meshcat.geometry as g
     from meshcat.animation import Animation
@@ -436,7 +635,8 @@ def replay_html(
         viz.initViewer(viewer=viewer)
         viz.loadViewerModel(rootNodeName="robot")
         movie = Animation(default_framerate=fps)
-        for k, sample in enumerate(frame_samples(run.t, fps)):
+        samples = frame_samples(run.t, fps)
+        for k, sample in enumerate(samples):
             with movie.at_frame(viewer, k) as frame:
                 viz.viewer = frame
                 viz.display(run.q[sample])
@@ -458,8 +658,13 @@ def replay_html(
                 node.set_transform(pose)
         # Closer than meshcat's default camera; in its y-up frame, (x, z, -y) of the world.
         viewer["/Cameras/default/rotated/<object>"].set_property("position", [1.2, 0.9, 1.0])
-        viewer.set_animation(movie, play=True, repetitions=0)
-        return str(viewer.static_html())
+        viewer.set_animation(movie, play=True, repetitions=1)  # the controls loop it
+        data = {"method": method or "(unnamed)", "duration": (len(samples) - 1) / fps,
+                "step": 1.0 / fps}
+        controls = REPLAY_CONTROLS.replace("__DATA__", json.dumps(data).replace("<", "\\u003c"))
+        html = str(viewer.static_html())
+        end = html.rindex("</body>")
+        return html[:end] + controls + html[end:]
     finally:
         process = getattr(viewer.window, "server_proc", None)
         if process is not None:
@@ -469,11 +674,12 @@ def replay_html(
 
 def write_replay(
     run: RunResult, urdf: Path, package_dirs: Sequence[Path], path: Path,
-    obstacles: Sequence[Obstacle] = (),
+    obstacles: Sequence[Obstacle] = (), method: str = "",
 ) -> Path:
-    """Write the HTML replay of a URDF arm's run to `path` atomically; return the path."""
+    """Write the HTML replay of a URDF arm's run (of `method`) to `path` atomically; return
+    the path."""
     visual = visual_model(urdf, _pinocchio_model(run.model, "an HTML replay"), package_dirs)
-    html = replay_html(run, visual, obstacles)
+    html = replay_html(run, visual, obstacles, method=method)
     write_text_atomic(path, html)
     return path
 
@@ -504,17 +710,48 @@ def animate_scenario(
     view: tuple[float, float] | None = None,
     say: Callable[[str], object] = print,
     progress: bool = True,
+    chosen: bool = False,
 ) -> list[Path]:
-    """Write animation.gif (and .mp4 with ffmpeg, replay.html for a URDF arm) into `out`."""
+    """Write animation.gif (and .mp4 with ffmpeg, replay.html for a URDF arm) into `out`.
+
+    Args:
+        scenario: the scenario the runs are of (its obstacles, robot table and path).
+        runs: the runs by method name.
+        out: the output folder.
+        view: (elevation, azimuth) deg of 3-D panels (default: from the motion).
+        say: prints one line on stdout.
+        progress: progress bars on stderr.
+        chosen: the methods were chosen (`--methods`): one panel each. Otherwise methods
+            that move alike (MOTION_TOLERANCE) share a panel, at most MAX_PANELS of the
+            most different motions are drawn, and `say` tells which.
+
+    Returns:
+        The files written.
+    """
     obstacles = scenario.collision.obstacles if scenario.collision is not None else ()
     ffmpeg = mpl_animation.writers.is_available("ffmpeg")
     if not ffmpeg:
         say("ffmpeg not found: the animation is written as GIF only (no MP4)")
-    rendered = render(runs, out / "animation.gif", obstacles, view, progress=progress, mp4=ffmpeg)
+    drawn, titles = runs, None
+    if not chosen and len(runs) > 1:
+        groups = distinct_motions(runs)
+        leads = most_different(groups, runs, MAX_PANELS)
+        drawn = {name: runs[name] for name in leads}
+        titles = {name: name + (f" and {len(groups[name]) - 1} alike" if groups[name][1:]
+                                else "") for name in leads}
+        left = [name for name in groups if name not in leads]
+        alike = "; ".join(f"{', '.join(group[1:])} as {lead}" for lead, group in groups.items()
+                          if group[1:])
+        say(f"animation.gif: {len(groups)} distinct motions among {len(runs)} methods "
+            f"(within {1e3 * MOTION_TOLERANCE:g} mm)" + (f"; {alike}" if alike else "")
+            + (f"; the {len(leads)} most different drawn, not {', '.join(left)} "
+               "(--methods picks which)" if left else ""))
+    rendered = render(drawn, out / "animation.gif", obstacles, view, progress=progress,
+                      mp4=ffmpeg, titles=titles)
     written = [rendered.path] + ([rendered.mp4] if rendered.mp4 else [])
     source = scenario_urdf(scenario.raw, Path(scenario.path))
     if source is not None:
         name, run = next(iter(runs.items()))
-        written.append(write_replay(run, *source, out / "replay.html", obstacles))
+        written.append(write_replay(run, *source, out / "replay.html", obstacles, name))
         say(f"replay.html replays '{name}' (the first method; --methods picks another)")
     return written

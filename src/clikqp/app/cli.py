@@ -173,7 +173,8 @@ def _run(args: argparse.Namespace, session: _Session) -> None:
     if runs and args.animate:
         from clikqp.app.animation import animate_scenario
 
-        animations = animate_scenario(scenario, runs, out, view, session.console.print)
+        animations = animate_scenario(scenario, runs, out, view, session.console.print,
+                                      chosen=bool(args.methods))
     session.console.print(
         f"\nwrote {results.path}" + (f" and {len(figures)} figures" if figures else "")
         + "".join(f"\nwrote {path}" for path in animations)
