@@ -240,9 +240,10 @@ def test_unchosen_methods_get_a_panel_per_distinct_motion(tmp_path):
             if s.name in names}
     said: list[str] = []
     groups = distinct_motions(runs)
-    written = animation.animate_scenario(scenario, runs, tmp_path, say=said.append,
-                                         progress=False)
+    written = animation.animate_scenario(scenario, runs, tmp_path, (30.0, 30.0),
+                                         say=said.append, progress=False)
     assert f"{len(groups)} distinct motions among 3 methods" in " ".join(said)
+    assert "--view not used: a planar arm is drawn in its x-y plane" in said
     with Image.open(written[0]) as gif:  # one panel per group, 3.6 in at 100 dpi each
         assert gif.size[0] == round(len(groups) * 3.6 * 100)
 

@@ -733,6 +733,9 @@ def animate_scenario(
     if not ffmpeg:
         say("ffmpeg not found: the animation is written as GIF only (no MP4)")
     drawn, titles = runs, None
+    model = next(iter(runs.values())).model
+    if view is not None and model is not None and is_planar(model):
+        say("--view not used: a planar arm is drawn in its x-y plane")
     if not chosen and len(runs) > 1:
         groups = distinct_motions(runs)
         leads = most_different(groups, runs, MAX_PANELS)
