@@ -48,7 +48,8 @@ def memory_limit_bytes() -> int:
 
 
 def _bytes(count: float) -> str:
-    for unit, size in (("TiB", 1024**4), ("GiB", 1024**3), ("MiB", 1024**2), ("KiB", 1024)):
+    for power, unit in zip(range(5, 0, -1), ("PiB", "TiB", "GiB", "MiB", "KiB"), strict=True):
+        size = 1024**power
         if count >= size:
             return f"{count / size:.3g} {unit}"
     return f"{count:.0f} bytes"
@@ -114,6 +115,6 @@ def check_steps(spec: SweepSpec, joints: int) -> None:
         raise SizeLimitError(
             f"{spec.path}: field 'simulation.periods'", spec.periods,
             f"{spec.periods} periods of up to {spec.period.high:g} s at dt = {spec.dt:g} s: "
-            f"{steps} steps of {joints} joints, {_bytes(needed)} per run",
+            f"{steps:.3g} steps of {joints} joints, {_bytes(needed)} per run",
             f"{MAX_STEPS:.0e} steps and {_bytes(MAX_MEMORY_BYTES)} per run",
             "fewer or shorter periods, or a larger dt")

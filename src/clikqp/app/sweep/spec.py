@@ -29,6 +29,7 @@ else:  # pragma: no cover
 ARM_KINDS = ("scenario", "random_planar")
 CURVE_TASKS = ("position", "pose")  # a first task whose target a drawn curve can feed
 MAX_SPEC_BYTES = 1 << 20
+MAX_SEED = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -238,6 +239,8 @@ def parse_spec(data: dict[str, Any], path: str | Path = "<sweep>") -> SweepSpec:
     name = root.get("name", str, path.stem)
     description = root.get("description", str, "")
     seed = _integer(root, "seed", ..., 0)
+    if seed > MAX_SEED:  # the rows' draw_seed column is a 64-bit integer
+        raise root.fail("seed", f"must be at most {MAX_SEED} (2**63 - 1)", seed)
     runs = _integer(root, "runs", ..., 1)
     solvers = root.get("solvers", list, ["daqp"], "a list of solver names")
     if not solvers or not all(isinstance(s, str) for s in solvers):
