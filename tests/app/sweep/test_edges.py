@@ -88,3 +88,13 @@ def test_recompute_damaged_reruns_exactly_the_damaged_chunks_runs(tmp_path):
     assert (out / "damaged" / parts[1].name).is_file()
     assert timeless(RunStore(out).read().to_pylist()) == timeless(
         RunStore(reference).read().to_pylist())
+
+
+def test_more_workers_than_runs_to_do_start_one_process_per_run(tmp_path):
+    from clikqp.app.sweep.runner import executor
+
+    spec = tiny_spec(tmp_path)
+    results, described = executor(spec, [(0, frozenset())], 8, None)
+    assert described == "1 process (in process)"
+    rows = list(results)
+    assert len(rows) == 1 and {row["run"] for row in rows[0]} == {0}
