@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 from clikqp.configuration import Configuration
-from clikqp.errors import ModelInputError
+from clikqp.errors import ModelInputError, TargetNotSetError
 from clikqp.limits.floating_base import FloatingBaseVelocityLimit
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.com import ComTask
@@ -27,7 +27,7 @@ def test_com_task_target_is_pinocchios_centre_of_mass_and_a_copy():
     model = g1_robot()
     config = Configuration(model, random_whole_body_q(model, 1))
     task = ComTask(cost=1.0)
-    with pytest.raises(ModelInputError, match="set its target"):
+    with pytest.raises(TargetNotSetError, match="its target was never set"):
         task.compute_error(config)
     task.set_target_from_configuration(config)
     expected = pin.centerOfMass(model.model, model.model.createData(), config.q)

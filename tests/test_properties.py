@@ -9,6 +9,7 @@ stretched planar arm at q = 0) and at targets far out of reach.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -150,12 +151,16 @@ def hard_limits(arm: RobotModel) -> list[Limit]:
     return [PositionLimit(arm.lower, arm.upper), VelocityLimit(arm.velocity_limit)]
 
 
+# The formulas are the property: the resolver's joint-motion guard (a safety net that refuses
+# steps over pi rad, tested in tests/resolvers/test_projected_gradient.py) is off here.
+UNGUARDED = math.inf
+
 ResolverFactory = Callable[[RobotModel, PositionTask, ObjectiveTerm], Resolver]
 
 # Every resolver variant the finiteness and bound properties run on; QPs with each solver.
 RESOLVERS: dict[str, ResolverFactory] = {
     "projected_gradient_damped": lambda arm, task, term: ProjectedGradient(
-        [task], [term], damping=0.05
+        [task], [term], damping=0.05, max_joint_step=UNGUARDED
     ),
 }
 for _solver in SOLVERS:
@@ -226,7 +231,7 @@ def test_projected_gradient_meets_the_task_velocity_whatever_the_objective(probl
     jacobian, v = (a.copy() for a in task.compute(config))
     sigma = smallest_singular_value(jacobian)
     assume(sigma >= SINGULAR)
-    qdot = ProjectedGradient([task], [term]).velocity(config, t, dt)
+    qdot = ProjectedGradient([task], [term], max_joint_step=UNGUARDED).velocity(config, t, dt)
     # Backward-stable solve of (J J^T) y = rhs: residual ~ eps cond(J J^T) |rhs|.
     cond = (np.linalg.norm(jacobian, 2) / sigma) ** 2
     scale = np.linalg.norm(v) + np.linalg.norm(jacobian @ term.descent_velocity(config))
@@ -244,7 +249,7 @@ def test_projected_gradient_is_finite_or_raises_a_typed_error_only_when_singular
     jacobian, _ = task.compute(config)
     singular_values = np.linalg.svd(jacobian, compute_uv=False)
     try:
-        qdot = ProjectedGradient([task], [term]).velocity(config, t, dt)
+        qdot = ProjectedGradient([task], [term], max_joint_step=UNGUARDED).velocity(config, t, dt)
     except NonFiniteError:
         assert singular_values[-1] <= 1e-8 * max(1.0, singular_values[0])
     else:
@@ -392,7 +397,7 @@ def test_weighted_qp_tends_to_the_projected_gradient_step_as_regularization_vani
     qdot = WeightedQP([task], [term], solver=solver, regularization=regularization).velocity(
         config, t, dt
     )
-    expected = ProjectedGradient([task], [term]).velocity(config, t, dt)
+    expected = ProjectedGradient([task], [term], max_joint_step=UNGUARDED).velocity(config, t, dt)
     descent = term.descent_velocity(config)
     bias = regularization / sigma**2 * (np.linalg.norm(v) / sigma + np.linalg.norm(descent))
     tolerance = solve_tolerance(solver, jacobian, regularization, qdot) + 2.0 * bias
@@ -410,7 +415,7 @@ def test_hierarchical_qp_task_then_objective_is_the_projected_gradient_step(solv
     assume(sigma >= SINGULAR)
     resolver = HierarchicalQP([[task], [term]], solver=solver)
     qdot = resolver.velocity(config, t, dt)
-    expected = ProjectedGradient([task], [term]).velocity(config, t, dt)
+    expected = ProjectedGradient([task], [term], max_joint_step=UNGUARDED).velocity(config, t, dt)
     # Level 1 carries a small regularization: a row-space bias of l / sigma^2 relative.
     regularization = resolver.level_regularization
     bias = regularization / sigma**2 * np.linalg.norm(v) / sigma

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from clikqp.configuration import Configuration
-from clikqp.errors import ModelInputError
+from clikqp.errors import ModelInputError, TargetNotSetError
 from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
 from clikqp.models.pinocchio_arm import PinocchioRobot
@@ -255,7 +255,7 @@ def test_bad_inputs_are_typed_errors_naming_the_field():
     from tests.helpers import paper_planar_arm
     arm = paper_planar_arm()
     com = ComTask()
-    with pytest.raises(ModelInputError, match="set its target"):
+    with pytest.raises(TargetNotSetError, match="its target was never set"):
         com.compute(Configuration(arm, arm.middle))
     com.set_target(np.zeros(3))
     with pytest.raises(ModelInputError, match="no masses"):

@@ -55,6 +55,12 @@ class HeldFrameTask(PoseTask):
         """Refuse: a held frame follows no trajectory."""
         raise ModelInputError(f"held frame {self.frame!r} follows no trajectory")
 
+    def require_target(self, config: Configuration) -> None:
+        """Take the frame's current pose as the target if none was set: a held frame always
+        has one (resolvers call this when they first see the stack)."""
+        self._hold_if_unset(config)
+        self.target_set = True
+
     def _hold_if_unset(self, config: Configuration) -> None:
         if np.isnan(self.target_position[0]):
             self.set_target_from_configuration(config)
