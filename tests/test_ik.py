@@ -202,8 +202,8 @@ def ik_model_limits(model):
 
 
 def test_the_public_step_equals_the_fast_path_step_after_step(panda):
-    """set_target + solve_ik + integrate gives bit for bit the trajectory of a WeightedQP fed
-    the same samples (the benchmark's fast path)."""
+    """set_target + solve_ik(solver="daqp") + integrate gives bit for bit the trajectory of a
+    WeightedQP fed the same samples (the weighted-QP fast path)."""
     from clikqp.objectives.joint_range import LiegeoisObjective
     from clikqp.resolvers.base import ObjectiveTerm
     from clikqp.resolvers.weighted_qp import WeightedQP
@@ -223,7 +223,8 @@ def test_the_public_step_equals_the_fast_path_step_after_step(panda):
         task.set_target(sample.position, sample.rotation,
                         np.r_[sample.velocity, sample.angular_velocity])
         fed.feed(sample)
-        public.integrate(solve_ik(public, [task], DT, limits=bounds, objectives=terms), DT)
+        public.integrate(solve_ik(public, [task], DT, limits=bounds, objectives=terms,
+                                  solver="daqp"), DT)
         fast.integrate(resolver.velocity(fast, k * DT, DT), DT)
         np.testing.assert_array_equal(public.q, fast.q)
 

@@ -33,7 +33,7 @@ def _core(resolver: Resolver) -> Resolver:
 
 class ClikqpRunner:
     """clikqp's step as `simulate` runs it: the trajectory feeds the task its target at
-    t = k dt, resolver.velocity, then Configuration.integrate (Euler step and kinematics); at
+    t = k dt, resolver.velocity, then Configuration.integrate (Euler step; kinematics when next read); at
     the acceleration level resolver.acceleration, then Configuration.integrate_acceleration
     (the zero-order hold on (q, qdot)), from simulate's start velocity."""
 
@@ -108,7 +108,6 @@ def _timed_steps(runner: ClikqpRunner, watches: dict[str, Stopwatch], steps: int
     traj_calls = 0
     resolver, tracking, config, dt = runner.resolver, runner.tracking, runner.config, runner.dt
     accelerating = runner.accelerating
-    kinematics = config.model.kinematics
     with gc_paused():
         for i in range(steps):
             t0 = clock()
@@ -123,10 +122,10 @@ def _timed_steps(runner: ClikqpRunner, watches: dict[str, Stopwatch], steps: int
             else:
                 config.integrate(qdot, dt)
             t2 = clock()
-            kinematics(config._q, config.position, config.rotation, config.jacobian)
+            config.frame_jacobian()  # the end frame's lazy kinematics (the next step reads it)
             t3 = clock()
             parts["kin"][i], parts["resolver"][i] = t3 - t2, t1 - t0
-            parts["integ"][i], parts["total"][i] = t2 - t1 - (t3 - t2), t2 - t0
+            parts["integ"][i], parts["total"][i] = t2 - t1, t3 - t0
             for name, watch in watches.items():
                 parts[name][i], calls = watch.take()
                 traj_calls += calls if name == "traj" else 0
@@ -137,7 +136,8 @@ def breakdown_clikqp(case: Case, resolver_name: str, solver: str, warmup: int, s
                      ) -> dict[str, float]:
     """Return the median us per step of each part of clikqp's step (instrumented run).
 
-    kin: the model's kinematics (timed once more after each step, at the same q);
+    kin: the model's kinematics of the end frame (computed lazily: timed as the first read
+    after the integration);
     resolver: feeding the target (traj: trajectory.evaluate; calls = its calls per step) and
     resolver.velocity (or .acceleration); task: task.compute (or .compute_acceleration, with
     the drift);
@@ -145,7 +145,7 @@ def breakdown_clikqp(case: Case, resolver_name: str, solver: str, warmup: int, s
     solve: backend.solve;
     call: the solver call inside it (native backends: their update + solve, _run; a qpsolvers
     backend: qpsolvers.solve_problem); assembly: resolver.velocity - task - solve
-    (so it includes bounds and basis); integ: Configuration.integrate less its kinematics;
+    (so it includes bounds and basis); integ: Configuration.integrate (no kinematics);
     total: the instrumented step (feed, resolver, integrate).
     """
     runner = ClikqpRunner(case, resolver_name, solver)

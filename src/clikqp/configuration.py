@@ -6,6 +6,11 @@ end frame is computed eagerly at every update (every tracking task reads it); an
 frame is computed the first time it is asked for after an update, then cached. The joint
 velocity matters at the acceleration level only: it gives each frame's drift Jdot qdot,
 computed the first time it is asked for after an update, then cached too.
+
+The end frame is computed lazily as well: the first read of `position`, `rotation` or
+`jacobian` after an update runs the model's kinematics (once for the three), so a step
+that never reads them (the compiled `FrozenStack`, which computes its frames itself) pays
+for no kinematics at all.
 """
 
 from __future__ import annotations
@@ -67,9 +72,10 @@ class Configuration:
         self._positions = self._q if model.nq == model.nv else np.empty(model.nv)
         self.joint_positions = self._positions.view()
         self.joint_positions.flags.writeable = False
-        self.position = np.empty(3)
-        self.rotation = np.empty((3, 3))
-        self.jacobian = np.empty((6, model.nv))
+        self._position = np.empty(3)
+        self._rotation = np.empty((3, 3))
+        self._jacobian = np.empty((6, model.nv))
+        self._end_version = -1  # the version the end frame's arrays hold
         self._frames: dict[str, _Frame] = {}
         self._version = 0
         self._end_frame = model.end_frame
@@ -86,6 +92,33 @@ class Configuration:
         # follows from the frame's Jacobian, which the configuration has cached already.
         self._serial_drift = isinstance(model, DHTableArm)
         self.update(q, velocity)
+
+    @property
+    def position(self) -> np.ndarray:
+        """The end frame's origin (3,) m, world axes (the configuration's array: do not modify)."""
+        if self._end_version != self._version:
+            self._end_kinematics()
+        return self._position
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """The end frame's rotation to the world (3, 3) (do not modify)."""
+        if self._end_version != self._version:
+            self._end_kinematics()
+        return self._rotation
+
+    @property
+    def jacobian(self) -> np.ndarray:
+        """The end frame's world-aligned Jacobian (6, nv), linear rows then angular (do not
+        modify)."""
+        if self._end_version != self._version:
+            self._end_kinematics()
+        return self._jacobian
+
+    def _end_kinematics(self) -> None:
+        """Compute the end frame's kinematics at the current q."""
+        self._kinematics(self._q, self._position, self._rotation, self._jacobian)
+        self._end_version = self._version
 
     @property
     def q(self) -> np.ndarray:
@@ -189,7 +222,6 @@ class Configuration:
         self._state_version += 1
         if self._positions is not self._q:
             self._positions[:] = self.model.joint_positions(self._q)
-        self._kinematics(self._q, self.position, self.rotation, self.jacobian)
 
     def is_end_frame(self, frame: str | None) -> bool:
         """Return True if `frame` names the model's end frame (None does)."""

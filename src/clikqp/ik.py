@@ -9,6 +9,10 @@ tuple of ids and one comparison, and the arguments are checked in full only when
 is seen for the first time (what can change between calls, dt, is checked every call in
 two comparisons).
 
+By default (`solver=None`) a stack the compiled `FrozenStack` accepts runs there (one C call
+a step, the same QP and minimiser), any other on `WeightedQP` with daqp; a solver's name
+always runs `WeightedQP` with that solver. See `solve_ik` and docs/compiled_step.md.
+
 Without `limits`, the model's own joint position and velocity limits apply (as pink's and
 mink's `solve_ik` do): `limits=()` turns them off.
 """
@@ -18,9 +22,11 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from collections.abc import Sequence
+from operator import attrgetter
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit
@@ -28,6 +34,7 @@ from clikqp.limits.position import PositionLimit
 from clikqp.limits.velocity import VelocityLimit
 from clikqp.models.base import RobotModel
 from clikqp.resolvers.base import ObjectiveTerm, check_stack_items
+from clikqp.resolvers.frozen import FrozenStack
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.base import Task
 
@@ -37,8 +44,65 @@ __all__ = ["solve_ik"]
 CACHE_SIZE = 16
 
 _Key = tuple[object, ...]
-_resolvers: OrderedDict[_Key, tuple[WeightedQP, tuple[object, ...]]] = OrderedDict()
-# The last call's tasks, limits and objectives (tuples), solver, regularization, resolver.
+_WEIGHT = attrgetter("weight")
+
+
+class _Entry:
+    """One stack's resolvers: its WeightedQP, and its FrozenStack when the step runs there.
+
+    `live` is what WeightedQP reads at every step and FrozenStack holds from construction:
+    the tasks' weights and the position limit's gain. `current()` reads them again (a tuple
+    of floats, one comparison), so that a change reaches the frozen stack (`refresh`) or,
+    while a task is switched off (weight 0: its target need not be set), the weighted QP.
+    `frozen` is the stack the steps go to now (None: the weighted QP).
+    """
+
+    __slots__ = ("frozen", "keep", "limits", "live", "model", "objectives", "position", "qp",
+                 "regularization", "solver", "stack", "tasks")
+
+    def __init__(self, qp: WeightedQP, solver: str | None, keep: tuple[object, ...]) -> None:
+        self.qp, self.solver, self.keep = qp, solver, keep
+        self.tasks, self.limits, self.objectives = qp.tasks, qp.limits, qp.objectives
+        self.regularization = qp.regularization
+        positions = [limit for limit in qp.limits if type(limit) is PositionLimit]
+        self.position = positions[0] if positions else None
+        self.model: RobotModel | None = None  # the model `stack` was built for
+        self.stack: FrozenStack | None = None
+        self.frozen: FrozenStack | None = None
+        self.live = self.current()
+
+    def attach(self, model: RobotModel) -> None:
+        """Decide the path for the stack on `model`: the compiled stack when solver is None,
+        the kernels are built and FrozenStack compiles the stack, else the weighted QP."""
+        self.model = model
+        self.stack = None
+        if self.solver is None and kernels.COMPILED:
+            try:
+                self.stack = FrozenStack(model, self.tasks, self.objectives, self.limits,
+                                         regularization=self.regularization)
+            except ModelInputError:  # not compiled: the weighted QP runs the stack
+                self.stack = None
+        self.live = self.current()
+        self.frozen = self.stack if self.stack is not None and self._all_on() else None
+
+    def current(self) -> tuple[float, ...]:
+        """Return the tasks' weights and the position limit's gain, as they are now."""
+        weights = tuple(map(_WEIGHT, self.tasks))
+        return weights if self.position is None else (*weights, self.position.gain)
+
+    def _all_on(self) -> bool:
+        return 0.0 not in self.live[:len(self.tasks)]
+
+    def update(self) -> None:
+        """Take changed weights or a changed position gain into account."""
+        assert self.stack is not None
+        self.live = self.current()
+        self.stack.refresh()
+        self.frozen = self.stack if self._all_on() else None
+
+
+_resolvers: OrderedDict[_Key, _Entry] = OrderedDict()
+# The last call's stack (tuples), solver, regularization, and its entry.
 _last_call: list[object] = [None] * 6
 _SEQUENCES = (list, tuple)
 _model_limits: dict[int, tuple[RobotModel, tuple[Limit, ...]]] = {}
@@ -52,13 +116,28 @@ def solve_ik(
     dt: float,
     limits: Sequence[Limit] | None = None,
     objectives: Sequence[ObjectiveTerm] | None = (),
-    solver: str = "daqp",
+    solver: str | None = None,
     regularization: float = 1e-6,
 ) -> np.ndarray:
     """Return the joint velocity qdot (nv,) rad/s that the weighted QP gives for one step.
 
     With no active task the step descends the objectives (zero motion without any).
     Integrate it with `configuration.integrate(qdot, dt)`.
+
+    The QP is that of `WeightedQP` whatever the path. With `solver=None` (the default) it
+    is solved the fastest exact way: by the compiled `FrozenStack` (one C call: kinematics,
+    rows, normal equations and an exact active set) when the compiled kernels are built and
+    the stack is one it compiles (a `PinocchioArm` of 1-DoF joints, `PoseTask` with the
+    log error and `PositionTask`, objectives OM A or posture, at most one `PositionLimit`
+    and one `VelocityLimit`), else by `WeightedQP` with daqp. The choice is made once per
+    stack, when it is first seen. A solver's name always solves through `WeightedQP` with
+    that solver (`solver="daqp"`: the weighted QP path of earlier versions, bit for bit).
+
+    What `WeightedQP` reads at every step reaches the compiled path too: the targets, a
+    posture objective's reference, the tasks' weights (a task of weight 0 is left out: that
+    step goes to `WeightedQP`) and the position limit's gain. The tasks' gains and costs,
+    the objective terms' gains and the limits' arrays are read when the stack is first seen,
+    by both paths alike: to change them, pass new objects (a new stack).
 
     Args:
         configuration: the robot's `Configuration` (q and its kinematics).
@@ -70,12 +149,14 @@ def solve_ik(
             velocity limits (`VelocityLimit(model.velocity_limit)`), those sides that are
             finite; `()` turns every limit off.
         objectives: a list of `ObjectiveTerm` descended in the redundancy (None: none).
-        solver: the QP solver's name (see `clikqp.qp.available_solvers`).
+        solver: None (the fastest exact path, see above) or a QP solver's name (see
+            `clikqp.qp.available_solvers`), always solved through `WeightedQP`.
         regularization: lambda > 0, the weight of the velocity damping (and of the
             objectives).
 
     Returns:
-        qdot (nv,) rad/s, owned by the solver: copy it to keep it past the next call.
+        qdot (nv,) rad/s, owned by the solver (read-only on the compiled path) and
+        overwritten by the next call: copy it to keep it or to modify it.
 
     Raises:
         ModelInputError: naming the argument and the value that is wrong (a configuration,
@@ -83,6 +164,7 @@ def solve_ik(
             finite number, a solver that is not a name, a regularization that is not a
             positive finite number).
         TargetNotSetError: a task whose target was never set.
+        NonFiniteError: a target or q that is not finite (compiled path).
         InfeasibleQPError, SolverFailureError: the step's QP has no (usable) solution.
     """
     if configuration.__class__ is not Configuration and not isinstance(
@@ -95,8 +177,16 @@ def solve_ik(
         limits = model_limits(configuration.model)
     if objectives is None:
         objectives = ()
-    resolver = stack_resolver(tasks, limits, objectives, solver, regularization)
-    return resolver.velocity(configuration, _NAN, dt)
+    entry = stack_entry(tasks, limits, objectives, solver, regularization)
+    if entry.model is not configuration.model:
+        entry.attach(configuration.model)
+    if entry.stack is not None:
+        if entry.current() != entry.live:
+            entry.update()
+        frozen = entry.frozen
+        if frozen is not None:
+            return frozen.step(configuration.joint_positions, dt)
+    return entry.qp.velocity(configuration, _NAN, dt)
 
 
 def _checked_dt(dt: object) -> float:
@@ -141,8 +231,9 @@ def _sequence(value: object, what: str, kind: type, allow_none: bool = False
 
 
 def _check_settings(solver: object, regularization: object) -> float:
-    """Raise ModelInputError unless solver is a name and regularization a positive number."""
-    if not isinstance(solver, str) or not solver:
+    """Raise ModelInputError unless solver is None or a name and regularization a positive
+    number; return the regularization as a float."""
+    if solver is not None and (not isinstance(solver, str) or not solver):
         raise ModelInputError(f"solve_ik: solver must be a solver's name, got {solver!r}")
     if isinstance(regularization, bool) or not isinstance(
             regularization, int | float | np.integer | np.floating):
@@ -158,17 +249,25 @@ def stack_resolver(
     tasks: Sequence[Task],
     limits: Sequence[Limit] = (),
     objectives: Sequence[ObjectiveTerm] | None = (),
-    solver: str = "daqp",
+    solver: str | None = None,
     regularization: float = 1e-6,
 ) -> WeightedQP:
     """Return the (cached) weighted QP for this stack, building it on first use.
 
     The stack is told apart by the identity of its items (and the settings): the same task
-    objects in the same order give the same resolver, whatever their targets.
+    objects in the same order give the same resolver, whatever their targets. With
+    `solver=None` it is the weighted QP (daqp) that `solve_ik` runs where the compiled
+    path does not apply.
     """
+    return stack_entry(tasks, limits, objectives, solver, regularization).qp
+
+
+def stack_entry(tasks: Sequence[Task], limits: Sequence[Limit],
+                objectives: Sequence[ObjectiveTerm] | None, solver: str | None,
+                regularization: float) -> _Entry:
+    """Return the (cached) resolvers of this stack, building them on first use."""
     if (tasks.__class__ in _SEQUENCES and limits.__class__ in _SEQUENCES
-            and objectives.__class__ in _SEQUENCES
-            and solver.__class__ is str and regularization.__class__ is float):
+            and objectives.__class__ in _SEQUENCES and regularization.__class__ is float):
         last = _last_call
         # The previous call's stack: tuple equality takes identical items as equal without
         # calling their __eq__ (tasks and limits compare by identity only, an ObjectiveTerm
@@ -181,43 +280,60 @@ def stack_resolver(
             hit = False
         if hit and last[3] == solver and last[4] == regularization:
             return last[5]  # type: ignore[return-value]
-        key = (len(tasks), len(limits), *map(id, tasks), *map(id, limits),
-               *map(id, objectives), solver, regularization)
-        entry = _resolvers.get(key)
-        if entry is not None:
-            _resolvers.move_to_end(key)
-            _remember(entry[0])
-            return entry[0]
+    entry = _lookup(tasks, limits, objectives, solver, regularization)
+    if entry is not None:
+        return entry
     return _build(tasks, limits, objectives, solver, regularization)
 
 
-def _build(tasks: object, limits: object, objectives: object, solver: object,
-           regularization: object) -> WeightedQP:
-    """Check the arguments in full, build the stack's resolver and cache it."""
+def _key(tasks: Sequence[object], limits: Sequence[object], objectives: Sequence[object],
+         solver: object, regularization: object) -> _Key:
+    return (len(tasks), len(limits), *map(id, tasks), *map(id, limits),
+            *map(id, objectives), solver, regularization)
+
+
+def _lookup(tasks: object, limits: object, objectives: object,
+            solver: object, regularization: object) -> _Entry | None:
+    """Return the cached entry of this stack (made the last call's), or None."""
+    if not (tasks.__class__ in _SEQUENCES and limits.__class__ in _SEQUENCES
+            and objectives.__class__ in _SEQUENCES and regularization.__class__ is float
+            and (solver is None or solver.__class__ is str)):
+        return None
+    key = _key(tasks, limits, objectives, solver, regularization)  # type: ignore[arg-type]
+    entry = _resolvers.get(key)
+    if entry is not None:
+        _resolvers.move_to_end(key)
+        _remember(entry)
+    return entry
+
+
+def _build(tasks: object, limits: object, objectives: object,
+           solver: object, regularization: object) -> _Entry:
+    """Check the arguments in full, build the stack's resolvers and cache them."""
     task_items = _sequence(tasks, "tasks", Task)
     limit_items = _sequence(limits, "limits", Limit)
     objective_items = _sequence(objectives, "objectives", ObjectiveTerm, allow_none=True)
     check_stack_items("solve_ik", task_items, objective_items, limit_items)
     lam = _check_settings(solver, regularization)
-    assert isinstance(solver, str)
-    key = (len(task_items), len(limit_items), *map(id, task_items), *map(id, limit_items),
-           *map(id, objective_items), solver, lam)
+    key = _key(task_items, limit_items, objective_items, solver, lam)
     entry = _resolvers.get(key)
     if entry is None:
-        resolver = WeightedQP(task_items, objective_items, limit_items,  # type: ignore[arg-type]
-                              solver=solver, regularization=lam)
-        # The stack's objects are kept alive with the resolver, so their ids cannot be reused.
-        entry = _resolvers[key] = (resolver, (*task_items, *limit_items, *objective_items))
+        qp = WeightedQP(task_items, objective_items, limit_items,  # type: ignore[arg-type]
+                        solver="daqp" if solver is None else solver,  # type: ignore[arg-type]
+                        regularization=lam)
+        # The stack's objects are kept alive with the entry, so their ids cannot be reused.
+        entry = _resolvers[key] = _Entry(
+            qp, solver, (*task_items, *limit_items, *objective_items))  # type: ignore[arg-type]
         if len(_resolvers) > CACHE_SIZE:
             _resolvers.popitem(last=False)
-    _remember(entry[0])
-    return entry[0]
+    _remember(entry)
+    return entry
 
 
-def _remember(resolver: WeightedQP) -> None:
-    """Make `resolver`'s stack the one the next call compares with first."""
-    _last_call[:] = [resolver.tasks, resolver.limits, resolver.objectives, resolver.solver,
-                     resolver.regularization, resolver]
+def _remember(entry: _Entry) -> None:
+    """Make `entry`'s stack the one the next call compares with first."""
+    _last_call[:] = [entry.tasks, entry.limits, entry.objectives, entry.solver,
+                     entry.regularization, entry]
 
 
 def clear_cache() -> None:

@@ -19,9 +19,10 @@ What it accepts, and refuses (ModelInputError, naming the item) at construction:
   rows, such as collision avoidance, need `WeightedQP`).
 
 "Frozen" means the tasks' gains, weights and costs, the objectives' gains and the limits are
-those of construction: changing them afterwards has no effect (build a new stack). Targets
-(`set_target`, `set_target_transform`, `feed`) and a posture objective's reference are read
-at every step.
+those of construction: changing them afterwards has no effect (build a new stack), except
+the tasks' weights and the position limit's gain, which `refresh()` reads again (`solve_ik`
+calls it when they change). Targets (`set_target`, `set_target_transform`, `feed`) and a
+posture objective's reference are read at every step.
 
 Without the compiled kernels (the extension not built, or CLIKQP_PURE_PYTHON=1), the stack
 warns once (RuntimeWarning) and runs `WeightedQP` with daqp on the same stack: the same
@@ -213,8 +214,8 @@ class FrozenStack(Resolver):
         self._frozen[:2] = n, nt
         self._frozen[2:2 + 17 * n] = joint_table(model).reshape(-1)
         tail = self._frozen[2 + 17 * n:]
-        for k, task in enumerate(self.tasks):
-            tail[25 * k:25 * (k + 1)] = task_row(model, task)
+        self._task_rows = tail[:25 * nt].reshape(nt, 25)
+        self._write_tasks()
         self._objective = tail[25 * nt:25 * nt + 3 * n].reshape(3, n)
         self._box = tail[25 * nt + 3 * n:].reshape(5, n)
         self._probe = Configuration(model, np.zeros(n))  # objective Hessians, the fallback
@@ -255,6 +256,17 @@ class FrozenStack(Resolver):
         else:
             readers = self._readers
             self._targets = lambda: tuple(read() for read in readers)
+
+    def _write_tasks(self) -> None:
+        for k, task in enumerate(self.tasks):
+            self._task_rows[k] = task_row(self.model, task)  # type: ignore[arg-type]
+
+    def refresh(self) -> None:
+        """Read the tasks' weights and the position limit's gain again (the rest stays
+        frozen). `solve_ik` calls it when it sees them change."""
+        self._write_tasks()
+        if self._position is not None and self._dt == self._dt:
+            self._box[4] = self._position.gain / self._dt
 
     def _read_limits(self, n: int) -> None:
         velocity: VelocityLimit | None = None
