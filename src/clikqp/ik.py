@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from operator import attrgetter
 
 import numpy as np
@@ -48,17 +48,17 @@ _WEIGHT = attrgetter("weight")
 
 
 class _Entry:
-    """One stack's resolvers: its WeightedQP, and its FrozenStack when the step runs there.
+    """One stack's resolvers: its WeightedQP, and its FrozenStack when the steps run there.
 
     `live` is what WeightedQP reads at every step and FrozenStack holds from construction:
-    the tasks' weights and the position limit's gain. `current()` reads them again (a tuple
-    of floats, one comparison), so that a change reaches the frozen stack (`refresh`) or,
-    while a task is switched off (weight 0: its target need not be set), the weighted QP.
-    `frozen` is the stack the steps go to now (None: the weighted QP).
+    the tasks' weights and the position limit's gain. `unchanged()` compares them with the
+    values now (a few attribute reads), so that a change reaches the frozen stack
+    (`refresh`) or, while a task is switched off (weight 0: its target need not be set),
+    the weighted QP. `frozen` is the stack the steps go to now (None: the weighted QP).
     """
 
     __slots__ = ("frozen", "keep", "limits", "live", "model", "objectives", "position", "qp",
-                 "regularization", "solver", "stack", "tasks")
+                 "regularization", "solver", "stack", "tasks", "unchanged")
 
     def __init__(self, qp: WeightedQP, solver: str | None, keep: tuple[object, ...]) -> None:
         self.qp, self.solver, self.keep = qp, solver, keep
@@ -70,35 +70,50 @@ class _Entry:
         self.stack: FrozenStack | None = None
         self.frozen: FrozenStack | None = None
         self.live = self.current()
+        self.unchanged = _unchanged_check(self.tasks, self.position, self.live)
 
     def attach(self, model: RobotModel) -> None:
-        """Decide the path for the stack on `model`: the compiled stack when solver is None,
-        the kernels are built and FrozenStack compiles the stack, else the weighted QP."""
+        """Decide the path of the stack on `model`: the compiled stack when solver is None,
+        the kernels are built and FrozenStack compiles the stack; else the weighted QP."""
         self.model = model
         self.stack = None
         if self.solver is None and kernels.COMPILED:
             try:
                 self.stack = FrozenStack(model, self.tasks, self.objectives, self.limits,
                                          regularization=self.regularization)
-            except ModelInputError:  # not compiled: the weighted QP runs the stack
+            except ModelInputError:  # a stack it does not compile: the weighted QP runs it
                 self.stack = None
-        self.live = self.current()
-        self.frozen = self.stack if self.stack is not None and self._all_on() else None
+        self._take_live()
 
-    def current(self) -> tuple[float, ...]:
+    def current(self) -> list[float]:
         """Return the tasks' weights and the position limit's gain, as they are now."""
-        weights = tuple(map(_WEIGHT, self.tasks))
-        return weights if self.position is None else (*weights, self.position.gain)
+        weights = list(map(_WEIGHT, self.tasks))
+        return weights if self.position is None else [*weights, self.position.gain]
 
-    def _all_on(self) -> bool:
-        return 0.0 not in self.live[:len(self.tasks)]
+    def _take_live(self) -> None:
+        self.live[:] = self.current()
+        all_on = 0.0 not in self.live[:len(self.tasks)]
+        self.frozen = self.stack if all_on else None
 
     def update(self) -> None:
         """Take changed weights or a changed position gain into account."""
         assert self.stack is not None
-        self.live = self.current()
+        self._take_live()
         self.stack.refresh()
-        self.frozen = self.stack if self._all_on() else None
+
+
+def _unchanged_check(tasks: tuple[Task, ...], position: PositionLimit | None,
+                     live: list[float]) -> Callable[[], bool]:
+    """Return a function telling whether the tasks' weights and the position limit's gain
+    still equal `live` (the list it reads at each call)."""
+    if len(tasks) == 1:
+        task = tasks[0]
+        if position is None:
+            return lambda: task.weight == live[0]
+        return lambda: task.weight == live[0] and position.gain == live[1]
+    if position is None:
+        return lambda: list(map(_WEIGHT, tasks)) == live
+    return lambda: [*map(_WEIGHT, tasks), position.gain] == live
 
 
 _resolvers: OrderedDict[_Key, _Entry] = OrderedDict()
@@ -177,11 +192,23 @@ def solve_ik(
         limits = model_limits(configuration.model)
     if objectives is None:
         objectives = ()
-    entry = stack_entry(tasks, limits, objectives, solver, regularization)
+    last = _last_call
+    try:  # the previous call's stack (see stack_entry): the hot path of a control loop
+        hit = (tasks.__class__ in _SEQUENCES and last[0] == tuple(tasks)
+               and (limits is last[1] or (limits.__class__ in _SEQUENCES
+                                          and last[1] == tuple(limits)))
+               and (objectives is last[2] or (objectives.__class__ in _SEQUENCES
+                                              and last[2] == tuple(objectives)))
+               and solver == last[3] and regularization.__class__ is float
+               and regularization == last[4])
+    except (TypeError, ValueError):
+        hit = False
+    entry: _Entry = last[5] if hit else stack_entry(  # type: ignore[assignment]
+        tasks, limits, objectives, solver, regularization)
     if entry.model is not configuration.model:
         entry.attach(configuration.model)
     if entry.stack is not None:
-        if entry.current() != entry.live:
+        if not entry.unchanged():
             entry.update()
         frozen = entry.frozen
         if frozen is not None:

@@ -39,7 +39,7 @@ _KERNEL_NAMES = (
     "log3", "pose_velocity", "axis_velocity", "normal_equations", "affine", "position_bounds",
     "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_qp", "qp_check",
     "low_rank_minimiser", "viable_bounds", "position_acceleration", "pose_acceleration",
-    "serial_drift", "hold_step", "chain_step",
+    "serial_drift", "hold_step", "chain_step", "pose_target",
 )
 if _compiled is not None:
     _stale = [name for name in _KERNEL_NAMES if not hasattr(_compiled, name)]
@@ -78,6 +78,7 @@ pose_acceleration = _implementation.pose_acceleration
 serial_drift = _implementation.serial_drift
 hold_step = _implementation.hold_step
 chain_step = _implementation.chain_step
+pose_target = _implementation.pose_target
 
 
 def describe() -> str:
@@ -105,6 +106,7 @@ __all__ = [
     "normal_equations",
     "polish_qp",
     "pose_acceleration",
+    "pose_target",
     "pose_velocity",
     "position_acceleration",
     "position_bounds",

@@ -1664,6 +1664,52 @@ error:
 #undef BX
 }
 
+PyDoc_STRVAR(pose_target_doc,
+"pose_target(out_position, out_rotation, out_twist, out_acceleration, position, rotation,\n"
+"            twist, acceleration, tolerance) -> bool\n\n"
+"Copy a pose target (position (3,), rotation (3, 3), twist (6,), acceleration (6,)) into the\n"
+"outputs of the same shapes and return True if every entry is finite and the rotation's\n"
+"orthonormality residual (|c0.c0 - 1| + |c1.c1 - 1| + |c0.c1| + the three |c0 x c1 - c2|,\n"
+"c_i its columns) is at most tolerance; else return False, the outputs untouched.");
+
+static PyObject *k_pose_target(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    Array a[8];
+    double tolerance;
+    if (check_nargs(nargs, 9, "pose_target") < 0 ||
+        get_double(args[8], &tolerance, "tolerance") < 0)
+        return NULL;
+    const Spec specs[8] = {{"out_position", 3, VEC, 1}, {"out_rotation", 3, 3, 1},
+                           {"out_twist", 6, VEC, 1},    {"out_acceleration", 6, VEC, 1},
+                           {"position", 3, VEC, 0},     {"rotation", 3, 3, 0},
+                           {"twist", 6, VEC, 0},        {"acceleration", 6, VEC, 0}};
+    if (get_arrays(args, a, specs, 8) < 0) return NULL;
+    const Array R = a[5];
+    double r[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) r[3 * i + j] = AT(R, i, j);
+    /* columns c0 = (r0, r3, r6), c1 = (r1, r4, r7), c2 = (r2, r5, r8) */
+    double residual =
+        fabs(r[0] * r[0] + r[3] * r[3] + r[6] * r[6] - 1.0) +
+        fabs(r[1] * r[1] + r[4] * r[4] + r[7] * r[7] - 1.0) +
+        fabs(r[0] * r[1] + r[3] * r[4] + r[6] * r[7]) + fabs(r[3] * r[7] - r[6] * r[4] - r[2]) +
+        fabs(r[6] * r[1] - r[0] * r[7] - r[5]) + fabs(r[0] * r[4] - r[3] * r[1] - r[8]);
+    int ok = all_finite(&a[4]) && all_finite(&a[6]) && all_finite(&a[7]) &&
+             residual <= tolerance; /* a NaN or infinite entry of R makes the residual NaN */
+    for (int i = 0; ok && i < 9; i++) ok = isfinite(r[i]) != 0;
+    if (ok) {
+        for (int i = 0; i < 3; i++) {
+            EL(a[0], i) = EL(a[4], i);
+            for (int j = 0; j < 3; j++) AT(a[1], i, j) = r[3 * i + j];
+        }
+        for (int i = 0; i < 6; i++) {
+            EL(a[2], i) = EL(a[6], i);
+            EL(a[3], i) = EL(a[7], i);
+        }
+    }
+    release(a, 8);
+    return PyBool_FromLong(ok);
+}
+
 static PyMethodDef methods[] = {
     {"log3", (PyCFunction)(void (*)(void))k_log3, METH_FASTCALL, log3_doc},
     {"pose_velocity", (PyCFunction)(void (*)(void))k_pose_velocity, METH_FASTCALL,
@@ -1695,6 +1741,7 @@ static PyMethodDef methods[] = {
      serial_drift_doc},
     {"hold_step", (PyCFunction)(void (*)(void))k_hold_step, METH_FASTCALL, hold_step_doc},
     {"chain_step", (PyCFunction)(void (*)(void))k_chain_step, METH_FASTCALL, chain_step_doc},
+    {"pose_target", (PyCFunction)(void (*)(void))k_pose_target, METH_FASTCALL, pose_target_doc},
     {NULL, NULL, 0, NULL},
 };
 

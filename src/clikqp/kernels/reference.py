@@ -688,6 +688,39 @@ def hold_step(q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray, dt: float, /) 
     return True
 
 
+def pose_target(
+    out_position: np.ndarray, out_rotation: np.ndarray, out_twist: np.ndarray,
+    out_acceleration: np.ndarray, position: np.ndarray, rotation: np.ndarray,
+    twist: np.ndarray, acceleration: np.ndarray, tolerance: float, /,
+) -> bool:
+    """Copy a pose target (position (3,), rotation (3, 3), twist (6,), acceleration (6,))
+    into the outputs of the same shapes and return True if every entry is finite and the
+    rotation's orthonormality residual (|c0.c0 - 1| + |c1.c1 - 1| + |c0.c1| + the entries'
+    |c0 x c1 - c2|, c_i its columns) is at most tolerance; else False, outputs untouched."""
+    tolerance = _real(tolerance, "tolerance")
+    outs = {"out_position": _array(out_position, "out_position", (3,), writable=True),
+            "out_rotation": _array(out_rotation, "out_rotation", (3, 3), writable=True),
+            "out_twist": _array(out_twist, "out_twist", (6,), writable=True),
+            "out_acceleration": _array(out_acceleration, "out_acceleration", (6,),
+                                       writable=True)}
+    ins = {"position": _array(position, "position", (3,)),
+           "rotation": _array(rotation, "rotation", (3, 3)),
+           "twist": _array(twist, "twist", (6,)),
+           "acceleration": _array(acceleration, "acceleration", (6,))}
+    _exclusive(outs, ins)
+    r = np.asarray(ins["rotation"], dtype=float)
+    c0, c1, c2 = r[:, 0], r[:, 1], r[:, 2]
+    with np.errstate(all="ignore"):
+        residual = (abs(c0 @ c0 - 1.0) + abs(c1 @ c1 - 1.0) + abs(c0 @ c1)
+                    + np.abs(np.cross(c0, c1) - c2).sum())
+    if not (all(np.isfinite(array).all() for array in ins.values())
+            and residual <= tolerance):
+        return False
+    for (_, out), value in zip(outs.items(), ins.values(), strict=True):
+        out[...] = value
+    return True
+
+
 # ----------------------------------------------------------------------------------------------
 # chain_step: the whole velocity-level step of a frozen stack (clikqp.resolvers.frozen)
 # ----------------------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.tasks.base import (
+    ROTATION_TOLERANCE,
     Task,
     geodesic_angles,
     is_plain_rotation,
@@ -24,6 +25,9 @@ from clikqp.tasks.orientation import (
     orientation_rows,
 )
 from clikqp.trajectories import Sample
+
+_ZERO_TWIST = np.zeros(6)  # the feed-forward of a target set without one (read, never written)
+_ZERO_TWIST.flags.writeable = False
 
 
 def three_values(value: float | np.ndarray, what: str) -> np.ndarray:
@@ -101,9 +105,22 @@ class PoseTask(Task):
             ModelInputError: naming the argument, for a wrong shape, a value that is not
                 finite or a matrix that is not a rotation; the target is then unchanged.
 
-        Float64 arrays of the right shapes take a fast path: a dot product per vector and
-        the orthonormality residual of the rotation (a few dozen flops), no allocation.
+        Float64 arrays of the right shapes take a fast path: one compiled call checks that
+        every entry is finite and the rotation's orthonormality residual (a few dozen flops),
+        then copies them, no allocation; anything else (or a refused value) takes the full
+        checks, which name the argument.
         """
+        try:
+            if kernels.pose_target(
+                self.target_position, self.target_rotation, self.target_twist,
+                self.target_acceleration, position, rotation,
+                _ZERO_TWIST if twist is None else twist,
+                _ZERO_TWIST if acceleration is None else acceleration, ROTATION_TOLERANCE,
+            ):
+                self.target_set = True
+                return
+        except (TypeError, ValueError):  # not float64 arrays of these shapes: checked below
+            pass
         if not (is_plain_vector(position, 3) and is_plain_rotation(rotation)
                 and (twist is None or is_plain_vector(twist, 6))
                 and (acceleration is None or is_plain_vector(acceleration, 6))):
