@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.ik import clear_cache, solve_ik, stack_resolver
@@ -287,3 +288,177 @@ def test_a_list_mutated_between_calls_gets_its_own_resolver(panda):
     assert np.abs(both - alone).max() > 1e-6
     tasks.pop()
     np.testing.assert_allclose(solve_ik(config, tasks, DT), alone, rtol=0, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------------------------
+# The default path: the compiled FrozenStack where it compiles the stack (issue 20)
+# ----------------------------------------------------------------------------------------------
+
+needs_compiled = pytest.mark.skipif(not kernels.COMPILED, reason=kernels.describe())
+
+
+def om_a(panda):
+    from clikqp.objectives.joint_range import LiegeoisObjective
+    from clikqp.resolvers.base import ObjectiveTerm
+
+    return [ObjectiveTerm(LiegeoisObjective(panda.lower, panda.upper), 50.0, 2)]
+
+
+def slow_limits(panda, gain=1.0):
+    return [PositionLimit(panda.lower, panda.upper, gain=gain),
+            VelocityLimit(0.05 * panda.velocity_limit)]
+
+
+def assert_the_weighted_qp_step(config, qdot, resolver, dt=DT):
+    """qdot is the weighted QP's minimiser at config (daqp, 1e-8 relative) and meets the
+    KKT conditions of its QP; return how many bounds bind."""
+    from clikqp.qp.kkt import kkt_residuals
+
+    expected = resolver.velocity(config, 0.0, dt)
+    scale = max(1.0, float(np.abs(expected).max()))
+    np.testing.assert_allclose(qdot, expected, rtol=0.0, atol=1e-8 * scale)
+    qp = resolver.build_qp(config, dt)
+    residuals = kkt_residuals(np.asarray(qdot), qp.P, qp.q, lb=qp.lb, ub=qp.ub)
+    assert residuals["stationarity"] <= 1e-8 * max(1.0, float(np.abs(qp.q).max()))
+    assert residuals["primal"] <= 1e-12 and residuals["complementarity"] <= 1e-8
+    return int(np.sum(np.isclose(qdot, qp.lb, atol=1e-12) | np.isclose(qdot, qp.ub, atol=1e-12)))
+
+
+@needs_compiled
+def test_the_default_path_is_the_compiled_stack_and_the_weighted_qp_minimiser(panda):
+    from clikqp.ik import stack_entry
+    from clikqp.resolvers.weighted_qp import WeightedQP
+
+    clear_cache()
+    config = start(panda)
+    task = PoseTask(FRAME, 50.0, 50.0)
+    terms, bounds = om_a(panda), slow_limits(panda)
+    reference = WeightedQP([task], terms, bounds, solver="daqp")
+    active = 0
+    for k in range(60):
+        if k % 20 == 0:
+            moved_target(config, task)
+        qdot = solve_ik(config, [task], DT, limits=bounds, objectives=terms)
+        active += assert_the_weighted_qp_step(config, qdot, reference)
+        config.integrate(qdot, DT)
+    entry = stack_entry([task], bounds, terms, None, 1e-6)
+    assert entry.frozen is entry.stack is not None  # the steps ran on the compiled stack
+    assert active > 60, "the velocity bounds must bind along the run"
+
+
+@needs_compiled
+def test_a_weight_or_a_position_gain_changed_between_calls_takes_effect(panda):
+    from clikqp.resolvers.weighted_qp import WeightedQP
+
+    clear_cache()
+    config = start(panda)
+    task = PoseTask(FRAME, 20.0, 20.0)
+    posture = PoseTask("panda_link4", 5.0, 5.0, weight=1.0)
+    moved_target(config, task)
+    posture.set_target_from_configuration(config)
+    posture.set_target(posture.target_position + 0.05, posture.target_rotation)
+    terms = om_a(panda)
+    bounds = [PositionLimit(panda.lower, panda.upper, gain=0.5),
+              VelocityLimit(panda.velocity_limit)]
+    tasks = [task, posture]
+    reference = WeightedQP(tasks, terms, bounds, solver="daqp")
+    before = np.array(solve_ik(config, tasks, DT, limits=bounds, objectives=terms))
+    assert_the_weighted_qp_step(config, before, reference)
+    for change in (lambda: posture.set_weight(30.0), lambda: setattr(task, "weight", 0.2),
+                   lambda: setattr(bounds[0], "gain", 0.001), lambda: posture.set_weight(0.0),
+                   lambda: posture.set_weight(2.0)):
+        change()
+        qdot = np.array(solve_ik(config, tasks, DT, limits=bounds, objectives=terms))
+        assert np.abs(qdot - before).max() > 1e-6, "the change must move the step"
+        assert_the_weighted_qp_step(config, qdot, reference)
+        before = qdot
+
+
+def test_a_stack_the_compiled_path_refuses_goes_to_the_weighted_qp_unchanged(panda):
+    import warnings
+
+    from clikqp.ik import stack_entry
+    from clikqp.resolvers.weighted_qp import WeightedQP
+    from clikqp.tasks.orientation import OrientationTask
+
+    clear_cache()
+    config = start(panda)
+    task = PoseTask(FRAME, 10.0, 10.0)
+    moved_target(config, task)
+    hand = OrientationTask(FRAME, gain=5.0, weight=0.5)
+    hand.set_target(task.target_rotation)
+    euler = PoseTask(FRAME, 10.0, 10.0, error="euler")
+    euler.set_target(task.target_position, task.target_rotation)
+    bounds = limits(panda)
+    for tasks in ([task, hand], [euler]):
+        reference = WeightedQP(tasks, (), bounds, solver="daqp")
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # silently: no warning either
+            qdot = solve_ik(config, tasks, DT, limits=bounds)
+        assert stack_entry(tasks, bounds, (), None, 1e-6).stack is None
+        np.testing.assert_array_equal(qdot, reference.velocity(config, 0.0, DT))
+
+
+@needs_compiled
+def test_a_solver_name_runs_the_weighted_qp_and_the_default_the_compiled_stack(panda):
+    from clikqp.ik import stack_entry
+
+    clear_cache()
+    config = start(panda)
+    task = PoseTask(FRAME, 10.0, 10.0)
+    moved_target(config, task)
+    bounds = limits(panda)
+    named = np.array(solve_ik(config, [task], DT, limits=bounds, solver="daqp"))
+    assert stack_entry([task], bounds, (), "daqp", 1e-6).stack is None
+    default = solve_ik(config, [task], DT, limits=bounds)
+    assert stack_entry([task], bounds, (), None, 1e-6).frozen is not None
+    assert not default.flags.writeable  # the compiled stack's own (read-only) array
+    np.testing.assert_allclose(default, named, rtol=0.0, atol=1e-8 * max(1.0, abs(named).max()))
+    # another model with the same stack objects: decided again for that model
+    other = PinocchioArm.from_example_robot("panda")
+    other_config = Configuration(other, config.q)
+    np.testing.assert_allclose(solve_ik(other_config, [task], DT, limits=bounds), default,
+                               rtol=0.0, atol=1e-12)
+    assert stack_entry([task], bounds, (), None, 1e-6).model is other
+
+
+def test_without_the_compiled_kernels_solve_ik_runs_the_weighted_qp(tmp_path):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = tmp_path / "pure.py"
+    script.write_text(
+        "import warnings\n"
+        "import numpy as np\n"
+        "from clikqp import kernels\n"
+        "from clikqp.configuration import Configuration\n"
+        "from clikqp.ik import solve_ik, stack_entry\n"
+        "from clikqp.limits import PositionLimit, VelocityLimit\n"
+        "from clikqp.models import PinocchioArm\n"
+        "from clikqp.resolvers import WeightedQP\n"
+        "from clikqp.tasks import PoseTask\n"
+        "assert not kernels.COMPILED\n"
+        "arm = PinocchioArm.from_example_robot('panda')\n"
+        "config = Configuration(arm, arm.middle)\n"
+        "task = PoseTask(position_gain=10.0, orientation_gain=10.0)\n"
+        "task.set_target(config.position + 0.05, config.rotation)\n"
+        "bounds = [PositionLimit(arm.lower, arm.upper), VelocityLimit(0.05 * arm.velocity_limit)]\n"
+        "reference = WeightedQP([task], (), bounds)\n"
+        "with warnings.catch_warnings():\n"
+        "    warnings.simplefilter('error')\n"
+        "    for _ in range(5):\n"
+        "        qdot = solve_ik(config, [task], 0.01, limits=bounds)\n"
+        "        assert np.array_equal(qdot, reference.velocity(config, 0.0, 0.01))\n"
+        "        config.integrate(qdot, 0.01)\n"
+        "assert stack_entry([task], bounds, (), None, 1e-6).stack is None\n"
+        "print('ok', np.abs(qdot).max())\n"
+    )
+    src = Path(__file__).resolve().parents[1] / "src"
+    env = {**os.environ, kernels.PURE_PYTHON_VARIABLE: "1",
+           "PYTHONPATH": os.pathsep.join([str(src), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("ok") and float(done.stdout.split()[1]) > 0.0

@@ -27,6 +27,7 @@ from clikqp.models.dh import DHTableArm
 __all__ = ["Configuration"]
 
 Reference = Literal["world", "local"]
+_INF = float("inf")
 
 
 class _Frame:
@@ -81,6 +82,7 @@ class Configuration:
         self._end_frame = model.end_frame
         self._qdot_shape = (model.nv,)
         self._kinematics = model.kinematics
+        self._euler = kernels.euler_step
         self._velocity = np.zeros(model.nv)
         self.velocity = self._velocity.view()
         self.velocity.flags.writeable = False
@@ -200,21 +202,31 @@ class Configuration:
                 number of seconds (q is then unchanged).
             NonFiniteError: qdot not finite (q is then unchanged).
         """
-        if dt.__class__ is not float or not 0.0 < dt < np.inf:
+        if dt.__class__ is not float or not 0.0 < dt < _INF:
             dt = _checked_step(dt)
+        if self._positions is self._q:  # nq == nv: q += qdot dt in one kernel call
+            try:
+                moved = self._euler(self._q, qdot, dt)  # False (q unchanged) if not finite
+            except (TypeError, ValueError):  # not a float64 array (nv,) apart from q
+                moved = None
+            if moved:
+                self._version += 1  # the kinematics follow when read (see _refresh)
+                self._state_version += 1
+                return
+            if moved is not None:
+                raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
         if qdot.__class__ is not np.ndarray or qdot.shape != self._qdot_shape:
             raise ModelInputError(
                 f"joint velocity qdot must be an array of shape {self._qdot_shape}, got "
                 f"{type(qdot).__name__} of shape {np.shape(qdot)}"
             )
-        if self._positions is not self._q:  # nq != nv: continuous joints
-            if not np.isfinite(qdot).all():
-                raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
-            self._q[:] = self.model.integrate(self._q, qdot, dt)
-            self._refresh()
-            return
-        if not kernels.euler_step(self._q, qdot, dt):  # q += qdot dt unless not finite
+        if self._positions is self._q:
+            raise ModelInputError(
+                f"joint velocity qdot must be a float64 array of shape {self._qdot_shape} "
+                f"that is not a view of q, got dtype {qdot.dtype}")
+        if not np.isfinite(qdot).all():  # nq != nv: continuous joints
             raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
+        self._q[:] = self.model.integrate(self._q, qdot, dt)
         self._refresh()
 
     def _refresh(self) -> None:
