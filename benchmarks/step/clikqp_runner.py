@@ -33,9 +33,10 @@ def _core(resolver: Resolver) -> Resolver:
 
 class ClikqpRunner:
     """clikqp's step as `simulate` runs it: the trajectory feeds the task its target at
-    t = k dt, resolver.velocity, then Configuration.integrate (Euler step; kinematics when next read); at
-    the acceleration level resolver.acceleration, then Configuration.integrate_acceleration
-    (the zero-order hold on (q, qdot)), from simulate's start velocity."""
+    t = k dt, resolver.velocity, then Configuration.integrate (the Euler step; the kinematics
+    when next read); at the acceleration level resolver.acceleration, then
+    Configuration.integrate_acceleration (the zero-order hold on (q, qdot)), from simulate's
+    start velocity."""
 
     label = "clikqp"
 

@@ -326,7 +326,7 @@ def _lookup(tasks: object, limits: object, objectives: object,
             and objectives.__class__ in _SEQUENCES and regularization.__class__ is float
             and (solver is None or solver.__class__ is str)):
         return None
-    key = _key(tasks, limits, objectives, solver, regularization)  # type: ignore[arg-type]
+    key = _key(tasks, limits, objectives, solver, regularization)
     entry = _resolvers.get(key)
     if entry is not None:
         _resolvers.move_to_end(key)
