@@ -305,3 +305,39 @@ def test_update_takes_arrays_lists_and_ints_alike_and_refuses_non_finite_q():
         with pytest.raises(ModelInputError, match="non-finite"):
             config.update(np.array([0.0, bad, 0.0]))
         np.testing.assert_array_equal(config.q, [1.0, 2.0, -1.0])
+
+
+def test_integrate_computes_no_kinematics_until_a_frame_is_read(monkeypatch):
+    """The end frame's kinematics are computed lazily: integrate only moves q, and the first
+    read afterwards gives Pinocchio's forward kinematics at the new q (once for the three)."""
+    import pinocchio as pin
+
+    arm = PinocchioArm.from_example_robot("panda")
+    config = Configuration(arm, arm.middle)
+    calls = []
+    original = config._kinematics
+    monkeypatch.setattr(config, "_kinematics", lambda *a: (calls.append(1), original(*a)))
+    qdot = np.linspace(-0.5, 0.5, arm.nv)
+    for _ in range(3):
+        config.integrate(qdot, 0.01)
+    assert calls == []
+    np.testing.assert_allclose(config.q, arm.middle + 0.03 * qdot, rtol=0, atol=1e-15)
+    data = arm.model.createData()
+    pin.framesForwardKinematics(arm.model, data, config.q)
+    placement = data.oMf[arm.frame_id]
+    np.testing.assert_allclose(config.position, placement.translation, atol=1e-12)
+    np.testing.assert_allclose(config.rotation, placement.rotation, atol=1e-12)
+    expected = pin.computeFrameJacobian(arm.model, data, config.q, arm.frame_id,
+                                        pin.LOCAL_WORLD_ALIGNED)
+    np.testing.assert_allclose(config.jacobian, expected, atol=1e-12)
+    assert calls == [1]
+
+
+@pytest.mark.parametrize("qdot", [np.ones(3, dtype=np.float32), np.ones(3, dtype=int),
+                                  [1.0, 1.0, 1.0], np.ones(4)],
+                         ids=["float32", "int", "list", "shape"])
+def test_integrate_refuses_a_qdot_the_step_cannot_read_naming_it(qdot):
+    config = Configuration(paper_planar_arm(), np.zeros(3))
+    with pytest.raises(ModelInputError, match="joint velocity qdot must be"):
+        config.integrate(qdot, 0.01)
+    np.testing.assert_array_equal(config.q, 0.0)

@@ -114,6 +114,11 @@ KERNELS: dict[str, list[Param]] = {
         P("target_acceleration", IN, 6), P("drift", IN, 6), P("kp", IN, 6), P("kd", IN, 6),
     ],
     "serial_drift": [P("out", OUT, 6), P("jacobian", IN, 6, "n"), P("qdot", IN, "n")],
+    "pose_target": [
+        P("out_position", OUT, 3), P("out_rotation", OUT, 3, 3), P("out_twist", OUT, 6),
+        P("out_acceleration", OUT, 6), P("position", IN, 3), P("rotation", IN, 3, 3),
+        P("twist", IN, 6), P("acceleration", IN, 6), P("tolerance", REAL),
+    ],
     "hold_step": [P("q", OUT, "n"), P("qdot", OUT, "n"), P("qddot", IN, "n"), P("dt", REAL)],
     "chain_step": [
         P("out", OUT, "n5", "n"), P("q", IN, "n"), P("frozen", CHAIN), P("targets", TARGETS),
@@ -132,7 +137,7 @@ KERNELS: dict[str, list[Param]] = {
 # edge, are held to each other on meaningful inputs by test_compiled.py).
 NUMERIC = {"axis_velocity", "normal_equations", "affine", "position_bounds", "clamp_bounds",
            "clip_finite", "euler_step", "dh_kinematics", "qp_check", "viable_bounds",
-           "position_acceleration", "serial_drift", "hold_step", "chain_step"}
+           "position_acceleration", "serial_drift", "hold_step", "chain_step", "pose_target"}
 
 HUGE = [2**31, -(2**31), 2**31 - 1, 2**62, -(2**62), sys.maxsize, -sys.maxsize - 1,
         sys.maxsize + 1, -sys.maxsize - 2, 2**64, -(2**64), 2**200]

@@ -27,7 +27,7 @@ KERNEL_NAMES = [
     "log3", "pose_velocity", "axis_velocity", "normal_equations", "affine", "position_bounds",
     "clamp_bounds", "clip_finite", "euler_step", "dh_kinematics", "polish_qp", "qp_check",
     "low_rank_minimiser", "viable_bounds", "position_acceleration", "pose_acceleration",
-    "serial_drift", "hold_step", "chain_step",
+    "serial_drift", "hold_step", "chain_step", "pose_target",
 ]
 
 
@@ -871,3 +871,55 @@ def test_the_stale_build_check_knows_every_kernel():
     assert assigned == set(kernels._KERNEL_NAMES)
     for name in assigned:
         assert callable(getattr(kernels.reference, name)), name
+
+
+def test_pose_target_checks_and_copies_as_the_reference_does():
+    """pose_target copies a finite target whose rotation passes the orthonormality residual
+    (tasks.base.rotation_residual's formula) and refuses anything else untouched, in both
+    implementations; strided inputs are read as they are."""
+    from clikqp.tasks.base import ROTATION_TOLERANCE, rotation_residual
+
+    rng = np.random.default_rng(11)
+    for k in range(200):
+        rotation = exp3(rng.normal(size=3))
+        if k % 4 == 1:  # near the tolerance, either side
+            rotation = rotation + rng.choice([0.2, 5.0]) * ROTATION_TOLERANCE * rng.normal(
+                size=(3, 3)) / 3
+        elif k % 4 == 2:
+            rotation = rotation * np.array([1.0, 1.0, -1.0])  # a reflection
+        transform = np.zeros((4, 4))
+        transform[:3, :3], transform[:3, 3] = rotation, rng.normal(size=3)
+        twist, acceleration = rng.normal(size=6), rng.normal(size=6)
+        if k % 7 == 3:
+            twist[k % 6] = [np.nan, np.inf, -np.inf][k % 3]
+        results = []
+        for implementation in (_compiled, reference):
+            outs = [np.full(3, 7.0), np.full((3, 3), 7.0), np.full(6, 7.0), np.full(6, 7.0)]
+            done = implementation.pose_target(*outs, transform[:3, 3], transform[:3, :3], twist,
+                                              acceleration, ROTATION_TOLERANCE)
+            results.append((done, outs))
+        expected = bool(np.isfinite(twist).all()
+                        and rotation_residual(rotation) <= ROTATION_TOLERANCE)
+        for done, outs in results:
+            assert done is expected
+            if done:
+                for out, value in zip(outs, (transform[:3, 3], rotation, twist, acceleration),
+                                      strict=True):
+                    np.testing.assert_array_equal(out, value)
+            else:
+                assert all(np.all(out == 7.0) for out in outs)
+
+
+def test_pose_target_refuses_overlapping_and_wrong_arguments_with_the_same_errors():
+    eye = np.eye(3)
+    for implementation in (_compiled, reference):
+        position, rotation, twist = np.zeros(3), np.eye(3), np.zeros(6)
+        with pytest.raises(ValueError, match="overlap"):
+            implementation.pose_target(position, rotation, twist, np.zeros(6), position, eye,
+                                       twist, twist, 1e-6)
+        with pytest.raises(TypeError):
+            implementation.pose_target(position, rotation, twist, np.zeros(6),
+                                       [0.0, 0.0, 0.0], eye, np.zeros(6), np.zeros(6), 1e-6)
+        with pytest.raises(ValueError):
+            implementation.pose_target(position, rotation, twist, np.zeros(6), np.zeros(4),
+                                       eye, np.zeros(6), np.zeros(6), 1e-6)

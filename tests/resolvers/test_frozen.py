@@ -299,3 +299,22 @@ def test_advance_moves_q_by_the_steps_velocity_in_place(panda):
     np.testing.assert_array_equal(returned, qdot)
     np.testing.assert_array_equal(q, before + 1e-3 * qdot)
     assert not returned.flags.writeable
+
+
+@needs_compiled
+def test_refresh_reads_the_weights_and_the_position_gain_again(panda):
+    """Without refresh the stack keeps the weights and gain of construction; after it, the
+    step is the weighted QP's with the new ones (which WeightedQP reads at every step)."""
+    rng = np.random.default_rng(5)
+    task = PoseTask(position_gain=60.0, orientation_gain=60.0)
+    frozen, wqp = stacks(panda, [task], 1.0)
+    config = Configuration(panda, random_state(panda, rng))
+    aim(task, config, rng)
+    before = np.array(frozen.step(config.q, 1e-2))
+    check_step(frozen, wqp, config, 1e-2)
+    task.set_weight(0.05)
+    frozen.limits[0].gain = 0.02
+    np.testing.assert_array_equal(frozen.step(config.q, 1e-2), before)  # frozen until refresh
+    frozen.refresh()
+    assert np.abs(frozen.step(config.q, 1e-2) - before).max() > 1e-3
+    check_step(frozen, wqp, config, 1e-2)
