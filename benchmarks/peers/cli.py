@@ -34,7 +34,10 @@ from benchmarks.step.report import machine_lines
 from benchmarks.step.timing import gc_paused
 from clikqp import kernels
 
-CONTENDERS = ("compiled", "compiled_feed", "public", "fast", "pink", "mink", "placo")
+CONTENDERS = ("compiled", "compiled_feed", "public", "public_daqp", "fast", "pink", "mink",
+              "placo")
+#: The contender the public step is compared with: clikqp's fastest documented path.
+FASTEST = "clikqp FrozenStack (feed)"
 
 
 def parse(argv: list[str] | None) -> argparse.Namespace:
@@ -69,6 +72,8 @@ def build(names: list[str], problem: PeerProblem, folder: Path, placo_python: Pa
             runners.append(CompiledRunner(problem, feed=True))
         elif name == "public":
             runners.append(PublicRunner(problem))
+        elif name == "public_daqp":
+            runners.append(PublicRunner(problem, solver="daqp"))
         elif name == "fast":
             runners.append(FastPathRunner(problem))
         elif name == "pink" and pink_version() is None:
@@ -150,8 +155,9 @@ def report(args: argparse.Namespace, problem: PeerProblem, runners: list[Any],
           "of the repeats. Shared machine: absolute times move with the load, the ratios "
           "less.")
     placo_us = statistics.median(figures["placo"]) if "placo" in figures else None
-    header = (f"{'contender':<28} {'step us':>9} {'range':>15} {'vs placo':>9} "
-              f"{'pos max mm':>11} {'pos rms mm':>11} {'rot max deg':>12}")
+    fastest_us = statistics.median(figures[FASTEST]) if FASTEST in figures else None
+    header = (f"{'contender':<32} {'step us':>9} {'range':>15} {'vs placo':>9} "
+              f"{'vs feed':>8} {'pos max mm':>11} {'pos rms mm':>11} {'rot max deg':>12}")
     print()
     print(header)
     print("-" * len(header))
@@ -160,14 +166,18 @@ def report(args: argparse.Namespace, problem: PeerProblem, runners: list[Any],
         values = figures[runner.label]
         median = statistics.median(values)
         ratio = f"{median / placo_us:.2f}x" if placo_us else "-"
+        to_fastest = f"{median / fastest_us:.2f}x" if fastest_us else "-"
         error = errors[runner.label]
-        print(f"{runner.label:<28} {median:9.2f} {min(values):7.2f}-{max(values):<7.2f} "
-              f"{ratio:>9} {error['position_max_mm']:11.4f} {error['position_rms_mm']:11.4f} "
-              f"{error['orientation_max_deg']:12.4f}")
+        print(f"{runner.label:<32} {median:9.2f} {min(values):7.2f}-{max(values):<7.2f} "
+              f"{ratio:>9} {to_fastest:>8} {error['position_max_mm']:11.4f} "
+              f"{error['position_rms_mm']:11.4f} {error['orientation_max_deg']:12.4f}")
         records.append({"contender": runner.label, "step_us": median, "repeats_us": values,
-                        "ratio_to_placo": median / placo_us if placo_us else None, **error,
+                        "ratio_to_placo": median / placo_us if placo_us else None,
+                        "ratio_to_fastest": median / fastest_us if fastest_us else None,
+                        **error,
                         "steps": args.steps, "block": args.block, "what": runner.note})
     print()
+    print(f"- vs feed: the step's time over {FASTEST}'s (clikqp's fastest documented path).")
     for runner in runners:
         print(f"- {runner.label}: {runner.note}")
     print("- clikqp: pose task K = 100/s with the target's twist as feed-forward (target at "

@@ -107,12 +107,19 @@ class CompiledRunner(InProcessRunner):
 
 
 class PublicRunner(InProcessRunner):
-    """clikqp's public step: `task.set_target`, `solve_ik`, `configuration.integrate`."""
+    """clikqp's public step: `task.set_target`, `solve_ik`, `configuration.integrate`.
 
-    label = "clikqp solve_ik"
-    note = "task.set_target(p, R, twist) + solve_ik(config, [task], dt, ...) + config.integrate"
+    `solver`: None, solve_ik's default (the compiled frozen stack for this problem), or a
+    solver's name (the weighted QP with that solver)."""
 
-    def __init__(self, problem: PeerProblem) -> None:
+    def __init__(self, problem: PeerProblem, solver: str | None = None) -> None:
+        self.solver = solver
+        self.label = "clikqp solve_ik" + ("" if solver is None else f" ({solver})")
+        self.note = ("task.set_target(p, R, twist) + solve_ik(config, [task], dt, ..."
+                     + (")" if solver is None else f", solver={solver!r})")
+                     + " + config.integrate"
+                     + (" (the default path: the compiled FrozenStack)" if solver is None
+                        else " (the weighted QP)"))
         resolver = _weighted_qp(problem)
         self.task = resolver.tasks[0]
         self.limits, self.objectives = resolver.limits, resolver.objectives
@@ -126,7 +133,8 @@ class PublicRunner(InProcessRunner):
     def step(self, k: int) -> None:
         self.task.set_target(self.position[k], self.rotation[k], self.twist[k])
         qdot = solve_ik(self.config, [self.task], self.dt, limits=self.limits,
-                        objectives=self.objectives, regularization=self.regularization)
+                        objectives=self.objectives, solver=self.solver,
+                        regularization=self.regularization)
         self.config.integrate(qdot, self.dt)
 
     def arm_q(self) -> Array:

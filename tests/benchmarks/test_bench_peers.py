@@ -39,8 +39,10 @@ def paths(problem, names, tmp_path):
 
 @pytest.mark.skipif(not kernels.COMPILED, reason=kernels.describe())
 def test_clikqps_three_steps_follow_one_joint_path(problem, tmp_path):
-    """The compiled stack, solve_ik and the fast path solve the same QPs: the same path."""
-    found, skipped = paths(problem, ["compiled", "compiled_feed", "public", "fast"], tmp_path)
+    """The compiled stack, solve_ik (its default path and daqp's) and the fast path solve the
+    same QPs: the same path."""
+    found, skipped = paths(problem, ["compiled", "compiled_feed", "public", "public_daqp",
+                                     "fast"], tmp_path)
     assert not skipped
     reference = found["clikqp fast path"]
     for label, q in found.items():
@@ -79,6 +81,10 @@ def test_a_tiny_run_prints_the_table_and_writes_its_records(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "interleaved every 10 steps" in printed and "clikqp fast path" in printed
     records = json.loads(out.read_text())
+    if kernels.COMPILED:  # the ratio to the fastest path, from the records' own times
+        fast, feed = records[0], records[1]
+        assert fast["ratio_to_fastest"] == pytest.approx(fast["step_us"] / feed["step_us"])
+        assert feed["ratio_to_fastest"] == 1.0
     assert [r["contender"] for r in records] == (
         ["clikqp fast path", "clikqp FrozenStack (feed)"] if kernels.COMPILED
         else ["clikqp fast path"])
