@@ -107,20 +107,22 @@ class PoseTask(Task):
 
         Float64 arrays of the right shapes take a fast path: one compiled call checks that
         every entry is finite and the rotation's orthonormality residual (a few dozen flops),
-        then copies them, no allocation; anything else (or a refused value) takes the full
-        checks, which name the argument.
+        then copies them, no allocation (without the compiled kernels: the same checks in
+        Python); anything else (or a refused value) takes the full checks, which name the
+        argument.
         """
-        try:
-            if kernels.pose_target(
-                self.target_position, self.target_rotation, self.target_twist,
-                self.target_acceleration, position, rotation,
-                _ZERO_TWIST if twist is None else twist,
-                _ZERO_TWIST if acceleration is None else acceleration, ROTATION_TOLERANCE,
-            ):
-                self.target_set = True
-                return
-        except (TypeError, ValueError):  # not float64 arrays of these shapes: checked below
-            pass
+        if kernels.COMPILED:  # (the numpy reference kernel is slower than the checks below)
+            try:
+                if kernels.pose_target(
+                    self.target_position, self.target_rotation, self.target_twist,
+                    self.target_acceleration, position, rotation,
+                    _ZERO_TWIST if twist is None else twist,
+                    _ZERO_TWIST if acceleration is None else acceleration, ROTATION_TOLERANCE,
+                ):
+                    self.target_set = True
+                    return
+            except (TypeError, ValueError):  # not float64 arrays of these shapes: below
+                pass
         if not (is_plain_vector(position, 3) and is_plain_rotation(rotation)
                 and (twist is None or is_plain_vector(twist, 6))
                 and (acceleration is None or is_plain_vector(acceleration, 6))):
