@@ -6,6 +6,11 @@ end frame is computed eagerly at every update (every tracking task reads it); an
 frame is computed the first time it is asked for after an update, then cached. The joint
 velocity matters at the acceleration level only: it gives each frame's drift Jdot qdot,
 computed the first time it is asked for after an update, then cached too.
+
+The end frame is computed lazily as well: the first read of `position`, `rotation` or
+`jacobian` after an update runs the model's kinematics (once for the three), so a step
+that never reads them (the compiled `FrozenStack`, which computes its frames itself) pays
+for no kinematics at all.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from clikqp.models.dh import DHTableArm
 __all__ = ["Configuration"]
 
 Reference = Literal["world", "local"]
+_INF = float("inf")
 
 
 class _Frame:
@@ -67,14 +73,16 @@ class Configuration:
         self._positions = self._q if model.nq == model.nv else np.empty(model.nv)
         self.joint_positions = self._positions.view()
         self.joint_positions.flags.writeable = False
-        self.position = np.empty(3)
-        self.rotation = np.empty((3, 3))
-        self.jacobian = np.empty((6, model.nv))
+        self._position = np.empty(3)
+        self._rotation = np.empty((3, 3))
+        self._jacobian = np.empty((6, model.nv))
+        self._end_version = -1  # the version the end frame's arrays hold
         self._frames: dict[str, _Frame] = {}
         self._version = 0
         self._end_frame = model.end_frame
         self._qdot_shape = (model.nv,)
         self._kinematics = model.kinematics
+        self._euler = kernels.euler_step
         self._velocity = np.zeros(model.nv)
         self.velocity = self._velocity.view()
         self.velocity.flags.writeable = False
@@ -86,6 +94,33 @@ class Configuration:
         # follows from the frame's Jacobian, which the configuration has cached already.
         self._serial_drift = isinstance(model, DHTableArm)
         self.update(q, velocity)
+
+    @property
+    def position(self) -> np.ndarray:
+        """The end frame's origin (3,) m, world axes (the configuration's array: do not modify)."""
+        if self._end_version != self._version:
+            self._end_kinematics()
+        return self._position
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """The end frame's rotation to the world (3, 3) (do not modify)."""
+        if self._end_version != self._version:
+            self._end_kinematics()
+        return self._rotation
+
+    @property
+    def jacobian(self) -> np.ndarray:
+        """The end frame's world-aligned Jacobian (6, nv), linear rows then angular (do not
+        modify)."""
+        if self._end_version != self._version:
+            self._end_kinematics()
+        return self._jacobian
+
+    def _end_kinematics(self) -> None:
+        """Compute the end frame's kinematics at the current q."""
+        self._kinematics(self._q, self._position, self._rotation, self._jacobian)
+        self._end_version = self._version
 
     @property
     def q(self) -> np.ndarray:
@@ -167,21 +202,31 @@ class Configuration:
                 number of seconds (q is then unchanged).
             NonFiniteError: qdot not finite (q is then unchanged).
         """
-        if dt.__class__ is not float or not 0.0 < dt < np.inf:
+        if dt.__class__ is not float or not 0.0 < dt < _INF:
             dt = _checked_step(dt)
+        if self._positions is self._q:  # nq == nv: q += qdot dt in one kernel call
+            try:
+                moved = self._euler(self._q, qdot, dt)  # False (q unchanged) if not finite
+            except (TypeError, ValueError):  # not a float64 array (nv,) apart from q
+                moved = None
+            if moved:
+                self._version += 1  # the kinematics follow when read (see _refresh)
+                self._state_version += 1
+                return
+            if moved is not None:
+                raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
         if qdot.__class__ is not np.ndarray or qdot.shape != self._qdot_shape:
             raise ModelInputError(
                 f"joint velocity qdot must be an array of shape {self._qdot_shape}, got "
                 f"{type(qdot).__name__} of shape {np.shape(qdot)}"
             )
-        if self._positions is not self._q:  # nq != nv: continuous joints
-            if not np.isfinite(qdot).all():
-                raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
-            self._q[:] = self.model.integrate(self._q, qdot, dt)
-            self._refresh()
-            return
-        if not kernels.euler_step(self._q, qdot, dt):  # q += qdot dt unless not finite
+        if self._positions is self._q:
+            raise ModelInputError(
+                f"joint velocity qdot must be a float64 array of shape {self._qdot_shape} "
+                f"that is not a view of q, got dtype {qdot.dtype}")
+        if not np.isfinite(qdot).all():  # nq != nv: continuous joints
             raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
+        self._q[:] = self.model.integrate(self._q, qdot, dt)
         self._refresh()
 
     def _refresh(self) -> None:
@@ -189,7 +234,6 @@ class Configuration:
         self._state_version += 1
         if self._positions is not self._q:
             self._positions[:] = self.model.joint_positions(self._q)
-        self._kinematics(self._q, self.position, self.rotation, self.jacobian)
 
     def is_end_frame(self, frame: str | None) -> bool:
         """Return True if `frame` names the model's end frame (None does)."""
