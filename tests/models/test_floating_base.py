@@ -211,3 +211,20 @@ def test_a_floating_base_robot_pickles_with_its_own_data():
     copy.center_of_mass(q, theirs, np.empty((3, model.nv)))
     np.testing.assert_array_equal(ours, theirs)
     assert copy.root_joint == "root_joint" and copy.joint_names == model.joint_names
+
+
+def test_joint_positions_give_each_quaternion_its_rotation_vector() -> None:
+    """The scalar rotation vector of joint_positions equals the array formula, either sign of
+    w, near the identity and at it."""
+    model = g1_robot()
+    rng = np.random.default_rng(11)
+    quaternions = [*rng.normal(size=(6, 3 + 1)), np.array([0.0, 0.0, 0.0, 1.0]),
+                   np.array([1e-13, 0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0, 0.0])]
+    for quaternion in quaternions:
+        quaternion = quaternion / np.linalg.norm(quaternion)
+        q = random_whole_body_q(model, 3)
+        q[3:7] = quaternion
+        positions = model.joint_positions(q)
+        np.testing.assert_allclose(positions[3:6], rotation_vector(quaternion), atol=1e-15)
+        np.testing.assert_array_equal(positions[6:], q[7:])
+        np.testing.assert_array_equal(positions[:3], q[:3])

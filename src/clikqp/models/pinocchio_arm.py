@@ -75,6 +75,8 @@ class PinocchioRobot(RobotModel):
         self._plain_q, self._plain_v = charts.plain
         self._cos_index, self._continuous = charts.angle
         self._quat_q, self._quat_v = charts.quaternion
+        self._plain_slices = (_as_slice(self._plain_v), _as_slice(self._plain_q))
+        self._quat_starts = tuple(zip(self._quat_q.tolist(), self._quat_v.tolist(), strict=True))
         self._vector_space = charts.vector_space
         self._curved = charts.curved
         self.root_joint: str | None = charts.root_joint
@@ -164,11 +166,17 @@ class PinocchioRobot(RobotModel):
         the model is a vector space)."""
         if self._vector_space:
             return q
+        # The hot path of every update on a floating base: slices where the plain
+        # coordinates are contiguous, each quaternion's rotation vector in scalar arithmetic.
         positions = np.empty(self.nv)
-        positions[self._plain_v] = q[self._plain_q]
-        positions[self._continuous] = np.arctan2(q[self._cos_index + 1], q[self._cos_index])
-        for start_q, start_v in zip(self._quat_q, self._quat_v, strict=True):
-            positions[start_v : start_v + 3] = rotation_vector(q[start_q : start_q + 4])
+        plain_v, plain_q = self._plain_slices
+        positions[plain_v] = q[plain_q]
+        if self._continuous.size:
+            positions[self._continuous] = np.arctan2(q[self._cos_index + 1],
+                                                     q[self._cos_index])
+        for start_q, start_v in self._quat_starts:
+            x, y, z, w = q[start_q : start_q + 4].tolist()
+            positions[start_v : start_v + 3] = _rotation_vector_of(x, y, z, w)
         return positions
 
     def from_joint_positions(self, positions: Vector) -> np.ndarray:
@@ -263,7 +271,12 @@ class PinocchioRobot(RobotModel):
         return np.array(self._com_data.acom[0])
 
     def _total_mass(self) -> float:
-        return float(sum(inertia.mass for inertia in self._model.inertias))
+        # Summed once: the model's inertias are fixed once it is loaded (32 bodies on the G1
+        # cost ~15 us a sum, twice a step).
+        mass = self.__dict__.get("_mass")
+        if mass is None:
+            mass = self._mass = float(sum(inertia.mass for inertia in self._model.inertias))
+        return mass
 
     def frame_kinematic_hessian(
         self, q: np.ndarray, frame: str | None = None, jacobian: np.ndarray | None = None
@@ -722,6 +735,23 @@ def rotation_vector(quaternion: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0 / w)
     return np.asarray(xyz * scale)
+
+
+def _rotation_vector_of(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """Return the rotation vector (rad) of one unit quaternion (x, y, z, w), as
+    :func:`rotation_vector` computes it, in scalar arithmetic."""
+    if w < 0.0:  # q and -q are one rotation: take w >= 0
+        x, y, z, w = -x, -y, -z, -w
+    s = math.sqrt(x * x + y * y + z * z)
+    scale = 2.0 * math.atan2(s, w) / s if s > 1e-12 else 2.0 / w
+    return x * scale, y * scale, z * scale
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """Return a slice equal to the integer index array if it is contiguous, else the array."""
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
 
 
 def quaternion_of_rotation_vector(vector: np.ndarray) -> np.ndarray:

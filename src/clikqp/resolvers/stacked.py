@@ -21,6 +21,10 @@ class StackedTask:
         self._active: tuple[Task, ...] | None = None
         self._n = -1
 
+    def rows(self) -> int:
+        """Return the number of rows (m) of the active tasks (0 when none is active)."""
+        return sum(task.dim for task in self.tasks if task.active)
+
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray] | None:
         """Return (J (m, nv), v (m,)) of the active tasks, or None when no task is active.
 

@@ -101,6 +101,7 @@ class WeightedQP(Resolver):
         n = config.nv
         self._n = n
         self._hessian = np.empty((n, n))
+        self._hessian_diagonal = self._hessian.reshape(-1)[:: n + 1]  # a view of its diagonal
         self._linear = np.empty(n)
         self._bounds = Constraints(self.limits, n, self.relax_bounds, self.events)
         self._constrained, self._rows = bool(self._bounds), self._bounds.has_rows
@@ -147,7 +148,14 @@ class WeightedQP(Resolver):
             if task.weight == 0.0:
                 continue
             jacobian, v = task.compute(config)
-            kernels.normal_equations(hessian, linear, jacobian, v, task.weight, accumulate)
+            diagonal = task.diagonal_jacobian()
+            if diagonal is None:
+                kernels.normal_equations(hessian, linear, jacobian, v, task.weight, accumulate)
+            else:  # J = diag(d) (a posture): w d^2 on the diagonal, as the kernel sums it
+                if not accumulate:
+                    hessian.fill(0.0)
+                self._hessian_diagonal += (diagonal * diagonal) * task.weight
+                linear -= task.weight * (diagonal * v)
             accumulate = True
         if not accumulate:
             hessian.fill(0.0)
@@ -195,9 +203,12 @@ class WeightedQP(Resolver):
             self._dt = check_dt(dt)
         lower, upper = self._bounds.box(config, dt, t) if self._constrained else (None, None)
         G, h = self._bounds.rows(config, dt) if self._rows else (None, None)
-        stacked = self._stack.compute(config)
-        if (stacked is not None and 2 * stacked[0].shape[0] <= self._n
-                and self._low_rank.worth_trying()):
+        # The rows are counted before any is computed: where they are too many for the
+        # low-rank path (the G1: 52 rows, 35 joints), the tasks are computed once, below.
+        stacked = (self._stack.compute(config)
+                   if 0 < 2 * self._stack.rows() <= self._n and self._low_rank.worth_trying()
+                   else None)
+        if stacked is not None:
             jacobian, v = stacked
             self._objective.write_minimiser(config, dt, self._minimiser)
             x = self._low_rank.solve(

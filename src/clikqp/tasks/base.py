@@ -162,6 +162,12 @@ class Task(ABC):
             jacobian /= self.row_scale[:, None]
         return jacobian
 
+    def diagonal_jacobian(self) -> np.ndarray | None:
+        """Return d (m,) when the rows-scaled Jacobian of the last `compute` is diag(d) (m = nv),
+        else None (the default): a weighted QP then adds w diag(d)^2 to its Hessian without a
+        dense J^T J. Read it right after `compute`; do not modify it."""
+        return None
+
     @abstractmethod
     def set_target_from_configuration(self, config: Configuration) -> None:
         """Set the target to the task's current value at `config` (zero feed-forward)."""

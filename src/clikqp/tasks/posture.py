@@ -48,6 +48,18 @@ class PostureTask(Task):
         self.target_velocity = np.zeros(self.dim)
         identity = np.eye(self.dim)
         self._identity = identity if self.row_scale is None else identity * self.row_scale[:, None]
+        self._diagonal: np.ndarray | None = None  # the diagonal of the last compute's J
+        self._vector_diagonal = np.ones(self.dim) if self.row_scale is None else self.row_scale
+        self._free_root: np.ndarray | None = None  # diag J where the curved rows cost 0
+        if self._on_group and self.row_scale is not None:
+            curved = np.asarray(getattr(model, "curved_coordinates", np.zeros(self.dim, bool)))
+            if curved.shape == (self.dim,) and not np.any(self.row_scale[curved]):
+                # -d difference / dq is I on every coordinate but the curved joints' blocks
+                # (Pinocchio's dDifference is block diagonal): with those rows at cost 0 the
+                # scaled Jacobian is diag(row_scale), the same at every q.
+                self._free_root = self.row_scale.copy()
+                self._free_root[curved] = 0.0
+                self._free_root_jacobian = np.diag(self._free_root)
 
     @property
     def reference(self) -> np.ndarray:
@@ -67,10 +79,20 @@ class PostureTask(Task):
         self.posture.set_from_configuration(config)
         self.target_velocity.fill(0.0)
 
+    def diagonal_jacobian(self) -> np.ndarray | None:
+        """Return the diagonal (n,) of the last `compute`'s Jacobian when it is diagonal: on
+        a vector space always (the row scales), on a group when the curved joints' rows
+        (a floating base) cost 0; else None."""
+        return self._diagonal
+
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return the identity (n, n) and v = v_ref + K (q_ref - q), (n,) rad/s."""
         if self._on_group:
+            if self._free_root is not None and config.model is self.model:
+                return self._compute_free_root(config)
+            self._diagonal = None
             return self._compute_on_group(config)
+        self._diagonal = self._vector_diagonal
         if config.nq != self.dim:
             self.posture.check_size(config.nq, "posture task")
         velocity = self._velocity
@@ -80,6 +102,19 @@ class PostureTask(Task):
         if self.row_scale is not None:
             velocity *= self.row_scale
         return self._identity, velocity
+
+    def _compute_free_root(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Return diag(row_scale) with the curved rows 0, and v, on a group whose curved
+        coordinates' rows cost 0 (no Jacobian to compute: it is the same at every q)."""
+        self.posture.check_size(config.nq, "posture task")
+        velocity = self._velocity
+        np.multiply(config.model.difference(config.q, self.posture.reference), self.gain,
+                    out=velocity)
+        velocity += self.target_velocity
+        assert self.row_scale is not None and self._free_root is not None
+        velocity *= self.row_scale
+        self._diagonal = self._free_root
+        return self._free_root_jacobian, velocity
 
     def _compute_on_group(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J = -d(q_ref (-) q)/dq (nv, nv) and v = v_ref + K (q_ref (-) q) on a group."""
