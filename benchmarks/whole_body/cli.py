@@ -164,9 +164,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     records = measure(runners, args)
     print()
     print_table(records)
-    line = verdict(records)
-    if line:
-        print(f"\n{line}")
+    summary = verdict(records)
+    if summary:
+        print(f"\n{summary}")
     print(load_line())
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
