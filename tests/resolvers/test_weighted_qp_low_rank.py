@@ -170,12 +170,15 @@ def test_several_weighted_tasks_and_a_posture_row_stack_with_their_weights():
     config = Configuration(arm, q0)
     tip = PositionTask("tool", axes=("x", "y"), gain=10.0, weight=3.0)
     middle = PositionTask("link12", axes=("x", "y"), gain=10.0, weight=0.5, cost=[1.0, 4.0])
-    posture = PostureTask(np.zeros(24), gain=1.0, weight=1e-4)  # 24 rows: too many, dense
+    # 24 rows of J = I: too many for the rows, they join the diagonal part instead
+    posture = PostureTask(np.zeros(24), gain=1.0, weight=1e-4, cost=np.linspace(0.5, 2.0, 24))
     for task in (tip, middle):
         task.set_target(config.frame_position(task.frame) + np.array([0.005, -0.002, 0.0]))
     limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(np.full(24, 0.3))]
     objective = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), gain=50.0, order=2)
-    for tasks, path in (([tip, middle], {"free", "active set"}), ([tip, posture], {None})):
+    for tasks, path in (([tip, middle], {"free", "active set"}),
+                        ([tip, posture], {"free", "active set"}),
+                        ([tip, middle, posture], {"free", "active set"})):
         resolver = WeightedQP(tasks, [objective], limits)
         resolver.velocity(config, 0.0, DT)  # the first step allocates (dense)
         qp = resolver.build_qp(config, DT)
@@ -183,3 +186,32 @@ def test_several_weighted_tasks_and_a_posture_row_stack_with_their_weights():
         assert resolver._low_rank.path in path
         expected = make_backend("quadprog").solve(qp.P, qp.q, lb=qp.lb, ub=qp.ub)
         np.testing.assert_allclose(qdot, expected, rtol=0, atol=1e-9)
+
+
+def test_the_g1_step_with_a_free_base_posture_takes_the_low_rank_path():
+    """Feet, CoM, hand (17 rows) and a posture whose base rows cost 0 (its Jacobian diagonal):
+    the low-rank path answers, with the dense QP's minimiser (quadprog, KKT)."""
+    from clikqp.tasks.com import ComTask
+    from clikqp.tasks.held_frame import HeldFrameTask
+    from tests.helpers import g1_robot, random_whole_body_q
+
+    robot = g1_robot()
+    config = Configuration(robot, random_whole_body_q(robot, 7))
+    feet = [HeldFrameTask(f) for f in ("left_ankle_roll_link", "right_ankle_roll_link")]
+    com = ComTask(("x", "y"), gain=20.0, weight=10.0)
+    hand = PositionTask("right_rubber_hand", gain=50.0)
+    posture = PostureTask(random_whole_body_q(robot, 8), gain=1.0, weight=1e-3, model=robot,
+                          cost=np.r_[np.zeros(6), np.ones(robot.nv - 6)])
+    for task in (*feet, com):
+        task.set_target_from_configuration(config)
+    hand.set_target(config.frame_position("right_rubber_hand") + 0.002)
+    limits = [PositionLimit(robot.lower, robot.upper), VelocityLimit(robot.velocity_limit)]
+    resolver = WeightedQP([*feet, com, hand, posture], [], limits)
+    resolver.velocity(config, 0.0, DT)  # the first step allocates (dense)
+    qp = resolver.build_qp(config, DT)
+    qdot = resolver.velocity(config, 0.0, DT)
+    assert resolver._low_rank.path == "free"
+    expected = make_backend("quadprog").solve(qp.P, qp.q, lb=qp.lb, ub=qp.ub)
+    np.testing.assert_allclose(qdot, expected, rtol=0, atol=1e-9)
+    residuals = kkt_residuals(qdot, qp.P, qp.q, lb=qp.lb, ub=qp.ub)
+    assert max(residuals.values()) < 1e-8, residuals

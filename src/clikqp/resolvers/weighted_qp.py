@@ -112,7 +112,11 @@ class WeightedQP(Resolver):
         self._low_rank = None
         if n >= LOW_RANK_MIN_JOINTS and self._objective.diagonal_hessian:
             self._low_rank = LowRankBoxQP(active_set=n >= LOW_RANK_ACTIVE_SET_MIN_JOINTS)
-            self._stack = StackedTask(self.tasks)
+            # Tasks with a diagonal Jacobian (a posture) join the diagonal part of the
+            # Hessian; the others are the rows of the low-rank solve.
+            self._diagonal_tasks = tuple(t for t in self.tasks if t.jacobian_is_diagonal)
+            self._stack = StackedTask([t for t in self.tasks if not t.jacobian_is_diagonal])
+            self._diagonal = np.empty(n)
             self._minimiser = np.empty(n)
             self._weights_key: tuple[float, ...] = ()
             self._weights = np.empty(0)
@@ -211,12 +215,14 @@ class WeightedQP(Resolver):
         if stacked is not None:
             jacobian, v = stacked
             self._objective.write_minimiser(config, dt, self._minimiser)
-            x = self._low_rank.solve(
-                self._objective.hessian_diagonal(config, dt), self._minimiser, jacobian,
-                self._row_weights(), v, lower, upper, G, h,
-            )
-            if x is not None:
-                return x
+            diagonal = self._objective.hessian_diagonal(config, dt)
+            if self._diagonal_tasks:
+                diagonal = self._add_diagonal_tasks(config, diagonal)
+            if diagonal is not None:
+                x = self._low_rank.solve(diagonal, self._minimiser, jacobian,
+                                         self._row_weights(), v, lower, upper, G, h)
+                if x is not None:
+                    return x
         else:
             self._low_rank.path = None
         self._assemble(config, dt)
@@ -224,13 +230,34 @@ class WeightedQP(Resolver):
         self._low_rank.remember(x, lower, upper)
         return x
 
+    def _add_diagonal_tasks(self, config: Configuration, diagonal: np.ndarray
+                            ) -> np.ndarray | None:
+        """Return D' = D + sum w d^2 and turn the minimiser u into (D u + sum w d v) / D'
+        for the active tasks of diagonal Jacobian diag(d) (their cost 1/2 w ||d x - v||^2
+        joins the diagonal part); None if one of them gave no diagonal (the dense QP then)."""
+        total, minimiser = self._diagonal, self._minimiser
+        total[:] = diagonal
+        minimiser *= diagonal
+        for task in self._diagonal_tasks:
+            if not task.active:
+                continue
+            _, v = task.compute(config)
+            d = task.diagonal_jacobian()
+            if d is None:
+                return None
+            total += task.weight * (d * d)
+            minimiser += task.weight * (d * v)
+        minimiser /= total
+        return total
+
     def _row_weights(self) -> np.ndarray:
         """Return the weight of each stacked task row (m,), kept while the weights stay."""
-        key = tuple(task.weight for task in self.tasks)
+        tasks = self._stack.tasks
+        key = tuple(task.weight for task in tasks)
         if key != self._weights_key:
             self._weights_key = key
             self._weights = np.concatenate([
-                np.full(task.dim, task.weight) for task in self.tasks if task.weight > 0.0
+                np.full(task.dim, task.weight) for task in tasks if task.weight > 0.0
             ])
         return self._weights
 

@@ -162,6 +162,12 @@ class Task(ABC):
             jacobian /= self.row_scale[:, None]
         return jacobian
 
+    @property
+    def jacobian_is_diagonal(self) -> bool:
+        """Return True if `compute` gives a diagonal Jacobian (m = nv) at every q, so that
+        `diagonal_jacobian` is not None after it (False by default)."""
+        return False
+
     def diagonal_jacobian(self) -> np.ndarray | None:
         """Return d (m,) when the rows-scaled Jacobian of the last `compute` is diag(d) (m = nv),
         else None (the default): a weighted QP then adds w diag(d)^2 to its Hessian without a

@@ -79,6 +79,12 @@ class PostureTask(Task):
         self.posture.set_from_configuration(config)
         self.target_velocity.fill(0.0)
 
+    @property
+    def jacobian_is_diagonal(self) -> bool:
+        """Return True on a vector space, and on a group when the curved joints' rows cost 0
+        (for configurations of the task's own model)."""
+        return not self._on_group or self._free_root is not None
+
     def diagonal_jacobian(self) -> np.ndarray | None:
         """Return the diagonal (n,) of the last `compute`'s Jacobian when it is diagonal: on
         a vector space always (the row scales), on a group when the curved joints' rows
