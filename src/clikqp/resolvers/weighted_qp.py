@@ -215,8 +215,8 @@ class WeightedQP(Resolver):
         if stacked is not None:
             jacobian, v = stacked
             self._objective.write_minimiser(config, dt, self._minimiser)
-            diagonal = self._objective.hessian_diagonal(config, dt)
-            if self._diagonal_tasks:
+            diagonal: np.ndarray | None = self._objective.hessian_diagonal(config, dt)
+            if self._diagonal_tasks and diagonal is not None:
                 diagonal = self._add_diagonal_tasks(config, diagonal)
             if diagonal is not None:
                 x = self._low_rank.solve(diagonal, self._minimiser, jacobian,
