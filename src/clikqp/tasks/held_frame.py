@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from clikqp.configuration import Configuration
@@ -62,7 +64,7 @@ class HeldFrameTask(PoseTask):
         self.target_set = True
 
     def _hold_if_unset(self, config: Configuration) -> None:
-        if np.isnan(self.target_position[0]):
+        if not self.target_set and math.isnan(self.target_position[0]):
             self.set_target_from_configuration(config)
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
