@@ -27,7 +27,7 @@ from clikqp.tasks.linear_holonomic import JointCouplingTask
 from clikqp.tasks.position import PositionTask
 from clikqp.tasks.posture import PostureTask
 from clikqp.tasks.relative_frame import RelativeFrameTask
-from tests.helpers import g1_robot, tiago_robot
+from tests.helpers import g1_robot, random_whole_body_q, tiago_robot
 from tests.objectives.derivative_check import tangent_differences
 
 DT = 1e-3
@@ -260,3 +260,22 @@ def test_bad_inputs_are_typed_errors_naming_the_field():
     com.set_target(np.zeros(3))
     with pytest.raises(ModelInputError, match="no masses"):
         com.compute(Configuration(arm, arm.middle))
+
+
+@pytest.mark.parametrize("axes", [("x", "y"), ("x", "z"), ("y", "x"), ("z",)])
+def test_com_rows_are_pinocchios_on_any_axes(axes):
+    """J = the rows of pin.jacobianCenterOfMass, v = K (target - com) on those axes, for
+    contiguous axes (views) and the others (index arrays) alike."""
+    import pinocchio as pin
+
+    model = g1()
+    config = Configuration(model, random_whole_body_q(model, 9))
+    task = ComTask(axes, gain=3.0)
+    target = np.array([0.1, -0.2, 0.5])
+    task.set_target(target)
+    rows = ["xyz".index(a) for a in axes]
+    data = model.model.createData()
+    jacobian = pin.jacobianCenterOfMass(model.model, data, config.q, False)
+    J, v = task.compute(config)
+    np.testing.assert_allclose(J, jacobian[rows], atol=1e-14)
+    np.testing.assert_allclose(v, 3.0 * (target - data.com[0])[rows], atol=1e-14)

@@ -117,6 +117,7 @@ class WeightedQP(Resolver):
             self._diagonal_tasks = tuple(t for t in self.tasks if t.jacobian_is_diagonal)
             self._stack = StackedTask([t for t in self.tasks if not t.jacobian_is_diagonal])
             self._diagonal = np.empty(n)
+            self._product = np.empty(n)
             self._minimiser = np.empty(n)
             self._weights_key: tuple[float, ...] = ()
             self._weights = np.empty(0)
@@ -245,8 +246,13 @@ class WeightedQP(Resolver):
             d = task.diagonal_jacobian()
             if d is None:
                 return None
-            total += task.weight * (d * d)
-            minimiser += task.weight * (d * v)
+            product = self._product
+            np.multiply(d, d, out=product)
+            product *= task.weight
+            total += product
+            np.multiply(d, v, out=product)
+            product *= task.weight
+            minimiser += product
         minimiser /= total
         return total
 

@@ -38,6 +38,10 @@ class ComTask(PointTarget, Task):
         cost: float | np.ndarray = 1.0,
     ) -> None:
         self.rows = axis_indices(axes)
+        first = int(self.rows[0]) if len(self.rows) else 0
+        contiguous = list(self.rows) == list(range(first, first + len(self.rows)))
+        self._row_slice: slice | np.ndarray = (
+            slice(first, first + len(self.rows)) if contiguous else np.asarray(self.rows))
         self.axes = tuple(axes)
         self.dim = len(self.rows)
         super().__init__(gain, weight, cost)
@@ -80,10 +84,11 @@ class ComTask(PointTarget, Task):
         self._check_target()
         com_jacobian = self._kinematics(config)
         jacobian, velocity = self._buffers(config.nv)
-        np.take(com_jacobian, self.rows, axis=0, out=jacobian)
-        error = self.target - self._position
-        np.multiply(error[self.rows], self.gain, out=velocity)
-        velocity += self.target_velocity[self.rows]
+        rows = self._row_slice  # a slice for contiguous axes: views, no fancy indexing
+        np.copyto(jacobian, com_jacobian[rows])
+        np.subtract(self.target[rows], self._position[rows], out=velocity)
+        velocity *= self.gain
+        velocity += self.target_velocity[rows]
         return self._scaled(jacobian, velocity)
 
     def compute_acceleration(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
