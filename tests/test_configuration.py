@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from clikqp.configuration import Configuration
@@ -341,3 +342,22 @@ def test_integrate_refuses_a_qdot_the_step_cannot_read_naming_it(qdot):
     with pytest.raises(ModelInputError, match="joint velocity qdot must be"):
         config.integrate(qdot, 0.01)
     np.testing.assert_array_equal(config.q, 0.0)
+
+
+def test_frame_placement_is_the_three_frame_accessors_in_one() -> None:
+    from tests.helpers import g1_robot, random_whole_body_q
+
+    robot = g1_robot()
+    config = Configuration(robot, random_whole_body_q(robot, 2))
+    for frame in (None, robot.end_frame, "left_ankle_roll_link"):
+        position, rotation, jacobian = config.frame_placement(frame)
+        assert position is config.frame_position(frame)
+        assert rotation is config.frame_rotation(frame)
+        assert jacobian is config.frame_jacobian(frame)
+    config.integrate(np.full(robot.nv, 0.1), 0.01)  # a new q: the cache follows
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, config.q)
+    position, rotation, _ = config.frame_placement("left_ankle_roll_link")
+    placement = data.oMf[robot.model.getFrameId("left_ankle_roll_link")]
+    np.testing.assert_allclose(position, placement.translation, atol=1e-12)
+    np.testing.assert_allclose(rotation, placement.rotation, atol=1e-12)

@@ -253,6 +253,18 @@ class Configuration:
             cached.version = self._version
         return cached
 
+    def frame_placement(self, frame: str | None = None
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return the frame's (position (3,) m, rotation (3, 3), world-aligned Jacobian (6, nv))
+        in one look-up (end frame for None): the arrays of `frame_position`, `frame_rotation`
+        and `frame_jacobian`, the cache; do not modify them."""
+        if frame is None or frame == self._end_frame:
+            if self._end_version != self._version:
+                self._end_kinematics()
+            return self._position, self._rotation, self._jacobian
+        cached = self._frame(frame)
+        return cached.position, cached.rotation, cached.jacobian
+
     def frame_position(self, frame: str | None = None) -> np.ndarray:
         """Return the frame origin's world position (3,) m (end frame for None); do not modify."""
         if frame is None or frame == self._end_frame:

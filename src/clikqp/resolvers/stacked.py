@@ -9,7 +9,7 @@ import numpy as np
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit
-from clikqp.resolvers.base import active_tasks, stack_tasks
+from clikqp.resolvers.base import active_tasks
 from clikqp.tasks.base import Task
 
 
@@ -20,6 +20,7 @@ class StackedTask:
         self.tasks = tuple(tasks)
         self._active: tuple[Task, ...] | None = None
         self._n = -1
+        self._blocks: list[tuple[Task, np.ndarray, np.ndarray]] = []
 
     def rows(self) -> int:
         """Return the number of rows (m) of the active tasks (0 when none is active)."""
@@ -40,7 +41,17 @@ class StackedTask:
             self._active, self._n = active, config.nv
             rows = sum(task.dim for task in active)
             self._jacobian, self._v = np.empty((rows, config.nv)), np.empty(rows)
-        stack_tasks(active, config, self._jacobian, self._v)
+            # Each task's block of the buffers, as views made once (no slicing per step).
+            self._blocks = []
+            row = 0
+            for task in active:
+                block = slice(row, row + task.dim)
+                self._blocks.append((task, self._jacobian[block], self._v[block]))
+                row += task.dim
+        for task, jacobian, v in self._blocks:
+            task_jacobian, task_v = task.compute(config)
+            np.copyto(jacobian, task_jacobian)
+            np.copyto(v, task_v)
         return self._jacobian, self._v
 
 

@@ -192,12 +192,7 @@ class PoseTask(Task):
 
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J (6, nv) and v (6,); do not modify J (it may be the configuration's own)."""
-        if config.is_end_frame(self.frame):
-            position, rotation, frame_jacobian = config.position, config.rotation, config.jacobian
-        else:
-            position = config.frame_position(self.frame)
-            rotation = config.frame_rotation(self.frame)
-            frame_jacobian = config.frame_jacobian(self.frame)
+        position, rotation, frame_jacobian = config.frame_placement(self.frame)
         if self._direct:
             kernels.pose_velocity(
                 self._velocity, position, rotation, self.target_position, self.target_rotation,
