@@ -228,3 +228,33 @@ def test_joint_positions_give_each_quaternion_its_rotation_vector() -> None:
         np.testing.assert_allclose(positions[3:6], rotation_vector(quaternion), atol=1e-15)
         np.testing.assert_array_equal(positions[6:], q[7:])
         np.testing.assert_array_equal(positions[:3], q[:3])
+
+
+def test_any_frames_placement_is_pinocchios_before_and_after_a_copy() -> None:
+    """frame_kinematics copies a frame's placement out of live views of the Data: at each q
+    it is Pinocchio's, and a pickled copy reads its own Data."""
+    import pickle
+
+    model = g1_robot()
+    foot = "left_ankle_roll_link"
+    frame_id = model.model.getFrameId(foot)
+    position, rotation, jacobian = np.empty(3), np.empty((3, 3)), np.empty((6, model.nv))
+    copy = None
+    for seed in (1, 2, 3):
+        q = random_whole_body_q(model, seed)
+        for robot in (model, copy) if copy is not None else (model,):
+            robot.frame_kinematics(q, foot, position, rotation, jacobian)
+            data = robot.model.createData()
+            pin.framesForwardKinematics(robot.model, data, q)
+            np.testing.assert_allclose(position, data.oMf[frame_id].translation, atol=1e-12)
+            np.testing.assert_allclose(rotation, data.oMf[frame_id].rotation, atol=1e-12)
+        copy = pickle.loads(pickle.dumps(model))
+    other = random_whole_body_q(model, 9)
+    assert copy is not None
+    copy.frame_kinematics(other, foot, position, rotation, jacobian)
+    model.frame_kinematics(random_whole_body_q(model, 1), foot, np.empty(3), np.empty((3, 3)),
+                           np.empty((6, model.nv)))
+    copy.frame_kinematics(other, foot, np.empty(3), rotation, jacobian)  # unchanged by model
+    data = model.model.createData()
+    pin.framesForwardKinematics(model.model, data, other)
+    np.testing.assert_allclose(rotation, data.oMf[frame_id].rotation, atol=1e-12)

@@ -90,6 +90,7 @@ class PinocchioRobot(RobotModel):
         }
         self._translation: np.ndarray | None = None
         self._rotation: np.ndarray | None = None
+        self._frame_views: dict[int, tuple[np.ndarray, ...]] = {}  # frame id -> live views
         self._bind_placement_views()
 
     def __getstate__(self) -> dict[str, object]:
@@ -97,6 +98,7 @@ class PinocchioRobot(RobotModel):
         state = self.__dict__.copy()
         for key in ("_data", "_drift_data", "_com_data", "_translation", "_rotation"):
             del state[key]
+        state["_frame_views"] = {}  # views into the Data: bound again after a copy
         return state
 
     def __setstate__(self, state: dict[str, object]) -> None:
@@ -352,9 +354,27 @@ class PinocchioRobot(RobotModel):
             jacobian[:, 0] = frame_jacobian
         else:
             jacobian[...] = frame_jacobian
+        views = self._frame_views.get(frame_id)
+        if views is None:
+            views = self._frame_views[frame_id] = self._live_views(frame_id)
+            # The probe of the views moved the data: this q's kinematics once more.
+            _compute_frame_jacobian(self._model, self._data, q, frame_id, _LOCAL_WORLD_ALIGNED)
+        if views:  # computeFrameJacobian refreshed data.oMf[frame_id]: copy it out
+            position[...] = views[0]
+            rotation[...] = views[1]
+            return
         placement = pin.updateFramePlacement(self._model, self._data, frame_id)
         position[...] = placement.translation
         rotation[...] = placement.rotation
+
+    def _live_views(self, frame_id: int) -> tuple[np.ndarray, ...]:
+        """Return (translation, rotation), live views of data.oMf[frame_id], if the bindings
+        give views that computeFrameJacobian refreshes; () otherwise."""
+        placement = self._data.oMf[frame_id]
+        translation, rotation = placement.translation, placement.rotation
+        if self._views_follow_kinematics(translation, rotation, frame_id):
+            return translation, rotation
+        return ()
 
     def frame_drift(
         self, q: np.ndarray, qdot: np.ndarray, frame: str | None, out: np.ndarray
@@ -378,16 +398,19 @@ class PinocchioRobot(RobotModel):
             self._model, self._drift_data, frame_id, _LOCAL_WORLD_ALIGNED
         ).vector
 
-    def _views_follow_kinematics(self, translation: np.ndarray, rotation: np.ndarray) -> bool:
-        """Return whether the cached placement views track computeFrameJacobian (bindings)."""
+    def _views_follow_kinematics(self, translation: np.ndarray, rotation: np.ndarray,
+                                 frame_id: int | None = None) -> bool:
+        """Return whether the cached placement views of a frame (the end frame for None) track
+        computeFrameJacobian (bindings)."""
+        frame_id = self.frame_id if frame_id is None else frame_id
         bounded = np.isfinite(self.lower) & np.isfinite(self.upper)
         probe = np.full(self.nv, 0.3)  # any generic configuration inside the limits
         probe[bounded] = self.lower[bounded] + 0.625 * (self.upper - self.lower)[bounded]
         q = self.from_joint_positions(np.clip(probe, self.lower, self.upper))
-        _compute_frame_jacobian(self._model, self._data, q, self.frame_id, _LOCAL_WORLD_ALIGNED)
+        _compute_frame_jacobian(self._model, self._data, q, frame_id, _LOCAL_WORLD_ALIGNED)
         reference = self._model.createData()
         pin.framesForwardKinematics(self._model, reference, q)
-        expected = reference.oMf[self.frame_id]
+        expected = reference.oMf[frame_id]
         return bool(
             np.allclose(translation, expected.translation, rtol=0.0, atol=1e-12)
             and np.allclose(rotation, expected.rotation, rtol=0.0, atol=1e-12)
