@@ -101,6 +101,7 @@ class WeightedQP(Resolver):
         n = config.nv
         self._n = n
         self._hessian = np.empty((n, n))
+        self._hessian_diagonal = self._hessian.reshape(-1)[:: n + 1]  # a view of its diagonal
         self._linear = np.empty(n)
         self._bounds = Constraints(self.limits, n, self.relax_bounds, self.events)
         self._constrained, self._rows = bool(self._bounds), self._bounds.has_rows
@@ -111,7 +112,12 @@ class WeightedQP(Resolver):
         self._low_rank = None
         if n >= LOW_RANK_MIN_JOINTS and self._objective.diagonal_hessian:
             self._low_rank = LowRankBoxQP(active_set=n >= LOW_RANK_ACTIVE_SET_MIN_JOINTS)
-            self._stack = StackedTask(self.tasks)
+            # Tasks with a diagonal Jacobian (a posture) join the diagonal part of the
+            # Hessian; the others are the rows of the low-rank solve.
+            self._diagonal_tasks = tuple(t for t in self.tasks if t.jacobian_is_diagonal)
+            self._stack = StackedTask([t for t in self.tasks if not t.jacobian_is_diagonal])
+            self._diagonal = np.empty(n)
+            self._product = np.empty(n)
             self._minimiser = np.empty(n)
             self._weights_key: tuple[float, ...] = ()
             self._weights = np.empty(0)
@@ -147,7 +153,14 @@ class WeightedQP(Resolver):
             if task.weight == 0.0:
                 continue
             jacobian, v = task.compute(config)
-            kernels.normal_equations(hessian, linear, jacobian, v, task.weight, accumulate)
+            diagonal = task.diagonal_jacobian()
+            if diagonal is None:
+                kernels.normal_equations(hessian, linear, jacobian, v, task.weight, accumulate)
+            else:  # J = diag(d) (a posture): w d^2 on the diagonal, as the kernel sums it
+                if not accumulate:
+                    hessian.fill(0.0)
+                self._hessian_diagonal += (diagonal * diagonal) * task.weight
+                linear -= task.weight * (diagonal * v)
             accumulate = True
         if not accumulate:
             hessian.fill(0.0)
@@ -195,17 +208,22 @@ class WeightedQP(Resolver):
             self._dt = check_dt(dt)
         lower, upper = self._bounds.box(config, dt, t) if self._constrained else (None, None)
         G, h = self._bounds.rows(config, dt) if self._rows else (None, None)
-        stacked = self._stack.compute(config)
-        if (stacked is not None and 2 * stacked[0].shape[0] <= self._n
-                and self._low_rank.worth_trying()):
+        # The rows are counted before any is computed: where they are too many for the
+        # low-rank path (the G1: 52 rows, 35 joints), the tasks are computed once, below.
+        stacked = (self._stack.compute(config)
+                   if 0 < 2 * self._stack.rows() <= self._n and self._low_rank.worth_trying()
+                   else None)
+        if stacked is not None:
             jacobian, v = stacked
             self._objective.write_minimiser(config, dt, self._minimiser)
-            x = self._low_rank.solve(
-                self._objective.hessian_diagonal(config, dt), self._minimiser, jacobian,
-                self._row_weights(), v, lower, upper, G, h,
-            )
-            if x is not None:
-                return x
+            diagonal: np.ndarray | None = self._objective.hessian_diagonal(config, dt)
+            if self._diagonal_tasks and diagonal is not None:
+                diagonal = self._add_diagonal_tasks(config, diagonal)
+            if diagonal is not None:
+                x = self._low_rank.solve(diagonal, self._minimiser, jacobian,
+                                         self._row_weights(), v, lower, upper, G, h)
+                if x is not None:
+                    return x
         else:
             self._low_rank.path = None
         self._assemble(config, dt)
@@ -213,13 +231,39 @@ class WeightedQP(Resolver):
         self._low_rank.remember(x, lower, upper)
         return x
 
+    def _add_diagonal_tasks(self, config: Configuration, diagonal: np.ndarray
+                            ) -> np.ndarray | None:
+        """Return D' = D + sum w d^2 and turn the minimiser u into (D u + sum w d v) / D'
+        for the active tasks of diagonal Jacobian diag(d) (their cost 1/2 w ||d x - v||^2
+        joins the diagonal part); None if one of them gave no diagonal (the dense QP then)."""
+        total, minimiser = self._diagonal, self._minimiser
+        total[:] = diagonal
+        minimiser *= diagonal
+        for task in self._diagonal_tasks:
+            if not task.active:
+                continue
+            _, v = task.compute(config)
+            d = task.diagonal_jacobian()
+            if d is None:
+                return None
+            product = self._product
+            np.multiply(d, d, out=product)
+            product *= task.weight
+            total += product
+            np.multiply(d, v, out=product)
+            product *= task.weight
+            minimiser += product
+        minimiser /= total
+        return total
+
     def _row_weights(self) -> np.ndarray:
         """Return the weight of each stacked task row (m,), kept while the weights stay."""
-        key = tuple(task.weight for task in self.tasks)
+        tasks = self._stack.tasks
+        key = tuple(task.weight for task in tasks)
         if key != self._weights_key:
             self._weights_key = key
             self._weights = np.concatenate([
-                np.full(task.dim, task.weight) for task in self.tasks if task.weight > 0.0
+                np.full(task.dim, task.weight) for task in tasks if task.weight > 0.0
             ])
         return self._weights
 
