@@ -1,5 +1,6 @@
 """Real URDF arms from example-robot-data track their closed curves within their limits."""
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -14,7 +15,7 @@ TASKS = Path(__file__).resolve().parents[1] / "tasks"
 def test_every_method_tracks_the_first_half_period_within_the_urdf_limits(file_name):
     scenario = load_scenario(TASKS / file_name)
     assert scenario.model.nq == 7
-    scenario.duration = 1.0
+    scenario = replace(scenario, duration=1.0)
     for spec in scenario.methods:
         _, record = run_method(scenario, spec, method_solvers(scenario, spec)[0])
         assert record["max_error_m"] < 1e-4, spec.name

@@ -1,6 +1,5 @@
 """Repeatable resolution: the joint path closes from the first period, smoothly, at the limits."""
 
-import copy
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +15,7 @@ REPEATABLE = ["PG repeatable", "WQP repeatable + bounds", "HQP repeatable + boun
 
 def run(file_name, method, solver="daqp", **changes):
     scenario = load_scenario(TASKS / file_name)
-    spec = copy.copy(next(m for m in scenario.methods if m.name == method))
-    for key, value in changes.items():
-        setattr(spec, key, value)
+    spec = scenario.method(method).with_changes(**changes)
     return run_method(scenario, spec, solver if spec.resolver != "projected_gradient" else "numpy")
 
 

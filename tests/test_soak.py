@@ -38,7 +38,7 @@ import multiprocessing
 import os
 from collections.abc import Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -66,8 +66,7 @@ def soak_scenario(file_name: str, dt: float = DT) -> Scenario:
     scenario = load_scenario(TASKS / file_name)
     period = scenario.trajectory.period
     assert period is not None and round(period / dt) * dt == pytest.approx(period)
-    scenario.dt = dt
-    scenario.duration = PERIODS * period
+    scenario = replace(scenario, dt=dt, duration=PERIODS * period)
     return scenario
 
 
@@ -99,7 +98,7 @@ def soak(file_name: str, method: str) -> Soak:
     scenario = soak_scenario(file_name)
     spec = next(m for m in scenario.methods if m.name == method)
     if spec.resolution == "acceleration":
-        scenario.dt = ACCELERATION_DT
+        scenario = replace(scenario, dt=ACCELERATION_DT)
     dt = scenario.dt
     run, _ = run_method(scenario, spec, method_solvers(scenario, spec)[0])
     per_period = round(scenario.trajectory.period / dt)
@@ -244,7 +243,7 @@ def test_case_a_for_many_periods_keeps_memory_flat_and_the_orbit_closed():
     spec = next(m for m in scenario.methods if m.name == "WQP OM A + bounds")
     period = scenario.trajectory.period
     assert period is not None and scenario.dt == 1e-3
-    scenario.duration = CHUNK_PERIODS * period
+    scenario = replace(scenario, duration=CHUNK_PERIODS * period)
     chunks = max(LONG_PERIODS // CHUNK_PERIODS, WARM_UP_CHUNKS + 2)
     q_periods, rss = [scenario.q0[None].copy()], []
     lower, upper = scenario.model.lower, scenario.model.upper
@@ -254,7 +253,7 @@ def test_case_a_for_many_periods_keeps_memory_flat_and_the_orbit_closed():
         assert np.all(run.q >= lower - BOUND_TOLERANCE) and np.all(run.q <= upper + BOUND_TOLERANCE)
         per = round(period / scenario.dt)
         q_periods.append(run.q[per::per].copy())  # a view would keep the chunk's q alive
-        scenario.q0 = run.q[-1].copy()
+        scenario = replace(scenario, q0=run.q[-1].copy())
         del run
         rss.append(resident_bytes())
     drift = np.rad2deg(np.linalg.norm(np.diff(np.vstack(q_periods), axis=0), axis=1))

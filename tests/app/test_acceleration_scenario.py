@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from clikqp.app.methods import acceleration_levels, build_resolver, run_method
+from clikqp.app.methods import acceleration_levels, build_job, build_resolver, run_method
 from clikqp.app.scenario import load_scenario
 from clikqp.errors import ScenarioError
 from clikqp.resolvers.acceleration import AccelerationResolution
@@ -70,11 +70,14 @@ def test_collision_rows_are_refused_at_the_acceleration_level(tmp_path):
 
 
 def test_an_euler_orientation_task_is_refused_naming_the_task(tmp_path):
+    """The file reads (the task is valid at the velocity level); building the job of the
+    acceleration row refuses it, naming the task and the row."""
     text = (TASKS / "panda_pose.toml").read_text().replace('"log"', '"euler"')
     row = 'name = "free"\nresolver = "projected_gradient"'
+    scenario = _load(tmp_path, _with(text, row, row + '\nresolution = "acceleration"'))
     with pytest.raises(ScenarioError, match="euler") as caught:
-        _load(tmp_path, _with(text, row, row + '\nresolution = "acceleration"'))
-    assert "field 'task'" in str(caught.value)
+        build_job(scenario, scenario.method("free"), "numpy")
+    assert "field 'task'" in str(caught.value) and "methods[0]" in str(caught.value)
 
 
 def test_the_acceleration_limit_is_read_in_the_files_angle_unit(tmp_path):

@@ -7,6 +7,7 @@ import contextlib
 import io
 import re
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +38,7 @@ MAX_GIF_BYTES = 30 * 1024**2
 
 def _runs(task: str, duration: float, names: list[str]) -> dict:
     scenario = load_scenario(ROOT / "tasks" / task)
-    scenario.duration = duration
+    scenario = replace(scenario, duration=duration)
     return {s.name: run_method(scenario, s, "daqp")[0] for s in scenario.methods if s.name in names}
 
 

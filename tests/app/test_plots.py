@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ TASKS = Path(__file__).resolve().parents[2] / "tasks"
 def planar_runs():
     """A velocity-level and an acceleration-level run of case A, one period."""
     scenario = load_scenario(TASKS / "paper_planar3.toml")
-    scenario.duration = 0.5
+    scenario = replace(scenario, duration=0.5)
     runs = {}
     for name in ("WQP OM A + bounds", "acc WQP OM A + bounds"):
         spec = next(spec for spec in scenario.methods if spec.name == name)

@@ -6,6 +6,7 @@ import math
 import os
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -658,7 +659,7 @@ def assert_reference_run_equal(file_name, method, duration, monkeypatch):
     """Run a row of a scenario file for `duration` s with the compiled kernels, then with the
     numpy reference ones: the same joint path to 1e-10 rad and errors to 1e-12 m."""
     scenario = load_scenario(TASKS / file_name)
-    scenario.duration = duration
+    scenario = replace(scenario, duration=duration)
     spec = next(s for s in scenario.methods if s.name == method)
     fast, _ = run_method(scenario, spec, "daqp")
     for name in KERNEL_NAMES:

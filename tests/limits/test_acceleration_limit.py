@@ -202,7 +202,7 @@ def test_sns_with_the_braking_bound_keeps_every_joint_able_to_stop_on_case_a():
     spec = next(spec for spec in scenario.methods if spec.name == "SNS free + bounds")
     run, _ = run_method(scenario, spec, "daqp")
     assert braking_excess(scenario, run) > 1.0
-    spec.limits = ("position", "velocity", "acceleration")
+    spec = spec.with_changes(limits=("position", "velocity", "acceleration"))
     run, record = run_method(scenario, spec, "daqp")
     assert braking_excess(scenario, run) <= 1e-9
     assert all(v == 0.0 for v in record["violation_deg"])

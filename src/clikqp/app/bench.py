@@ -13,11 +13,11 @@ from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
-from clikqp.app.methods import build_resolver, run_method
+from clikqp.app.methods import BuiltJob, build_job, run_method
 from clikqp.app.plots import plot_metric_bars, plot_solver_times
 from clikqp.app.report import ResultsFile
 from clikqp.app.scenario import MethodSpec, Scenario
-from clikqp.errors import ClikqpError, ScenarioError, StepError
+from clikqp.errors import ClikqpError, StepError
 from clikqp.simulation import (
     MAX_MEMORY_BYTES,
     RunResult,
@@ -29,24 +29,22 @@ from clikqp.simulation import (
 Job = tuple[Scenario, MethodSpec, str]
 
 
-def validate_jobs(jobs: Sequence[Job]) -> None:
-    """Check every job before any runs: build its resolver (raise ScenarioError naming the
-    file, the method row and the solver), then make simulate's own checks of the run (whole
-    steps, period, memory), which raise the ModelInputError the run itself would."""
+def validate_jobs(jobs: Sequence[Job]) -> list[BuiltJob]:
+    """Check every job before any runs: build it once (raise ScenarioError naming the file,
+    the field and, for the resolver, the method row and the solver), then make simulate's
+    own checks of the run (whole steps, period, memory), which raise the ModelInputError the
+    run itself would.
+
+    Returns:
+        The built jobs, in order, for `run_jobs` to run (each is built only here).
+    """
+    built = []
     for scenario, spec, solver in jobs:
-        try:
-            build_resolver(scenario, spec, solver, scenario.make_tasks()[0])
-        except ScenarioError:
-            raise
-        except ClikqpError as exc:
-            index = scenario.methods.index(spec)
-            raise ScenarioError(
-                str(scenario.path), f"methods[{index}]",
-                f"method '{spec.name}' cannot be built with solver '{solver}': {exc}",
-            ) from exc
+        built.append(build_job(scenario, spec, solver))
         steps = step_count(scenario.duration, scenario.dt)
         check_period(scenario.trajectory.period, scenario.dt)
         check_memory(steps, scenario.model.nq, MAX_MEMORY_BYTES)
+    return built
 
 
 def job_names(job: Job) -> dict[str, Any]:
@@ -74,15 +72,20 @@ def run_jobs(
     results: ResultsFile | None = None,
     progress: Callable[[int], object] | None = None,
     keep: Callable[[Job, RunResult], object] | None = None,
+    built: Sequence[BuiltJob] | None = None,
 ) -> list[dict]:
     """Run the jobs in order and return one record each; a job that raises is recorded with
     its error (status "failed") and the next one runs. Each record goes to `results` at once,
-    each successful run to `keep`."""
+    each successful run to `keep`. `built` (from validate_jobs) gives each job's objects,
+    else each is built as it runs."""
     records = []
-    for job in jobs:
+    prepared: Sequence[BuiltJob | None] = [None] * len(jobs) if built is None else built
+    if len(prepared) != len(jobs):
+        raise ValueError(f"{len(prepared)} built jobs for {len(jobs)} jobs")
+    for job, ready in zip(jobs, prepared, strict=True):
         scenario, spec, solver = job
         try:
-            run, metrics = run_method(scenario, spec, solver)
+            run, metrics = run_method(scenario, spec, solver, job=ready)
         except Exception as exc:  # recorded, not raised: the other jobs' results must survive
             if os.environ.get("CLIKQP_TRACEBACK"):
                 traceback.print_exc()

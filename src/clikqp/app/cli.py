@@ -159,14 +159,14 @@ def _run(args: argparse.Namespace, session: _Session) -> None:
         (scenario, spec, method_solvers(scenario, spec)[0])
         for spec in _select(scenario, args.methods)
     ]
-    validate_jobs(jobs)
+    built = validate_jobs(jobs)
     default = Path("out") / slug(scenario.name, "scenario")
     out = prepare_output_dir(Path(args.out) if args.out else default)
     runs: dict[str, RunResult] = {}
     results = ResultsFile(out / "metrics.json", "run", len(jobs))
     records = _run_batch(
         session, jobs, results, f"{scenario.name}: {scenario.description}",
-        keep=lambda job, run: runs.update({job[1].name: run}),
+        keep=lambda job, run: runs.update({job[1].name: run}), built=built,
     )
     figures = _figures(runs, out, args.format) if runs and not args.no_plots else []
     animations: list[Path] = []
@@ -235,12 +235,12 @@ def _bench(args: argparse.Namespace, session: _Session) -> None:
                              f"'{scenario.name}'; their records could not be told apart")
     _check_names(args.methods, scenarios)
     jobs = _bench_jobs(args, scenarios, _bench_solvers(args, session))
-    validate_jobs(jobs)
+    built = validate_jobs(jobs)
     out = prepare_output_dir(Path(args.out) if args.out else Path("out") / "bench")
     results = ResultsFile(out / "results.json", "bench", len(jobs), out / "results.csv")
     with progress_bar(len(jobs), args.quiet) as update:
         records = _run_batch(session, jobs, results, f"step kernels: {kernels.describe()}",
-                             with_scenario=True, progress=update)
+                             with_scenario=True, progress=update, built=built)
     written = [results.path, out / "results.csv"]
     if not args.no_plots:
         written += bench_figures(records, out, args.format)

@@ -8,10 +8,11 @@ from typing import Any
 
 import numpy as np
 
-from clikqp.app.catalog import LIMITS, OBJECTIVES, RESOLVERS
+from clikqp.app.catalog import OBJECTIVES, RESOLVERS
 from clikqp.app.scenario import MethodSpec, Scenario
+from clikqp.app.scenario.build import build_limits
 from clikqp.configuration import Configuration
-from clikqp.errors import ModelInputError
+from clikqp.errors import ClikqpError, ModelInputError, ScenarioError
 from clikqp.limits.base import Limit
 from clikqp.metrics import compute_metrics, whole_body_metrics
 from clikqp.objectives.posture import PostureObjective
@@ -20,6 +21,7 @@ from clikqp.resolvers.base import ObjectiveTerm, Resolver
 from clikqp.resolvers.fallback import FallbackResolver
 from clikqp.simulation import RunResult, simulate
 from clikqp.tasks.base import Task
+from clikqp.tracking import Tracking
 
 NUMPY_SOLVER = "numpy"
 
@@ -71,8 +73,9 @@ def posture_terms(
 
 
 def hard_limits(scenario: Scenario, spec: MethodSpec) -> list[Limit]:
-    """Return the hard limits a method asks for, each built through its catalog entry."""
-    return [LIMITS.entry(name).build(scenario, spec.params) for name in spec.limits]
+    """Return the hard limits a method asks for, each built through its catalog entry
+    (a ScenarioError naming the row's `limits` field if the robot cannot give one)."""
+    return build_limits(scenario, spec)
 
 
 @dataclass
@@ -110,18 +113,21 @@ class Stack:
 
 
 def build_resolver(
-    scenario: Scenario, spec: MethodSpec, solver: str, tasks: Sequence[Task], fast: bool = True
+    scenario: Scenario, spec: MethodSpec, solver: str, tasks: Sequence[Task], fast: bool = True,
+    limits: Sequence[Limit] | None = None,
 ) -> Resolver:
     """Return the resolver a method row describes, for the scenario's tasks, with a solver.
 
     With `on_failure` other than "raise" the resolver is wrapped in a FallbackResolver (at
     the acceleration level, the velocity-level resolver it wraps is). With `resolution =
     "acceleration"` it is an AccelerationResolution around the same catalog builder.
+    `limits` are the row's hard limits if already built (`hard_limits`), else built here.
     """
     objectives = objective_terms(scenario, spec, tasks[0] if tasks else None)
     stack = Stack(
         tasks=tasks, task_names=scenario.task_names, objectives=objectives,
-        posture=posture_terms(scenario, spec, objectives), limits=hard_limits(scenario, spec),
+        posture=posture_terms(scenario, spec, objectives),
+        limits=list(hard_limits(scenario, spec) if limits is None else limits),
         solver=solver, fast=fast, relax=scenario.start_outside_limits == "recover",
         level_names=spec.levels, method=spec.name,
     )
@@ -183,12 +189,65 @@ def _build_core(spec: MethodSpec, stack: Stack) -> Resolver:
     return resolver
 
 
-def run_method(
+@dataclass(frozen=True)
+class BuiltJob:
+    """What one job runs: its fresh tasks, the trackings that feed them, its resolver."""
+
+    tasks: list[Task]
+    trackings: list[Tracking]
+    resolver: Resolver
+    limits: list[Limit]  # the hard limits the resolver holds
+
+
+def build_job(
     scenario: Scenario, spec: MethodSpec, solver: str, fast: bool = True
-) -> tuple[RunResult, dict]:
-    """Return the run and its metrics for one method row and solver on the scenario."""
+) -> BuiltJob:
+    """Return the tasks, trackings and resolver of one method row and solver, built once.
+
+    Raises:
+        ScenarioError: naming the file and the field (the task, the row's `limits`, or the
+            row itself) of a library error met while building.
+    """
     tasks, trackings = scenario.make_tasks()
-    resolver = build_resolver(scenario, spec, solver, tasks, fast=fast)
+    if spec.resolution == "acceleration":
+        for task_spec, task in zip(scenario.task_specs, tasks, strict=True):
+            problem = task.acceleration_problem()
+            if problem:
+                raise ScenarioError(
+                    str(scenario.path), task_spec.field,
+                    f"{problem} ({spec.where} has resolution = 'acceleration')",
+                )
+    limits = hard_limits(scenario, spec)
+    try:
+        resolver = build_resolver(scenario, spec, solver, tasks, fast=fast, limits=limits)
+    except ScenarioError:
+        raise
+    except ClikqpError as exc:
+        raise ScenarioError(
+            str(scenario.path), spec.where,
+            f"method '{spec.name}' cannot be built with solver '{solver}': {exc}",
+        ) from exc
+    return BuiltJob(tasks, trackings, resolver, limits)
+
+
+def run_method(
+    scenario: Scenario, spec: MethodSpec, solver: str, fast: bool = True,
+    job: BuiltJob | None = None,
+) -> tuple[RunResult, dict]:
+    """Return the run and its metrics for one method row and solver on the scenario.
+
+    Args:
+        scenario: the scenario.
+        spec: the method row.
+        solver: the QP solver's name ("numpy" for the resolvers without one).
+        fast: use the compiled step kernels where they apply.
+        job: the job's objects if already built (`build_job`), else built here.
+
+    Returns:
+        The run and its metrics (a dict, as `clikqp run` writes them).
+    """
+    built = build_job(scenario, spec, solver, fast=fast) if job is None else job
+    trackings, resolver = built.trackings, built.resolver
     run = simulate(
         scenario.model, resolver, scenario.q0, trackings, scenario.duration, scenario.dt,
         allow_start_outside_limits=scenario.start_outside_limits == "recover",
@@ -199,6 +258,6 @@ def run_method(
     }
     geometry = None if scenario.collision is None else scenario.collision.geometry(scenario.model)
     metrics.update(compute_metrics(run, geometry))
-    metrics.update(whole_body_metrics(run, tasks, hard_limits(scenario, spec)))
+    metrics.update(whole_body_metrics(run, built.tasks, built.limits))
     metrics["events"] = run.events
     return run, metrics

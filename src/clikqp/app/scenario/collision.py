@@ -21,6 +21,7 @@ geometry for every method, with the limit or without.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -67,7 +68,7 @@ class CollisionSpec:
 def read_collision(root: Any, model: RobotModel) -> CollisionSpec | None:
     """Return the CollisionSpec of a scenario's root reader, None if it has neither table.
 
-    `root` is the scenario reader of the file's root table (scenario.py's `FieldReader`); every
+    `root` is the scenario reader of the file's root table (reader.py's `FieldReader`); every
     error is a ScenarioError naming the file and the field. The geometry is built once here,
     so that a wrong file or robot is reported at load time.
     """
@@ -155,7 +156,9 @@ def rpy_matrix(rpy: np.ndarray) -> np.ndarray:
     ])
 
 
-def check_collision_methods(root: Any, spec: CollisionSpec | None, methods: list) -> None:
+def check_collision_methods(
+    root: Any, spec: CollisionSpec | None, methods: Sequence[Any]
+) -> None:
     """Raise ScenarioError if a method lists the collision limit but the file has no geometry."""
     for i, method in enumerate(methods):
         if "collision" in method.limits and spec is None:
