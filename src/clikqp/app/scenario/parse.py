@@ -40,9 +40,11 @@ _CORE_METHOD_FIELDS = {
     "name", "resolver", "objective", "objectives", "k0", "order", "limits", "solver",
     "posture_gain", "levels", "on_failure", "fallback_solver", "resolution",
 }
-# The top-level fields of a sweep spec that a scenario file never has: a sweep spec given
-# where a scenario is expected is told apart by them (see clikqp.app.sweep.spec).
-SWEEP_FIELDS = ("arms", "runs", "seed", "draws", "gains")
+# The top-level fields of a sweep spec (clikqp.app.sweep.spec) that a scenario file never
+# has: a document with one of them and no [robot] is a sweep spec, not a scenario.
+SWEEP_FIELDS = ("arms", "runs", "seed", "chunk_runs", "curve", "gains")
+# The tables of a scenario that a sweep spec never has (it takes them from its arms' files).
+SCENARIO_FIELDS = ("robot", "trajectory", "task", "tasks")
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -73,7 +75,7 @@ def _wrap_model_errors(root: FieldReader, key: str, build: Callable[[], Any]) ->
 def _check_not_a_sweep(root: FieldReader) -> None:
     """Raise ScenarioError naming `clikqp sweep` if the document is a sweep spec."""
     found = [key for key in SWEEP_FIELDS if root.has(key)]
-    if found and not root.has("robot"):
+    if found and not any(root.has(key) for key in SCENARIO_FIELDS):
         raise root.fail(
             found[0], "this is a sweep spec, not a scenario file (it has "
             f"{found} and no [robot]); run it with `clikqp sweep {root.path}`",

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from clikqp.app.scenario import FieldReader, load_scenario
+from clikqp.app.scenario.parse import SCENARIO_FIELDS, SWEEP_FIELDS
 from clikqp.app.sweep.limits import check_curve, check_steps
 from clikqp.errors import ClikqpError, ScenarioError
 
@@ -230,10 +231,22 @@ def _read_summary(root: FieldReader) -> SummaryOptions:
     return options
 
 
+def _check_not_a_scenario(root: FieldReader) -> None:
+    """Raise ScenarioError naming `clikqp run` if the document is a scenario file."""
+    found = [key for key in SCENARIO_FIELDS if root.has(key)]
+    if found and not any(root.has(key) for key in SWEEP_FIELDS):
+        raise root.fail(
+            found[0], f"this is a scenario file, not a sweep spec (it has {found} and no "
+            f"[[arms]]); run it with `clikqp run {root.path}`, or list it in a sweep spec's "
+            "[[arms]] as `scenario = ...`",
+        )
+
+
 def parse_spec(data: dict[str, Any], path: str | Path = "<sweep>") -> SweepSpec:
     """Return the SweepSpec of a parsed TOML document, every field checked (not the jobs)."""
     path = Path(path)
     root = FieldReader(path, data, "", 1.0)
+    _check_not_a_scenario(root)
     angles = root.choice("angles", ("deg", "rad"), "deg")
     root.angle_scale = np.pi / 180.0 if angles == "deg" else 1.0
     name = root.get("name", str, path.stem)
