@@ -30,6 +30,7 @@ PUBLIC_MODULES: tuple[str, ...] = (
     "clikqp.tracking",
     "clikqp.ik",
     "clikqp.simulation",
+    "clikqp.steppers",
     "clikqp.metrics",
     "clikqp.qp",
 )

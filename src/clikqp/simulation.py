@@ -1,5 +1,6 @@
 """The tracking loop: explicit Euler integration of a resolver's joint velocity, or, for an
-acceleration-level resolver, the zero-order hold of its joint acceleration on (q, qdot)."""
+acceleration-level resolver, the zero-order hold of its joint acceleration on (q, qdot); the
+stepper of the resolver's level (clikqp.steppers) takes each step."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from clikqp.resolvers.base import (
     joint_motion_error,
     nested_resolvers,
 )
+from clikqp.steppers import stepper_for
 from clikqp.tracking import Tracking, as_trackings
 
 __all__ = ["RunResult", "simulate"]
@@ -152,9 +154,8 @@ def simulate(
     trajectory = primary.trajectory
     check_period(trajectory.period, dt)
     n = model.nq
-    accelerating = getattr(resolver, "level", "velocity") == "acceleration"
-    # An acceleration-level run also keeps the joint velocity: nv more floats per sample.
-    check_memory(steps, n + (model.nv if accelerating else 0), max_memory_bytes)
+    kind = stepper_for(resolver)
+    check_memory(steps, n + kind.stored_per_sample(model), max_memory_bytes)
     if not max_joint_step > 0.0:  # also refuses NaN; inf turns the guard off
         raise ModelInputError(
             f"max_joint_step must be > 0 (rad per step, inf for no guard), got {max_joint_step}"
@@ -168,46 +169,41 @@ def simulate(
     step_time = np.empty(steps)
     with _resolver_guards(resolver, max_joint_step):
         resolver.reset()
-        joint_velocity = np.empty((steps + 1, model.nv)) if accelerating else None
-        if accelerating:
-            _start_moving(config, resolver, trackings, dt, guard, max_joint_step, model)
+        stepper = kind(resolver, model, steps)
+
+        def check_motion(qdot: np.ndarray, k: int) -> None:
+            _check_joint_motion(model, resolver, qdot, dt, max_joint_step, k)
+
+        stepper.start(config, trackings, dt, check_motion, guard)
         clock = time.perf_counter
         bar = _Progress(steps, progress, clock())
         tick = bar.next_tick
         frame_position = config.frame_position
         frame_rotation = config.frame_rotation
+        record, motion, advance = stepper.record, stepper.motion, stepper.advance
         for k in range(steps + 1):
             # Only copies in the loop: the errors are evaluated for all samples after the run.
             q[k] = config.q
             position[k] = frame_position(frame)
             rotation[k] = frame_rotation(frame)
-            if joint_velocity is not None:
-                joint_velocity[k] = config.velocity
+            record(k, config)
             if k == steps:
                 break
             start = clock()
             try:
                 for item in trackings:
                     item.update(t[k])
-                if accelerating:
-                    qddot = resolver.acceleration(config, t[k], dt)  # type: ignore[attr-defined]
-                    qdot = config.velocity + (0.5 * dt) * qddot  # the step's mean velocity
-                else:
-                    qdot = resolver.velocity(config, t[k], dt)
+                qdot = motion(config, t[k], dt)  # the step's mean velocity
             except StepError as exc:
                 raise exc.at(k, float(t[k])) from exc
             if qdot.dot(qdot) > guard:
-                _check_joint_motion(model, resolver, qdot, dt, max_joint_step, k)
+                check_motion(qdot, k)
             try:
-                if accelerating:
-                    config.integrate_acceleration(qddot, dt)
-                else:
-                    config.integrate(qdot, dt)  # leaves q unchanged if qdot is not finite
+                advance(config, dt)  # leaves the state unchanged if the step is not finite
             except NonFiniteError as exc:
-                what = "acceleration" if accelerating else "velocity"
-                value = qddot if accelerating else qdot
                 raise NonFiniteError(
-                    f"resolver '{resolver.name}' returned a non-finite {what} {value.tolist()}"
+                    f"resolver '{resolver.name}' returned a non-finite {stepper.what} "
+                    f"{stepper.returned().tolist()}"
                 ).at(k, float(t[k])) from exc
             step_time[k] = clock() - start
             if k == tick:
@@ -242,8 +238,8 @@ def simulate(
         model=model,
         frame=frame,
         task_rows=primary.task.frame_rows,
-        resolution="acceleration" if accelerating else "velocity",
-        joint_velocity=joint_velocity,
+        resolution=stepper.level,
+        joint_velocity=stepper.joint_velocity,
     )
 
 
@@ -260,32 +256,6 @@ def _resolver_guards(resolver: Resolver, max_joint_step: float) -> Iterator[None
     finally:
         for item, value in zip(guarded, saved, strict=True):
             item.max_joint_step = value
-
-
-def _start_moving(
-    config: Configuration,
-    resolver: Resolver,
-    trackings: Sequence[Tracking],
-    dt: float,
-    guard: float,
-    max_joint_step: float,
-    model: RobotModel,
-) -> None:
-    """Set the configuration's velocity to the resolver's initial velocity at t = 0."""
-    try:
-        for item in trackings:
-            item.update(0.0)
-        qdot = resolver.initial_velocity(config, 0.0, dt)  # type: ignore[attr-defined]
-    except StepError as exc:
-        raise exc.at(0, 0.0) from exc
-    if qdot.dot(qdot) > guard:
-        _check_joint_motion(model, resolver, qdot, dt, max_joint_step, 0)
-    try:
-        config.set_velocity(qdot)
-    except NonFiniteError as exc:
-        raise NonFiniteError(
-            f"resolver '{resolver.name}' returned a non-finite initial velocity {qdot.tolist()}"
-        ).at(0, 0.0) from exc
 
 
 def step_count(duration: float, dt: float) -> int:
