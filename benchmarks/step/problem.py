@@ -8,9 +8,10 @@ module (see benchmarks/README.md).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -224,7 +225,7 @@ def _floor_drift(model: RobotModel) -> DriftFunction:
                      "and Pinocchio arms only)")
 
 
-def _floor_task(task: dict) -> TaskSpec:
+def _floor_task(task: Mapping[str, Any]) -> TaskSpec:
     """Return the floor's task numbers; raise ValueError for what the floor does not implement."""
     if task["type"] == "pose":
         if task["orientation_error"] != "log" or (

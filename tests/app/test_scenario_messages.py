@@ -154,3 +154,14 @@ def test_a_one_method_run_builds_its_position_limit_and_task_once(monkeypatch, t
     # Reading the file (12 rows with a position limit) builds none.
     load_scenario(path)
     assert (limits[0], tasks[0]) == (1, 1)
+
+
+def test_the_scenario_files_page_lists_every_catalog_entry_and_parameter():
+    from clikqp.app.catalog import LIMITS, OBJECTIVES, RESOLVERS, TASKS
+
+    page = (Path(__file__).resolve().parents[2] / "docs" / "scenario_files.md").read_text()
+    for registry in (TASKS, OBJECTIVES, LIMITS, RESOLVERS):
+        for entry in registry:
+            assert f"`{entry.name}`" in page or f'"{entry.name}"' in page, entry.name
+            for parameter in entry.parameters:
+                assert f"`{parameter.name}`" in page, (entry.name, parameter.name)

@@ -319,7 +319,8 @@ LIMITS.register(
 # ------------------------------------------------------------------------------ resolvers
 _SELF_MOTION_GAIN = Parameter(
     "self_motion_gain", None, minimum=0.0, exclusive_minimum=True,
-    summary="K_N (1/s) of the acceleration level's damped self-motion; default 2 K",
+    summary="K_N (1/s) of the acceleration level's damped self-motion; default: the "
+            "largest task K_D (2 K)",
 )
 RESOLVERS.register(
     "projected_gradient",
