@@ -81,7 +81,13 @@ class Stepper:
 
 
 class VelocityStepper(Stepper):
-    """The velocity level: qdot from `resolver.velocity`, q += dt qdot (explicit Euler)."""
+    """The velocity level: qdot from `resolver.velocity`, q += dt qdot (explicit Euler).
+
+    Args:
+        resolver: the resolver of the run (its `velocity` gives qdot).
+        model: the robot.
+        steps: the run's number of steps N.
+    """
 
     level = "velocity"
     what = "velocity"
@@ -106,7 +112,14 @@ class VelocityStepper(Stepper):
 
 class AccelerationStepper(Stepper):
     """The acceleration level: qddot from `resolver.acceleration`, the zero-order hold on
-    (q, qdot), from the resolver's `initial_velocity` at t = 0."""
+    (q, qdot), from the resolver's `initial_velocity` at t = 0.
+
+    Args:
+        resolver: the resolver of the run, with `acceleration(config, t, dt)` and
+            `initial_velocity(config, t, dt)` (ModelInputError otherwise).
+        model: the robot.
+        steps: the run's number of steps N; the joint velocity of its N + 1 samples is kept.
+    """
 
     level = "acceleration"
     what = "acceleration"
@@ -179,6 +192,12 @@ STEPPERS: dict[str, type[Stepper]] = {
 
 def stepper_for(resolver: Resolver) -> type[Stepper]:
     """Return the stepper class of the resolver's `level` ("velocity" if it has none).
+
+    Args:
+        resolver: the resolver of the run.
+
+    Returns:
+        VelocityStepper or AccelerationStepper (the class; `simulate` builds it).
 
     Raises:
         ModelInputError: for a level no stepper has, naming the known ones.

@@ -159,7 +159,7 @@ def test_a_one_method_run_builds_its_position_limit_and_task_once(monkeypatch, t
 def test_the_scenario_files_page_lists_every_catalog_entry_and_parameter():
     from clikqp.app.catalog import LIMITS, OBJECTIVES, RESOLVERS, TASKS
 
-    page = (Path(__file__).resolve().parents[2] / "docs" / "scenario_files.md").read_text()
+    page = (Path(__file__).resolve().parents[2] / "docs" / "scenarios.md").read_text()
     for registry in (TASKS, OBJECTIVES, LIMITS, RESOLVERS):
         for entry in registry:
             assert f"`{entry.name}`" in page or f'"{entry.name}"' in page, entry.name

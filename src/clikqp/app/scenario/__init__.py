@@ -10,7 +10,7 @@ Read once, checked once, built once per job:
 - `collision`: `[[obstacles]]` and `[collision]`.
 
 Angles are radians unless the file says `angles = "deg"`; lengths are metres, times
-seconds. docs/scenario_files.md lists every field.
+seconds. docs/scenarios.md lists every field.
 """
 
 from clikqp.app.scenario.parse import (
