@@ -71,7 +71,7 @@ def test_the_readme_keeps_the_test_command():
 def test_the_readme_first_result_names_methods_of_its_scenario():
     import shlex
 
-    from clikqp.app.scenario import tomllib
+    from clikqp.app.scenario.reader import tomllib  # tomli before Python 3.11
 
     line = next(line for line in README.read_text().splitlines()
                 if line.startswith("clikqp run ") and "--methods" in line)
