@@ -12,9 +12,9 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from clikqp.app.catalog import LIMITS, TASKS
+from clikqp.app.scenario.reader import naming
 from clikqp.app.scenario.spec import MethodSpec, Scenario, TaskSpec
 from clikqp.configuration import Configuration
-from clikqp.errors import ClikqpError, ScenarioError
 from clikqp.limits.base import Limit
 from clikqp.tasks.base import Task
 from clikqp.tracking import Tracking
@@ -24,12 +24,7 @@ T = TypeVar("T")
 
 def named(scenario: Scenario, key: str, build: Callable[[], T]) -> T:
     """Return `build()`; a library error becomes a ScenarioError naming the file and `key`."""
-    try:
-        return build()
-    except ScenarioError:
-        raise
-    except ClikqpError as exc:
-        raise ScenarioError(str(scenario.path), key, str(exc)) from exc
+    return naming(scenario.path, key, build)
 
 
 def build_task(scenario: Scenario, spec: TaskSpec) -> Task:

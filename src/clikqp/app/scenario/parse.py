@@ -24,12 +24,13 @@ from clikqp.app.scenario.reader import (
     check_document,
     did_you_mean,
     is_number,
+    naming,
     read_document,
 )
 from clikqp.app.scenario.robot import read_robot
 from clikqp.app.scenario.spec import MethodSpec, ObjectiveSpec, Scenario, TaskSpec
 from clikqp.configuration import Configuration
-from clikqp.errors import ClikqpError, ModelInputError, ScenarioError, SolverNotAvailableError
+from clikqp.errors import ModelInputError, ScenarioError, SolverNotAvailableError
 from clikqp.models.base import RobotModel
 from clikqp.qp import available_solvers
 from clikqp.simulation import MAX_STEPS, check_start, step_count
@@ -64,12 +65,7 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def _wrap_model_errors(root: FieldReader, key: str, build: Callable[[], Any]) -> Any:
-    try:
-        return build()
-    except ScenarioError:
-        raise
-    except ClikqpError as exc:
-        raise root.fail(key, str(exc)) from exc
+    return naming(root.path, root.field(key), build)
 
 
 def _check_not_a_sweep(root: FieldReader) -> None:

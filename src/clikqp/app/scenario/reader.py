@@ -8,18 +8,20 @@ from __future__ import annotations
 
 import difflib
 import sys
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
-from clikqp.errors import ScenarioError
+from clikqp.errors import ClikqpError, ScenarioError
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
+
+T = TypeVar("T")
 
 # Limits of what a scenario file may hold, checked before any field is read.
 MAX_FILE_BYTES = 1 << 20  # a scenario is a few kB; this keeps /dev/zero or a log file out
@@ -99,6 +101,17 @@ def check_document(data: dict[str, Any], path: Path) -> None:
                 f"integer too large for a float: expected a magnitude of at most "
                 f"{MAX_INTEGER:.4g} (got an integer of about {digits} digits)",
             )
+
+
+def naming(path: Path, field: str, build: Callable[[], T]) -> T:
+    """Return `build()`; a library error (a ClikqpError other than ScenarioError) becomes a
+    ScenarioError naming the file and `field`."""
+    try:
+        return build()
+    except ScenarioError:
+        raise
+    except ClikqpError as exc:
+        raise ScenarioError(str(path), field, str(exc)) from exc
 
 
 def did_you_mean(key: str, known: Iterable[str]) -> str:
