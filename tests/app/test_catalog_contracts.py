@@ -34,6 +34,7 @@ from clikqp.app.scenario import Scenario, parse_scenario
 from clikqp.app.scenario.build import build_limits, build_task
 from clikqp.configuration import Configuration
 from clikqp.errors import ClikqpError, ScenarioError
+from clikqp.resolvers.acceleration import acceleration_box
 from tests.objectives.derivative_check import check_objective_derivatives
 from tests.test_jacobians import check_task_jacobian
 
@@ -166,6 +167,12 @@ def test_every_task_gives_rows_of_its_size_and_the_derivative_of_its_error(arm, 
         assert task.compute_error(config).shape == (task.dim,), name
         assert np.isfinite(jacobian).all() and np.isfinite(velocity).all(), name
         check_task_jacobian(task, model, q)
+        if task.acceleration_problem() is None:  # its acceleration rows: same J, sized a
+            jacobian = jacobian.copy()
+            config.set_velocity(rng.normal(size=model.nv))
+            rows, acceleration = task.compute_acceleration(config)
+            assert acceleration.shape == (task.dim,) and np.isfinite(acceleration).all(), name
+            np.testing.assert_allclose(rows, jacobian, rtol=1e-12, atol=1e-12, err_msg=name)
 
 
 # ---------------------------------------------------------------------------- objectives
@@ -239,6 +246,12 @@ def test_a_limit_runs_at_the_acceleration_level_only_if_it_declares_it(name):
         assert caught.value.field == "methods[0].limits"
         return
     scenario = built_from_declaration(f"limit '{name}'", "planar", lambda: load(document))
+    box = acceleration_box(build_limits(scenario, scenario.methods[0]))
+    assert box is not None
+    bounds = np.full((2, scenario.model.nv), np.nan)
+    box.write(Configuration(scenario.model, scenario.q0), scenario.dt, bounds)  # at rest
+    assert not box.nonviable.any() and not np.isnan(bounds).any(), bounds.tolist()
+    assert (bounds[0] <= 0.0).all() and (bounds[1] >= 0.0).all(), bounds.tolist()
     run, _ = run_method(scenario, scenario.methods[0],
                         method_solvers(scenario, scenario.methods[0])[0])
     assert run.resolution == "acceleration" and np.isfinite(run.q).all()
