@@ -19,6 +19,7 @@ must declare: nothing is skipped.
 from __future__ import annotations
 
 import copy
+import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -48,15 +49,19 @@ PANDA_ACCELERATION = [859.4367, 429.7183, 572.9578, 716.1972, 859.4367, 1145.915
 FAR_BALL = {"type": "sphere", "name": "far", "center": [5.0, 5.0, 5.0], "radius": 0.1}
 
 
-def _base(file_name: str, **robot: Any) -> dict[str, Any]:
+def _base(file_name: str, collision: bool = True, **robot: Any) -> dict[str, Any]:
     """Return a shipped file's document with what any entry may need (velocity and
-    acceleration limits, collision geometry), a 20-step run and no methods yet."""
+    acceleration limits, collision geometry unless told), a 20-step run and no methods yet."""
     document = tomllib.loads((TASK_FILES / file_name).read_text())
     document["robot"].update(robot)
-    document.setdefault("obstacles", [FAR_BALL])
-    document.setdefault("collision", {"link_radius": 0.02} if document["robot"]["type"] != "urdf"
-                        else {})
+    if collision:
+        document.setdefault("obstacles", [FAR_BALL])
+        document.setdefault("collision", {"link_radius": 0.02}
+                            if document["robot"]["type"] != "urdf" else {})
     document["simulation"]["duration"] = 20 * document["simulation"]["dt"]
+    if "tasks" in document:  # the first task alone, as [task]
+        document["task"] = {k: v for k, v in document.pop("tasks")[0].items()
+                            if k not in ("name", "trajectory")}
     document.pop("defaults", None)
     document["methods"] = []
     return document
@@ -68,6 +73,31 @@ ARMS: dict[str, Callable[[], dict[str, Any]]] = {
     "spatial": lambda: _base("paper_spatial4.toml"),
     "panda": lambda: _base("panda_obstacle.toml", acceleration_limit=PANDA_ACCELERATION),
 }
+
+
+# What an entry may need of the robot (a capability it declares), the robot that has it, and
+# the words of the refusal on the robots that have not.
+NEEDS: dict[str, tuple[str, str]] = {
+    "masses": ("panda", "no masses"),
+    "floating_base": ("g1", "no floating root joint"),
+}
+# The G1 for what needs a floating base (without collision geometry: 0.9 s to build).
+OTHER_ARMS: dict[str, Callable[[], dict[str, Any]]] = {
+    "g1": lambda: _base("g1_reach.toml", collision=False),
+}
+
+
+def lacks(entry: Entry, document: dict[str, Any]) -> str | None:
+    """Return the refusal's words if the document's robot lacks what the entry needs."""
+    robot = document["robot"]
+    for need, (_, words) in NEEDS.items():
+        if not entry.can(need):
+            continue
+        if need == "masses" and robot["type"] != "urdf":
+            return words
+        if need == "floating_base" and robot.get("root_joint") != "free_flyer":
+            return words
+    return None
 
 
 @pytest.fixture(scope="module", params=sorted(ARMS))
@@ -98,9 +128,33 @@ def sample(parameter: Parameter) -> Any:
                          "declare a default or choices so that it can be built")
 
 
-def required(entry: Entry) -> dict[str, Any]:
-    """Return the file fields an entry needs: its parameters without a default."""
-    return {p.name: sample(p) for p in entry.parameters if p.default is ...}
+def required(entry: Entry, document: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Return the file fields an entry needs: its parameters without a default (from their
+    ranges), then what its catalog `example` gives on the document's robot at its start."""
+    fields = {p.name: sample(p) for p in entry.parameters
+              if p.default is ... and (entry.example is None or p.choices or p.kind != "string")}
+    if entry.example is not None and document is not None:
+        fields.update(entry.example(_start(document)))
+    return fields
+
+
+_STARTS: dict[str, Configuration] = {}
+
+
+def _start(document: dict[str, Any]) -> Configuration:
+    """Return the document's robot at its start (read once per robot and start)."""
+    key = json.dumps([document["robot"], document["start"], document.get("angles")],
+                     sort_keys=True)
+    if key not in _STARTS:
+        scenario = load(with_method(document, resolver=first("objectives")))
+        _STARTS[key] = Configuration(scenario.model, scenario.q0)
+    return _STARTS[key]
+
+
+def refused(words: str, run: Callable[[], Any]) -> None:
+    """Assert that an entry is refused by name on a robot that lacks what it needs."""
+    with pytest.raises(ClikqpError, match=words):
+        run()
 
 
 def _registered(registry: Registry) -> list[str]:
@@ -149,13 +203,21 @@ def test_every_task_gives_rows_of_its_size_and_the_derivative_of_its_error(arm, 
     arm_name, base = arm
     entry = TASKS.entry(name)
     document = copy.deepcopy(base)
-    document["task"] = {"type": name, **required(entry)}
+    document["task"] = {"type": name, **required(entry, base)}
+    if any(p.name == "gain" for p in entry.parameters) and "gain" not in document["task"]:
+        document["task"]["gain"] = base["task"]["gain"]
     document = with_method(document, resolver=first("objectives"))
 
     def make():
         scenario = load(document)
-        return scenario, build_task(scenario, scenario.task_spec)
+        task = build_task(scenario, scenario.task_spec)
+        task.set_target_from_configuration(Configuration(scenario.model, scenario.q0))
+        return scenario, task
 
+    missing = lacks(entry, base)
+    if missing:
+        refused(missing, make)
+        return
     scenario, task = built_from_declaration(f"task '{name}'", arm_name, make)
     model = scenario.model
     rng = np.random.default_rng(7)
@@ -166,6 +228,9 @@ def test_every_task_gives_rows_of_its_size_and_the_derivative_of_its_error(arm, 
         assert jacobian.shape == (task.dim, model.nv) and velocity.shape == (task.dim,), name
         assert task.compute_error(config).shape == (task.dim,), name
         assert np.isfinite(jacobian).all() and np.isfinite(velocity).all(), name
+        if entry.can("regulariser"):  # rows J qdot = 0 on the velocity: no error to follow
+            assert not task.compute_error(config).any() and not velocity.any(), name
+            continue
         check_task_jacobian(task, model, q)
         if task.acceleration_problem() is None:  # its acceleration rows: same J, sized a
             jacobian = jacobian.copy()
@@ -181,7 +246,7 @@ def test_every_objective_gradient_and_hessian_are_the_derivatives_of_its_value(a
     arm_name, base = arm
     entry = OBJECTIVES.entry(name)
     document = with_method(base, resolver=first("objectives"), objective=name, k0=1.0,
-                           **required(entry))
+                           **required(entry, base))
 
     def make(order: int) -> tuple[Scenario, list]:
         document["methods"][0]["order"] = order
@@ -206,14 +271,56 @@ def test_every_objective_gradient_and_hessian_are_the_derivatives_of_its_value(a
 @pytest.mark.parametrize("name", _registered(LIMITS))
 def test_every_limit_is_ordered_finite_sized_and_met_by_the_start_at_rest(arm, name):
     arm_name, base = arm
+    check_limit(name, arm_name, base)
+
+
+@pytest.mark.parametrize("need", sorted(NEEDS))
+def test_an_entry_that_needs_more_of_the_robot_is_tested_on_a_robot_that_has_it(need):
+    arm_name = NEEDS[need][0]
+    base = (ARMS.get(arm_name) or OTHER_ARMS[arm_name])()
+    for name in (e.name for e in LIMITS if e.can(need)):
+        check_limit(name, arm_name, base)
+    for entry in (e for e in TASKS if e.can(need)):
+        document = copy.deepcopy(base)
+        document["task"] = {"type": entry.name, **required(entry, base)}
+        if any(p.name == "gain" for p in entry.parameters):
+            document["task"].setdefault("gain", 10.0)
+        scenario = built_from_declaration(f"task '{entry.name}'", arm_name, lambda d=document:
+                                          load(with_method(d, resolver=first("objectives"))))
+        task = build_task(scenario, scenario.task_spec)
+        config = Configuration(scenario.model, scenario.q0)
+        task.set_target_from_configuration(config)
+        check_task_jacobian(task, scenario.model, scenario.q0)
+
+
+def load_limit(name: str, base: dict[str, Any]) -> tuple[Scenario, Any]:
+    """Return the scenario of one method row with the limit, and the limit built once."""
     entry = LIMITS.entry(name)
-    document = with_method(base, resolver=first("limits"), limits=[name], **required(entry))
+    document = with_method(base, resolver=first("limits"), limits=[name],
+                           **required(entry, base))
+    scenario = load(document)
+    (limit,) = build_limits(scenario, scenario.methods[0])
+    return scenario, limit
 
-    def make():
-        scenario = load(document)
-        return scenario, build_limits(scenario, scenario.methods[0])
 
-    scenario, (limit,) = built_from_declaration(f"limit '{name}'", arm_name, make)
+def check_limit(name: str, arm_name: str, base: dict[str, Any]) -> None:
+    """Check the limit's contract on the document's robot (or its refusal by name there)."""
+    entry = LIMITS.entry(name)
+    missing = lacks(entry, base)
+    if missing:  # refused when built or at its first rows
+        def first_rows() -> None:
+            scenario, limit = load_limit(name, base)
+            config = Configuration(scenario.model, scenario.q0)
+            limit.check_model(scenario.model.nv)
+            if limit.has_box:
+                limit.write(config, scenario.dt, np.empty((2, scenario.model.nv)))
+            if limit.gives_rows:
+                limit.inequalities(config, scenario.dt)
+
+        refused(missing, first_rows)
+        return
+    scenario, limit = built_from_declaration(f"limit '{name}'", arm_name,
+                                             lambda: load_limit(name, base))
     model, dt = scenario.model, scenario.dt
     limit.check_model(model.nv)
     config = Configuration(model, scenario.q0)  # at rest
@@ -238,7 +345,8 @@ def test_a_limit_runs_at_the_acceleration_level_only_if_it_declares_it(name):
     base = ARMS["planar"]()
     entry = LIMITS.entry(name)
     document = with_method(base, resolver=first("limits", "acceleration"), limits=[name],
-                           resolution="acceleration", **required(entry))
+                           resolution="acceleration",
+                           **({} if entry.can("masses") else required(entry, base)))
     if not entry.can("acceleration"):
         with pytest.raises(ScenarioError, match=f"the {name} limit has no acceleration level"
                            ) as caught:
@@ -282,7 +390,7 @@ def test_a_resolver_honours_what_it_declares_and_is_refused_what_it_does_not(
     arm_name, base = arm
     entry = RESOLVERS.entry(name)
     fields, refused, words = CAPABILITY_ROWS[capability]
-    document = with_method(base, resolver=name, **fields, **required(entry))
+    document = with_method(base, resolver=name, **fields, **required(entry, base))
     if not entry.can(capability):
         with pytest.raises(ScenarioError, match=f"the {name} resolver {words}") as caught:
             load(document)
@@ -309,7 +417,7 @@ def test_a_resolver_honours_what_it_declares_and_is_refused_what_it_does_not(
 def test_a_resolver_runs_on_a_qp_solver_exactly_when_it_declares_one(name):
     base = ARMS["planar"]()
     entry = RESOLVERS.entry(name)
-    scenario = load(with_method(base, resolver=name, **required(entry)))
+    scenario = load(with_method(base, resolver=name, **required(entry, base)))
     solvers = method_solvers(scenario, scenario.methods[0])
     assert solvers == (scenario.solvers if entry.can("qp_solver") else ("numpy",))
 
@@ -325,11 +433,16 @@ def _parameter_cases() -> list[tuple[str, str, Parameter]]:
 
 
 def _place(kind: str, entry: str, parameter: Parameter, value: Any) -> tuple[dict, str]:
-    """Return the planar document with `value` for the parameter, and its field path."""
-    base = ARMS["planar"]()
+    """Return a document with `value` for the parameter, and its field path (the planar
+    arm's, the Panda's for an entry that needs masses)."""
+    registry = {"task": TASKS, "objective": OBJECTIVES, "limit": LIMITS, "resolver": RESOLVERS}
+    declared = registry[kind].entry(entry)
+    base = ARMS["panda" if declared.can("masses") else "planar"]()
     if kind == "task":
-        base["task"] = {**{k: v for k, v in base["task"].items() if k == "gain"},
-                        "type": entry, **required(TASKS.entry(entry)), parameter.name: value}
+        task = {"type": entry, **required(declared, base), parameter.name: value}
+        if any(p.name == "gain" for p in declared.parameters):
+            task.setdefault("gain", base["task"]["gain"])
+        base["task"] = task
         return with_method(base, resolver=first("objectives")), f"task.{parameter.name}"
     row: dict[str, Any] = {"resolver": first("objectives", "limits")}
     if kind == "resolver":
@@ -338,8 +451,7 @@ def _place(kind: str, entry: str, parameter: Parameter, value: Any) -> tuple[dic
         row.update(objective=entry, k0=1.0)
     elif kind == "limit":
         row["limits"] = [entry]
-    row.update(required(OBJECTIVES.entry(entry) if kind == "objective" else
-                        LIMITS.entry(entry) if kind == "limit" else RESOLVERS.entry(entry)))
+    row.update(required(declared, base))
     row[parameter.name] = value
     return with_method(base, **row), f"methods[0].{parameter.name}"
 
@@ -367,12 +479,16 @@ RANGED = [(k, e, p) for k, e, p in PARAMETERS if _ends(p)]
 
 def test_every_parameter_has_a_default_or_a_range_to_take_one_from():
     """A number without a declared range is unbounded (nothing to check at its ends), but
-    every parameter must give the tests a value to build its entry with."""
+    every parameter must give the tests a value to build its entry with: its default, its
+    range or choices, or the entry's `example`."""
+    registry = {"task": TASKS, "objective": OBJECTIVES, "limit": LIMITS, "resolver": RESOLVERS}
     for kind, entry, parameter in PARAMETERS:
+        if registry[kind].entry(entry).example is not None and parameter.kind == "string":
+            continue  # the example names it (a frame, a joint list)
         try:
             sample(parameter)
         except AssertionError as exc:
-            raise AssertionError(f"{kind} '{entry}': {exc}") from None
+            raise AssertionError(f"{kind} '{entry}': {exc}; or declare example=") from None
 
 
 @pytest.mark.parametrize(("kind", "entry", "parameter"), RANGED,

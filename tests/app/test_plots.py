@@ -77,9 +77,9 @@ def test_joint_figures_of_a_floating_base_have_one_panel_per_velocity_coordinate
     scenario = load_scenario(TASKS / "paper_planar3.toml")
     from clikqp.models.pinocchio_arm import PinocchioRobot
 
-    scenario.model = PinocchioRobot.from_urdf(urdf, "tip", root_joint="planar")
-    scenario.q0 = scenario.model.from_joint_positions([0.0, 0.0, 0.0, 0.5])
-    scenario.duration = 0.05
+    model = PinocchioRobot.from_urdf(urdf, "tip", root_joint="planar")
+    scenario = replace(scenario, model=model, duration=0.05,
+                       q0=model.from_joint_positions([0.0, 0.0, 0.0, 0.5]))
     spec = next(spec for spec in scenario.methods if spec.resolver == "weighted_qp")
     run = run_method(scenario, spec, "daqp")[0]
     assert run.q.shape[1] == 5 and run.joint_positions.shape[1] == 4

@@ -163,8 +163,8 @@ def test_the_tiago_arm_alone_cannot_follow_the_curve(tmp_path):
     arm = PinocchioRobot.from_example_robot(
         "tiago", locked_joints=("torso_lift_joint", "wheel_left_joint", "wheel_right_joint"))
     positions = dict(zip(whole.joint_names, whole.joint_positions(scenario.q0), strict=True))
-    scenario.model = arm
-    scenario.q0 = arm.from_joint_positions([positions[name] for name in arm.joint_names])
+    scenario = replace(scenario, model=arm, q0=arm.from_joint_positions(
+        [positions[name] for name in arm.joint_names]))
     spec = replace(scenario.methods[0], limits=("position", "velocity"))
     _, metrics = run_method(scenario, spec, "daqp")
     assert metrics["max_error_m"] > 0.3

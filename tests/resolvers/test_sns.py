@@ -295,8 +295,7 @@ def _bound_active_steps(file):
     run, _ = run_method(scenario, spec, "numpy")
     tasks, trackings = scenario.make_tasks()
     sns = build_resolver(scenario, spec, "numpy", tasks)
-    spec.params = {**spec.params, "sns_variant": "optimal"}
-    optimal = build_resolver(scenario, spec, "numpy", tasks)
+    optimal = build_resolver(scenario, spec.with_changes(sns_variant="optimal"), "numpy", tasks)
     assert (sns.variant, optimal.variant) == ("basic", "optimal")
     for k in range(run.t.size - 1):
         config = Configuration(scenario.model, run.q[k])
@@ -340,8 +339,7 @@ def test_task_only_rows_are_the_same_with_the_optimal_variant(file):
     spec = next(m for m in scenario.methods if m.name == "SNS free + bounds")
     runs = {}
     for variant in ("basic", "optimal"):
-        spec.params = {**spec.params, "sns_variant": variant}
-        runs[variant] = run_method(scenario, spec, "numpy")
+        runs[variant] = run_method(scenario, spec.with_changes(sns_variant=variant), "numpy")
     (basic, basic_record), (optimal, optimal_record) = runs["basic"], runs["optimal"]
     assert basic_record["min_task_scale"] == optimal_record["min_task_scale"] == 0.0
     np.testing.assert_allclose(basic.q, optimal.q, rtol=0, atol=1e-12)

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from clikqp.app.registry import Parameter, Registry
 from clikqp.errors import ModelInputError
 from clikqp.limits.acceleration import acceleration_limit_of
@@ -120,6 +122,7 @@ TASKS.register(
      Parameter("com_axes", "xyz", kind="string", choices=("xyz", "xy", "x", "y", "z"),
                summary="the world axes of the centre of mass the task controls")),
     "the centre of mass's world position on some axes (m); `frame` is not used",
+    capabilities=("masses",),
 )
 TASKS.register(
     "relative_frame",
@@ -134,6 +137,8 @@ TASKS.register(
      Parameter("position_cost", 1.0, minimum=0.0),
      Parameter("orientation_cost", 1.0, minimum=0.0)),
     "`frame`'s pose, position or orientation in the axes of frame `root` (m, rad)",
+    example=lambda config: {"frame": config.model.end_frame,
+                            "root": config.model.frame_names[0]},
 )
 TASKS.register(
     "held_frame",
@@ -144,12 +149,14 @@ TASKS.register(
      Parameter("weight", HELD_WEIGHT, minimum=0.0, summary="its weight in a weighted QP"),
      _KP, _KD),
     "a frame held where it starts (a foot): put it in the top level of a hierarchical QP",
+    example=lambda config: {"frame": config.model.end_frame},
 )
 TASKS.register(
     "damping",
     lambda frame, p: DampingTask(p["model"].nv, cost=p["damping_cost"], weight=p["weight"]),
     (_WEIGHT, Parameter("damping_cost", 1e-3, minimum=0.0, summary="cost of ||qdot||^2")),
     "penalise the joint velocity (a regulariser; weighted or hierarchical QP)",
+    capabilities=("regulariser",),
 )
 TASKS.register(
     "joint_coupling",
@@ -161,6 +168,8 @@ TASKS.register(
      Parameter("coupled_joints", ..., kind="string", summary="joint names, comma-separated"),
      Parameter("ratios", ..., kind="string", summary="one ratio per joint, comma-separated")),
     "sum_i r_i q_i kept at its start value (rad or m)",
+    example=lambda config: {"coupled_joints": ", ".join(config.model.joint_names[:2]),
+                            "ratios": "1, -1"},
 )
 
 
@@ -253,6 +262,33 @@ def _box_side(p: dict[str, Any], side: str) -> list[float]:
             for axis in "xyz"]
 
 
+def _box_around(config: Any) -> dict[str, Any]:
+    """Return a frame_box 0.5 m around the end frame's start position (an example)."""
+    position = config.frame_position()
+    fields: dict[str, Any] = {"box_frame": config.model.end_frame}
+    for axis, value in zip("xyz", position, strict=True):
+        fields[f"box_{axis}_min"], fields[f"box_{axis}_max"] = value - 0.5, value + 0.5
+    return fields
+
+
+def _apart_at(config: Any) -> dict[str, Any]:
+    """Return a frame_distance of the end frame from the first frame, half their start
+    distance (an example)."""
+    a, b = config.model.end_frame, config.model.frame_names[0]
+    distance = float(np.linalg.norm(config.frame_position(a) - config.frame_position(b)))
+    return {"distance_frame_a": a, "distance_frame_b": b, "min_distance": 0.5 * distance}
+
+
+def _polygon_under(config: Any) -> dict[str, Any]:
+    """Return a 1 m square support polygon centred under the start's centre of mass."""
+    model = config.model
+    com, jacobian = np.empty(3), np.empty((3, model.nv))
+    model.center_of_mass(config.q, com, jacobian)
+    x, y = com[:2]
+    corners = [(x - 0.5, y - 0.5), (x + 0.5, y - 0.5), (x + 0.5, y + 0.5), (x - 0.5, y + 0.5)]
+    return {"support_polygon": "; ".join(f"{u:.6f} {v:.6f}" for u, v in corners)}
+
+
 LIMITS.register(
     "floating_base_velocity",
     lambda scenario, p: FloatingBaseVelocityLimit(p["base_linear_velocity"],
@@ -262,6 +298,8 @@ LIMITS.register(
      Parameter("base_angular_velocity", None, minimum=0.0, exclusive_minimum=True,
                summary="rad/s, each world axis")),
     "rows on the floating base's world velocity",
+    capabilities=("floating_base",),
+    example=lambda config: {"base_linear_velocity": 1.0, "base_angular_velocity": 1.0},
 )
 LIMITS.register(
     "frame_box",
@@ -274,6 +312,7 @@ LIMITS.register(
        for axis in "xyz" for side in ("min", "max")),
      _FORM, _FORM_GAIN, _INFLUENCE),
     "a frame's origin kept in a world box (damper or barrier rows)",
+    example=lambda config: _box_around(config),
 )
 LIMITS.register(
     "frame_distance",
@@ -288,6 +327,7 @@ LIMITS.register(
      Parameter("min_distance", None, minimum=0.0, exclusive_minimum=True, summary="m"),
      _FORM, _FORM_GAIN, _INFLUENCE),
     "two frames' origins kept apart (damper or barrier rows)",
+    example=lambda config: _apart_at(config),
 )
 
 
@@ -314,6 +354,8 @@ LIMITS.register(
      Parameter("support_margin", 0.0, minimum=0.0, summary="m kept inside its edges"),
      _FORM, _FORM_GAIN, _INFLUENCE),
     "the centre of mass's ground projection kept in a convex polygon (the feet)",
+    capabilities=("masses",),
+    example=lambda config: _polygon_under(config),
 )
 
 # ------------------------------------------------------------------------------ resolvers

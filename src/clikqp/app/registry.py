@@ -64,8 +64,15 @@ class Entry:
     parameters: tuple[Parameter, ...] = ()
     summary: str = ""
     # What the kind can take, for the readers that must know (a resolver's "qp_solver",
-    # "limits", "objectives", "levels"), so that no reader lists kinds by name.
+    # "limits", "objectives", "levels"), so that no reader lists kinds by name. What it needs
+    # of the robot: "masses" (a centre of mass), "floating_base" (a free-flyer root); a
+    # task's "regulariser": its rows pull qdot to 0, with no error to follow.
     capabilities: frozenset[str] = frozenset()
+    # The fields a file gives to use the entry on a robot at a configuration, where its
+    # parameters' defaults are not enough (a frame name, a box around the start):
+    # example(config) -> {field: value}, config a clikqp Configuration. The contract tests
+    # (tests/app/test_catalog_contracts.py) build every entry from it.
+    example: Callable[[Any], dict[str, Any]] | None = None
 
     def can(self, capability: str) -> bool:
         """Return True if the entry declares `capability`."""
@@ -86,11 +93,13 @@ class Registry:
         parameters: tuple[Parameter, ...] = (),
         summary: str = "",
         capabilities: tuple[str, ...] = (),
+        example: Callable[[Any], dict[str, Any]] | None = None,
     ) -> Entry:
         """Add an entry and return it; a name registered twice is a programming error."""
         if name in self._entries:
             raise ValueError(f"{self.kind} {name!r} is registered twice")
-        entry = Entry(name, build, tuple(parameters), summary, frozenset(capabilities))
+        entry = Entry(name, build, tuple(parameters), summary, frozenset(capabilities),
+                      example)
         self._entries[name] = entry
         return entry
 
