@@ -235,7 +235,7 @@ def test_methods_that_move_alike_share_a_group_and_the_most_different_are_kept()
 
 def test_unchosen_methods_get_a_panel_per_distinct_motion(tmp_path):
     scenario = load_scenario(ROOT / "tasks" / "paper_planar3.toml")
-    scenario.duration = 0.2
+    scenario = replace(scenario, duration=0.2)
     names = ["free", "OM A", "WQP OM A"]
     runs = {s.name: run_method(scenario, s, "daqp")[0] for s in scenario.methods
             if s.name in names}

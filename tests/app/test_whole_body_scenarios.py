@@ -9,7 +9,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from clikqp.app.methods import run_method
+from clikqp.app.bench import validate_jobs
+from clikqp.app.methods import method_solvers, run_method
 from clikqp.app.scenario import load_scenario
 from clikqp.errors import ScenarioError
 from clikqp.limits.frame_position import FramePositionLimit
@@ -117,11 +118,19 @@ damping_cost = 1e-4
     assert metrics["max_error_m"] < 1e-3
 
 
+def load_and_build(path):
+    """Load a scenario and build each method's job once, as `clikqp run` does before any run:
+    what only a built task or limit finds is refused there, naming the file and field."""
+    scenario = load_scenario(path)
+    return validate_jobs([(scenario, m, method_solvers(scenario, m)[0])
+                          for m in scenario.methods])
+
+
 def test_a_frame_box_without_its_frame_is_refused_by_name(tmp_path):
     path = shortened(tmp_path, "g1_reach", 0.05, {
         'limits = ["position", "velocity", "com_polygon"]': 'limits = ["position", "frame_box"]'})
     with pytest.raises(ScenarioError, match="box_frame"):
-        load_scenario(path)
+        load_and_build(path)
 
 
 def test_frame_box_corners_default_to_no_bound(tmp_path):
@@ -140,7 +149,7 @@ def test_the_acceleration_level_refuses_a_relative_frame_task_by_name(tmp_path):
         'root = "torso_link"\ngain = 1.0\n\n[simulation]'
     path = shortened(tmp_path, "g1_reach", 0.05, {"\n[simulation]": "\n" + task})
     with pytest.raises(ScenarioError, match=r"RelativeFrameTask has no acceleration-level rows"):
-        load_scenario(path)
+        load_and_build(path)
 
 
 @pytest.mark.parametrize("polygon", ['"a b; c d; e f"', '"0 0; 1 0"'])
@@ -149,7 +158,7 @@ def test_a_malformed_support_polygon_is_refused_by_name(tmp_path, polygon):
         'support_polygon = "-0.04 -0.15; 0.13 -0.15; 0.13 0.15; -0.04 0.15"':
             f"support_polygon = {polygon}"})
     with pytest.raises(ScenarioError, match=r"support_polygon|com_polygon limit"):
-        load_scenario(path)
+        load_and_build(path)
 
 
 def test_the_tiago_arm_alone_cannot_follow_the_curve(tmp_path):
