@@ -7,6 +7,7 @@ import contextlib
 import io
 import re
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +38,7 @@ MAX_GIF_BYTES = 30 * 1024**2
 
 def _runs(task: str, duration: float, names: list[str]) -> dict:
     scenario = load_scenario(ROOT / "tasks" / task)
-    scenario.duration = duration
+    scenario = replace(scenario, duration=duration)
     return {s.name: run_method(scenario, s, "daqp")[0] for s in scenario.methods if s.name in names}
 
 
@@ -234,7 +235,7 @@ def test_methods_that_move_alike_share_a_group_and_the_most_different_are_kept()
 
 def test_unchosen_methods_get_a_panel_per_distinct_motion(tmp_path):
     scenario = load_scenario(ROOT / "tasks" / "paper_planar3.toml")
-    scenario.duration = 0.2
+    scenario = replace(scenario, duration=0.2)
     names = ["free", "OM A", "WQP OM A"]
     runs = {s.name: run_method(scenario, s, "daqp")[0] for s in scenario.methods
             if s.name in names}
