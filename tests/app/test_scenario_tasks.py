@@ -104,3 +104,24 @@ def test_nan_limits_in_a_file_are_refused(tmp_path):
     with pytest.raises(ScenarioError) as info:
         load_scenario(write(tmp_path, text))
     assert info.value.field == "robot.lower"
+
+
+def test_a_low_acceleration_task_reads_with_the_run_s_dt_and_smooths_the_motion(tmp_path):
+    from clikqp.tasks import LowAccelerationTask
+
+    text = (TASKS / "paper_planar3.toml").read_text()
+    text = text.replace("[task]\n", "[[tasks]]\n", 1).replace("duration = 4.0", "duration = 0.5")
+    smooth = text.replace("[simulation]", '[[tasks]]\ntype = "low_acceleration"\n'
+                          "low_acceleration_cost = 1e-2\n\n[simulation]", 1)
+    velocity_change = {}
+    for label, body in (("plain", text), ("smooth", smooth)):
+        scenario = load_scenario(write(tmp_path, body))
+        method = next(m for m in scenario.methods if m.name == "WQP OM A + bounds")
+        run, metrics = run_method(scenario, method, "daqp")
+        assert metrics["max_error_m"] < 1e-3, label
+        at_rest_before = np.vstack([run.q[:1], run.q])  # the start from rest counts
+        velocity_change[label] = np.abs(np.diff(at_rest_before, n=2, axis=0)).max() / scenario.dt**2
+        if label == "smooth":
+            task = scenario.make_tasks()[0][1]
+            assert isinstance(task, LowAccelerationTask) and task.dt == scenario.dt
+    assert velocity_change["smooth"] < velocity_change["plain"], velocity_change

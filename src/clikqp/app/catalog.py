@@ -41,7 +41,7 @@ from clikqp.resolvers.weighted_least_norm import WeightedLeastNorm
 from clikqp.resolvers.weighted_qp import WeightedQP
 from clikqp.tasks.base import Task
 from clikqp.tasks.com import ComTask
-from clikqp.tasks.damping import DampingTask
+from clikqp.tasks.damping import DampingTask, LowAccelerationTask
 from clikqp.tasks.held_frame import HELD_WEIGHT, HeldFrameTask
 from clikqp.tasks.linear_holonomic import JointCouplingTask
 from clikqp.tasks.orientation import ORIENTATION_ERRORS, OrientationTask
@@ -156,6 +156,16 @@ TASKS.register(
     lambda frame, p: DampingTask(p["model"].nv, cost=p["damping_cost"], weight=p["weight"]),
     (_WEIGHT, Parameter("damping_cost", 1e-3, minimum=0.0, summary="cost of ||qdot||^2")),
     "penalise the joint velocity (a regulariser; weighted or hierarchical QP)",
+    capabilities=("regulariser",),
+)
+TASKS.register(
+    "low_acceleration",
+    lambda frame, p: LowAccelerationTask(p["model"].nv, p["dt"], cost=p["low_acceleration_cost"],
+                                         weight=p["weight"]),
+    (_WEIGHT, Parameter("low_acceleration_cost", 1e-3, minimum=0.0,
+                        summary="cost of ||qdot - qdot_prev||^2 (qdot_prev: the last step's)")),
+    "penalise the change of joint velocity from the previous step (a regulariser; weighted or "
+    "hierarchical QP)",
     capabilities=("regulariser",),
 )
 TASKS.register(

@@ -29,8 +29,9 @@ def named(scenario: Scenario, key: str, build: Callable[[], T]) -> T:
 
 def build_task(scenario: Scenario, spec: TaskSpec) -> Task:
     """Return a fresh task of `spec`, built through its catalog entry (its target unset);
-    the builder's parameters are the task's fields and "model", the scenario's robot."""
-    params = {**spec, "model": scenario.model}
+    the builder's parameters are the task's fields, "model" (the scenario's robot) and "dt"
+    (its step, s)."""
+    params = {**spec, "model": scenario.model, "dt": scenario.dt}
     task: Task = named(scenario, spec.field,
                        lambda: TASKS.entry(spec.type).build(spec.frame, params))
     return task
