@@ -185,7 +185,7 @@ def test_affine_and_bounds_match_the_reference():
     assert np.isnan(compiled[0, 1])  # a NaN bound stays for the solver check to report
 
 
-@pytest.mark.parametrize("n, m", [(1, 0), (5, 1), (12, 3), (40, 6), (30, 20)])
+@pytest.mark.parametrize("n, m", [(1, 0), (5, 1), (12, 3), (40, 6), (30, 20), (35, 17)])
 def test_low_rank_minimiser_is_the_least_squares_minimiser_and_matches_the_reference(n, m):
     rng = np.random.default_rng(n + 100 * m)
     e, u = rng.uniform(0.1, 2.0, n), rng.normal(size=n)
@@ -204,6 +204,21 @@ def test_low_rank_minimiser_is_the_least_squares_minimiser_and_matches_the_refer
         assert implementation.low_rank_minimiser(
             x, e, u, jacobian, inverse_weights, v, np.full(n, -tight), np.full(n, tight)) == 0
         np.testing.assert_allclose(x, expected, rtol=0, atol=1e-11)
+
+
+def test_low_rank_minimiser_reads_a_strided_jacobian_as_its_contiguous_copy():
+    # The compiled kernel copies J's rows (any strides) before its Gram products.
+    rng = np.random.default_rng(7)
+    n, m = 35, 17
+    e, u, v = rng.uniform(0.1, 2.0, n), rng.normal(size=n), rng.normal(size=m)
+    inverse_weights = rng.uniform(1e-3, 1.0, m)
+    strided = np.asfortranarray(rng.normal(size=(2 * m, n)))[::2]
+    wide = np.full(n, 1e3)
+    expected, x = np.empty(n), np.empty(n)
+    assert reference.low_rank_minimiser(
+        expected, e, u, np.ascontiguousarray(strided), inverse_weights, v, -wide, wide) == 1
+    assert _compiled.low_rank_minimiser(x, e, u, strided, inverse_weights, v, -wide, wide) == 1
+    np.testing.assert_allclose(x, expected, rtol=0, atol=1e-12)
 
 
 def test_low_rank_minimiser_refuses_what_has_no_minimiser_and_leaves_x():

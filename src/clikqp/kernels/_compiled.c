@@ -1015,25 +1015,46 @@ static PyObject *k_low_rank_minimiser(PyObject *self, PyObject *const *args, Py_
         return NULL;
     }
     Array x = a[0], e = a[1], u = a[2], J = a[3], iw = a[4], v = a[5];
-    double small[16 * 16 + 16];
-    double *gram = small;
-    if (m > 16) {
-        gram = PyMem_Malloc(sizeof(double) * (size_t)(m * m + m));
-        if (gram == NULL) {
-            release(a, 8);
-            return PyErr_NoMemory();
-        }
+    /* One block: gram (m, m), y (m,), the rows of J E^-1 (m, n) and a contiguous copy of J
+     * (m, n), so that the m^2 n / 2 products of the Gram matrix run on contiguous rows with
+     * no division (the reference's scaled = J / e, then scaled J^T). */
+    double *gram = PyMem_Malloc(sizeof(double) * (size_t)(m * m + m + 2 * m * n + 1));
+    if (gram == NULL) {
+        release(a, 8);
+        return PyErr_NoMemory();
     }
     double *y = gram + m * m;
+    double *scaled = y + m;
+    double *rows = scaled + m * n;
     int status = 1;
-    /* gram = J E^-1 J^T + diag(iw) (lower triangle), y = v - J u */
     for (Py_ssize_t r = 0; r < m; r++) {
         double s = EL(v, r);
-        for (Py_ssize_t i = 0; i < n; i++) s -= AT(J, r, i) * EL(u, i);
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double jr = AT(J, r, i);
+            rows[r * n + i] = jr;
+            scaled[r * n + i] = jr / EL(e, i);
+            s -= jr * EL(u, i);
+        }
         y[r] = s;
+    }
+    /* gram = (J E^-1) J^T + diag(iw) (lower triangle), y = v - J u */
+    for (Py_ssize_t r = 0; r < m; r++) {
+        const double *sr = scaled + r * n;
         for (Py_ssize_t c = 0; c <= r; c++) {
-            double g = c == r ? EL(iw, r) : 0.0;
-            for (Py_ssize_t i = 0; i < n; i++) g += AT(J, r, i) * AT(J, c, i) / EL(e, i);
+            const double *jc = rows + c * n;
+            /* four partial sums: independent chains of additions (the products are the
+             * reference's; only the order of the sum differs, by rounding) */
+            double g0 = 0.0, g1 = 0.0, g2 = 0.0, g3 = 0.0;
+            Py_ssize_t i = 0;
+            for (; i + 4 <= n; i += 4) {
+                g0 += sr[i] * jc[i];
+                g1 += sr[i + 1] * jc[i + 1];
+                g2 += sr[i + 2] * jc[i + 2];
+                g3 += sr[i + 3] * jc[i + 3];
+            }
+            for (; i < n; i++) g0 += sr[i] * jc[i];
+            double g = (g0 + g1) + (g2 + g3);
+            if (c == r) g += EL(iw, r);
             if (!isfinite(g)) status = -1;
             gram[r * m + c] = g;
         }
@@ -1052,14 +1073,14 @@ static PyObject *k_low_rank_minimiser(PyObject *self, PyObject *const *args, Py_
         cholesky_solve(gram, y, m); /* L z = y, then L^T y = z */
         for (Py_ssize_t i = 0; i < n; i++) {
             double s = 0.0;
-            for (Py_ssize_t r = 0; r < m; r++) s += AT(J, r, i) * y[r];
-            double xi = EL(u, i) + s / EL(e, i);
+            for (Py_ssize_t r = 0; r < m; r++) s += scaled[r * n + i] * y[r];
+            double xi = EL(u, i) + s;
             EL(x, i) = xi;
             if (!isfinite(xi)) status = -1;
             else if (status == 1 && !(xi >= EL(a[6], i) && xi <= EL(a[7], i))) status = 0;
         }
     }
-    if (gram != small) PyMem_Free(gram);
+    PyMem_Free(gram);
     release(a, 8);
     return PyLong_FromLong(status);
 }

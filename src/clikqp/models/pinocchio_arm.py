@@ -98,6 +98,7 @@ class PinocchioRobot(RobotModel):
         state = self.__dict__.copy()
         for key in ("_data", "_drift_data", "_com_data", "_translation", "_rotation"):
             del state[key]
+        state.pop("_com_view", None)  # a view into the centre of mass's Data
         state["_frame_views"] = {}  # views into the Data: bound again after a copy
         return state
 
@@ -262,8 +263,13 @@ class PinocchioRobot(RobotModel):
         """Fill the centre of mass's world position (3,) m and its Jacobian (3, nv) at q."""
         if self._total_mass() <= 0.0:
             raise ModelInputError(f"model {self.name!r} has no mass: no centre of mass")
-        jacobian[...] = pin.jacobianCenterOfMass(self._model, self._com_data, q, False)
-        position[...] = self._com_data.com[0]
+        data = self._com_data
+        jacobian[...] = pin.jacobianCenterOfMass(self._model, data, q, False)
+        # data.com[0] is a live view of the Data (taken once per Data: ~0.8 us a look-up).
+        view = self.__dict__.get("_com_view")
+        if view is None or view[0] is not data:
+            view = self._com_view = (data, data.com[0])
+        position[...] = view[1]
 
     def center_of_mass_drift(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """Return Jdot qdot (3,) m/s^2 of the centre of mass: its acceleration at qddot = 0."""

@@ -49,9 +49,8 @@ class StackedTask:
                 self._blocks.append((task, self._jacobian[block], self._v[block]))
                 row += task.dim
         for task, jacobian, v in self._blocks:
-            task_jacobian, task_v = task.compute(config)
-            np.copyto(jacobian, task_jacobian)
-            np.copyto(v, task_v)
+            # Item assignment copies as np.copyto does, without its dispatch (~0.6 us each).
+            jacobian[...], v[...] = task.compute(config)
         return self._jacobian, self._v
 
 

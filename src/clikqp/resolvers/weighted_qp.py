@@ -118,6 +118,7 @@ class WeightedQP(Resolver):
             self._stack = StackedTask([t for t in self.tasks if not t.jacobian_is_diagonal])
             self._diagonal = np.empty(n)
             self._product = np.empty(n)
+            self._diagonal_cache: dict[int, tuple[np.ndarray, float, np.ndarray, np.ndarray]] = {}
             self._minimiser = np.empty(n)
             self._weights_key: tuple[float, ...] = ()
             self._weights = np.empty(0)
@@ -236,9 +237,9 @@ class WeightedQP(Resolver):
         """Return D' = D + sum w d^2 and turn the minimiser u into (D u + sum w d v) / D'
         for the active tasks of diagonal Jacobian diag(d) (their cost 1/2 w ||d x - v||^2
         joins the diagonal part); None if one of them gave no diagonal (the dense QP then)."""
-        total, minimiser = self._diagonal, self._minimiser
-        total[:] = diagonal
+        total, minimiser, product = self._diagonal, self._minimiser, self._product
         minimiser *= diagonal
+        first = True
         for task in self._diagonal_tasks:
             if not task.active:
                 continue
@@ -246,15 +247,24 @@ class WeightedQP(Resolver):
             d = task.diagonal_jacobian()
             if d is None:
                 return None
-            product = self._product
-            np.multiply(d, d, out=product)
-            product *= task.weight
-            total += product
-            np.multiply(d, v, out=product)
-            product *= task.weight
+            squared, scaled = self._diagonal_terms(task, d)
+            np.add(total if not first else diagonal, squared, out=total)
+            first = False
+            np.multiply(scaled, v, out=product)
             minimiser += product
+        if first:
+            total[...] = diagonal
         minimiser /= total
         return total
+
+    def _diagonal_terms(self, task: Task, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return (w d^2, w d) (n,) of a diagonal task, kept while its weight and its
+        diagonal array stay (a task's diagonal is fixed with its row scales)."""
+        cached = self._diagonal_cache.get(id(task))
+        if cached is None or cached[0] is not d or cached[1] != task.weight:
+            scaled = task.weight * d
+            cached = self._diagonal_cache[id(task)] = (d, task.weight, scaled * d, scaled)
+        return cached[2], cached[3]
 
     def _row_weights(self) -> np.ndarray:
         """Return the weight of each stacked task row (m,), kept while the weights stay."""

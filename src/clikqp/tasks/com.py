@@ -85,7 +85,7 @@ class ComTask(PointTarget, Task):
         com_jacobian = self._kinematics(config)
         jacobian, velocity = self._buffers(config.nv)
         rows = self._row_slice  # a slice for contiguous axes: views, no fancy indexing
-        np.copyto(jacobian, com_jacobian[rows])
+        jacobian[...] = com_jacobian[rows]  # np.copyto's copy without its dispatch
         np.subtract(self.target[rows], self._position[rows], out=velocity)
         velocity *= self.gain
         velocity += self.target_velocity[rows]
