@@ -224,11 +224,7 @@ class Configuration:
             raise ModelInputError(
                 f"joint velocity qdot must be a float64 array of shape {self._qdot_shape} "
                 f"that is not a view of q, got dtype {qdot.dtype}")
-        # nq != nv (continuous joints, a floating base). qdot . qdot is finite when every
-        # entry is (one BLAS call); the entry-wise test only runs when it is not (a NaN, an
-        # inf, or squares that overflow).
-        square = qdot.dot(qdot)
-        if not (square.__class__ is np.float64 and square < _INF) and not np.isfinite(qdot).all():
+        if not np.isfinite(qdot).all():  # nq != nv: continuous joints
             raise NonFiniteError(f"joint velocity qdot is not finite: {qdot.tolist()}")
         self._q[:] = self.model.integrate(self._q, qdot, dt)
         self._refresh()

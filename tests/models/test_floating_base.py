@@ -7,6 +7,7 @@ and against finite differences taken on the configuration Lie group.
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ import pinocchio as pin
 import pytest
 
 from clikqp.configuration import Configuration
-from clikqp.errors import ModelInputError
+from clikqp.errors import ModelInputError, NonFiniteError
 from clikqp.models.pinocchio_arm import (
     PinocchioArm,
     PinocchioRobot,
@@ -77,6 +78,26 @@ def test_integrate_and_difference_are_pinocchios(robot) -> None:
     config = Configuration(model, q)
     config.integrate(v, 0.01)
     np.testing.assert_allclose(config.q, moved, atol=1e-15)
+
+
+def test_integrate_on_a_group_refuses_non_finite_qdot_and_takes_any_finite_one() -> None:
+    # A NaN or an inf anywhere is refused (q kept); a finite qdot, however large, moves q as
+    # Pinocchio does, with no warning.
+    model = g1()
+    q = random_configuration(model, np.random.default_rng(5))
+    config = Configuration(model, q)
+    for bad in (np.nan, np.inf, -np.inf):
+        qdot = np.zeros(model.nv)
+        qdot[10] = bad
+        with pytest.raises(NonFiniteError, match="qdot is not finite"):
+            config.integrate(qdot, 0.01)
+        np.testing.assert_array_equal(config.q, q)
+    large = np.zeros(model.nv)
+    large[10] = 1e160  # a revolute joint's coordinate: q stays finite (1e158)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        config.integrate(large, 0.01)
+    np.testing.assert_array_equal(config.q, pin.integrate(model.model, q, 0.01 * large))
 
 
 @pytest.mark.parametrize("robot", [g1, tiago])

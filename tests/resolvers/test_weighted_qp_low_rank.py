@@ -215,3 +215,14 @@ def test_the_g1_step_with_a_free_base_posture_takes_the_low_rank_path():
     np.testing.assert_allclose(qdot, expected, rtol=0, atol=1e-9)
     residuals = kkt_residuals(qdot, qp.P, qp.q, lb=qp.lb, ub=qp.ub)
     assert max(residuals.values()) < 1e-8, residuals
+    # The posture's w d^2 is kept between steps: after a new weight, the step is that of a
+    # resolver built with it (its first low-rank step), and the new QP's minimiser.
+    posture.weight = 5e-4
+    qdot = resolver.velocity(config, 0.0, DT)
+    assert resolver._low_rank.path == "free"
+    fresh = WeightedQP([*feet, com, hand, posture], [], limits)
+    fresh.velocity(config, 0.0, DT)
+    np.testing.assert_array_equal(qdot, fresh.velocity(config, 0.0, DT))
+    qp = resolver.build_qp(config, DT)
+    residuals = kkt_residuals(qdot, qp.P, qp.q, lb=qp.lb, ub=qp.ub)
+    assert max(residuals.values()) < 1e-8, residuals

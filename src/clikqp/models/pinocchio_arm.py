@@ -179,7 +179,9 @@ class PinocchioRobot(RobotModel):
                                                      q[self._cos_index])
         for start_q, start_v in self._quat_starts:
             x, y, z, w = q[start_q : start_q + 4].tolist()
-            positions[start_v : start_v + 3] = _rotation_vector_of(x, y, z, w)
+            # three scalar writes: a tuple into a slice costs twice as much
+            positions[start_v], positions[start_v + 1], positions[start_v + 2] = (
+                _rotation_vector_of(x, y, z, w))
         return positions
 
     def from_joint_positions(self, positions: Vector) -> np.ndarray:

@@ -38,6 +38,8 @@ RETRY_AFTER = 8
 # and still count as pushing into it (rounding of an exactly degenerate multiplier).
 MULTIPLIER_TOLERANCE = 1e-12
 
+_maximum = np.maximum.reduce  # d.max() without its Python wrapper
+
 
 class LowRankBoxQP:
     """Solves the QP of the module docstring exactly when it can certify it; keeps the last
@@ -97,7 +99,7 @@ class LowRankBoxQP:
         n = d.shape[0]
         if self._unbounded[0].shape[0] != n:
             self._unbounded = (np.full(n, -np.inf), np.full(n, np.inf))
-        scale = float(d.max())
+        scale = float(_maximum(d))
         e = d / scale
         inverse_weights = scale / w
         x = np.empty(n)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -21,19 +21,36 @@ class StackedTask:
         self._active: tuple[Task, ...] | None = None
         self._n = -1
         self._blocks: list[tuple[Task, np.ndarray, np.ndarray]] = []
+        self._jacobian, self._v = np.empty((0, 0)), np.empty(0)
 
     def rows(self) -> int:
         """Return the number of rows (m) of the active tasks (0 when none is active)."""
         return sum(task.dim for task in self.tasks if task.active)
 
-    def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray] | None:
+    def compute(self, config: Configuration, max_rows: int | None = None,
+                proceed: Callable[[], bool] | None = None,
+                ) -> tuple[np.ndarray, np.ndarray] | None:
         """Return (J (m, nv), v (m,)) of the active tasks, or None when no task is active.
+
+        Args:
+            config: the configuration the tasks are computed at.
+            max_rows: None, or the most rows to compute: more give None (no task computed).
+            proceed: None, or asked (once the rows are within `max_rows`, before any task
+                is computed) whether to go on; False gives None.
 
         The arrays may be the resolver's buffers (several tasks) or a task's own (one task):
         read them before the next call.
         """
         active = active_tasks(self.tasks)
         if not active:
+            return None
+        if max_rows is not None:
+            # The buffers of the same tasks have their row count: no sum per step.
+            rows = (self._v.shape[0] if active == self._active and config.nv == self._n
+                    else sum(task.dim for task in active))
+            if rows > max_rows:
+                return None
+        if proceed is not None and not proceed():
             return None
         if len(active) == 1:
             return active[0].compute(config)

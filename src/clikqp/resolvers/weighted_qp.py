@@ -211,9 +211,8 @@ class WeightedQP(Resolver):
         G, h = self._bounds.rows(config, dt) if self._rows else (None, None)
         # The rows are counted before any is computed: where they are too many for the
         # low-rank path (the G1: 52 rows, 35 joints), the tasks are computed once, below.
-        stacked = (self._stack.compute(config)
-                   if 0 < 2 * self._stack.rows() <= self._n and self._low_rank.worth_trying()
-                   else None)
+        stacked = self._stack.compute(config, max_rows=self._n // 2,
+                                      proceed=self._low_rank.worth_trying)
         if stacked is not None:
             jacobian, v = stacked
             self._objective.write_minimiser(config, dt, self._minimiser)
