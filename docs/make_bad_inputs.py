@@ -17,6 +17,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _relative(message: str) -> str:
+    """Return the message with the checkout's path left out (the page is the same anywhere)."""
+    return message.replace(f"{ROOT}/", "")
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
@@ -58,7 +63,7 @@ def render(results: Sequence[tuple[Case, Outcome]]) -> str:
         else:
             status = "as required" if problem is None else f"NOT AS REQUIRED: {problem}"
         lines.append(f"| {_cell(case.label)} | {_cell(outcome.kind)} | {outcome.exit_code} | "
-                     f"{_cell(outcome.message)} | {_cell(status)} |")
+                     f"{_cell(_relative(outcome.message))} | {_cell(status)} |")
     if gaps:
         lines += ["", "## Known gaps", ""]
         for i, (case, problem) in enumerate(gaps, 1):
