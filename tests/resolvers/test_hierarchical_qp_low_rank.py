@@ -63,8 +63,8 @@ def test_every_step_is_each_levels_minimiser_and_equals_the_dense_levels(n, scal
     for k in range(300):
         tracking.update(k * DT)
         qdot = resolver.velocity(config, k * DT, DT)
-        for level, low_rank in enumerate(resolver._low_rank):
-            paths[level].add(low_rank.path)
+        for level, path in enumerate(resolver.level_paths):
+            paths[level].add(path)
         np.testing.assert_allclose(qdot, twin.velocity(config, k * DT, DT), rtol=0, atol=1e-8)
         if k % 30 == 0:
             (P1, c1), (P2, c2), jacobian, lb, ub = level_problems(resolver, config, k * DT)
@@ -102,13 +102,13 @@ def test_levels_with_the_objective_inside_the_box_take_the_low_rank_path():
     resolver, tracking, _ = hierarchical(arm)
     tracking.update(0.0)
     resolver.velocity(config, 0.0, DT)
-    assert [low_rank.path for low_rank in resolver._low_rank] == ["free", "free"]
+    assert resolver.level_paths == ["free", "free"]
     term = ObjectiveTerm(LiegeoisObjective(arm.lower, arm.upper), gain=50.0, order=2)
     limits = [PositionLimit(arm.lower, arm.upper), VelocityLimit(arm.velocity_limit)]
     task = resolver.levels[0][0]
     one_level = HierarchicalQP([[task, term]], limits)  # one level: task and objective
     qdot = one_level.velocity(config, 0.0, DT)
-    assert one_level._low_rank[0].path == "free"
+    assert one_level.level_paths == ["free"]
     twin = dense_twin(one_level, config)
     np.testing.assert_allclose(qdot, twin.velocity(config, 0.0, DT), rtol=0, atol=1e-9)
     assert isinstance(tracking, Tracking)

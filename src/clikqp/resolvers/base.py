@@ -130,6 +130,12 @@ class ObjectiveCost:
         """Return True if the objective Hessian is a constant diagonal matrix."""
         return self._affine and self._constant_hessian
 
+    @property
+    def constant_diagonal_hessian(self) -> bool:
+        """Return True if the objective Hessian is a constant diagonal matrix, whatever the
+        gradient: first-order terms only (the Hessian is diagonal I) or `diagonal_hessian`."""
+        return self._first_order or self.diagonal_hessian
+
     def minimiser(self, config: Configuration, dt: float) -> np.ndarray:
         """Return -hessian^-1 linear (nv,): the step that minimises this cost alone."""
         out = np.empty(self.size)

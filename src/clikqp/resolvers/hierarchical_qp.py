@@ -10,10 +10,11 @@ from scipy.linalg.lapack import dpotrf as _cholesky
 from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import InfeasibleQPError, ModelInputError, SolverFailureError
+from clikqp.kernels.reference import LOW_RANK_PIVOT_RATIO
 from clikqp.limits.base import Limit
 from clikqp.qp import make_backend
 from clikqp.qp.backend import QPBackend
-from clikqp.qp.low_rank import LowRankBoxQP
+from clikqp.qp.low_rank import RETRY_AFTER, LowRankBoxQP
 from clikqp.resolvers.base import (
     Constraints,
     ObjectiveCost,
@@ -23,10 +24,92 @@ from clikqp.resolvers.base import (
     check_solver_name,
     check_stack,
 )
-from clikqp.resolvers.weighted_qp import LOW_RANK_ACTIVE_SET_MIN_JOINTS, LOW_RANK_MIN_JOINTS
+from clikqp.resolvers.weighted_qp import LOW_RANK_ACTIVE_SET_MIN_JOINTS
 from clikqp.tasks.base import Task
 
 Level = Sequence[Task | ObjectiveTerm | Limit]
+
+#: From this many joints on, a level whose objective Hessian is a constant diagonal first
+#: tries its exact minimiser with the rows of the levels above as equalities (one compiled
+#: call, qp/low_rank.py's Woodbury form), certified when it lies in the box, before the
+#: solver. It costs less than a solve with equality rows at any size: on the Panda (7 joints,
+#: 6 task rows) a level costs a few us on that path against ~15 us through daqp.
+LOW_RANK_MIN_JOINTS = 1
+
+
+class _FreeLevel:
+    """One level's exact minimiser path: what stays fixed between steps, and its buffers.
+
+    The level's QP without its inequalities is min 1/2 ||x - u||_D^2 + 1/2 sum w_i (J_i x -
+    v_i)^2 with the rows of the levels above as equalities (w = inf), D the objective's
+    constant diagonal Hessian and u the objective's own minimiser (0 without objective).
+    """
+
+    __slots__ = (
+        "above",
+        "active",
+        "active_sets",
+        "cost",
+        "diagonal",
+        "dt",
+        "e",
+        "inverse_weights",
+        "minimiser",
+        "path",
+        "row_weights",
+        "scale",
+        "skip",
+        "stale",
+        "tasks",
+        "terms",
+        "usable",
+        "weights",
+    )
+
+    def __init__(self, tasks: tuple[Task, ...], cost: ObjectiveCost, n: int,
+                 active_sets: LowRankBoxQP | None) -> None:
+        self.tasks = tasks
+        self.cost = cost
+        self.terms = bool(cost.terms)
+        # n >= LOW_RANK_ACTIVE_SET_MIN_JOINTS: where the free minimiser leaves the box of a
+        # level without equality rows, the low-rank active sets are tried before the solver.
+        self.active_sets = active_sets
+        self.minimiser = np.zeros(n)  # u (n,): stays 0 without objective terms
+        self.skip = 0  # steps left that go to the solver directly (after a decline)
+        # How the last step's level was answered: "free", "active set" or None (the solver).
+        self.path: str | None = None
+        self.dt = np.nan
+        self.diagonal = self.e = np.ones(n)
+        self.scale = 1.0
+        self.weights: list[float] | None = None  # every task's weight when last planned
+        self.above = -1  # the rows of the levels above when last planned
+        self.active: tuple[Task, ...] = ()
+        self.usable = False
+        self.row_weights = self.inverse_weights = np.empty(0)
+        self.stale = True
+
+    def plan(self, weights: list[float], above: int, n: int) -> None:
+        """Choose the level's tasks (weight > 0) and row weights for `above` equality rows."""
+        self.weights, self.above = weights, above
+        self.active = tuple(task for task, w in zip(self.tasks, weights, strict=True) if w > 0)
+        parts = [np.full(above, np.inf)] + [np.full(task.dim, task.weight)
+                                            for task in self.active]
+        self.row_weights = np.concatenate(parts)
+        # Something to optimise (the original's None level otherwise), at most n rows.
+        self.usable = (self.terms or bool(self.active)) and 0 < self.row_weights.shape[0] <= n
+        self.stale = True
+
+    def refresh(self, config: Configuration, dt: float) -> None:
+        """Recompute the scaled diagonal for a new step length, the inverse weights if stale."""
+        if dt != self.dt:
+            self.diagonal = self.cost.hessian_diagonal(config, dt).copy()
+            self.scale = float(self.diagonal.max())
+            self.e = self.diagonal / self.scale
+            self.dt = dt
+            self.stale = True
+        if self.stale:
+            self.inverse_weights = self.scale / self.row_weights
+            self.stale = False
 
 
 class HierarchicalQP(Resolver):
@@ -119,19 +202,22 @@ class HierarchicalQP(Resolver):
             # projected-gradient method: their minimiser is then qdot_0 in a free null space.
             diagonal = self.level_regularization + (1.0 if terms else 0.0)
             self._objective_costs.append(ObjectiveCost(terms, n, scale=1.0, diagonal=diagonal))
-        # Many joints, a diagonal objective Hessian: the level first tries the exact low-rank
-        # solution (qp/low_rank.py), the preserved rows of the levels above as equalities.
-        active_set = n >= LOW_RANK_ACTIVE_SET_MIN_JOINTS
-        self._low_rank = [
-            LowRankBoxQP(active_set) if n >= LOW_RANK_MIN_JOINTS and cost.diagonal_hessian
-            else None
-            for cost in self._objective_costs
+        # A constant diagonal objective Hessian: the level first tries its exact minimiser
+        # (qp/low_rank.py's form), the preserved rows of the levels above as equalities.
+        self._free = [
+            _FreeLevel(
+                tuple(item for item in level if isinstance(item, Task)), cost, n,
+                LowRankBoxQP(True) if n >= LOW_RANK_ACTIVE_SET_MIN_JOINTS else None,
+            )
+            if n >= LOW_RANK_MIN_JOINTS and cost.constant_diagonal_hessian else None
+            for level, cost in zip(self.levels, self._objective_costs, strict=True)
         ]
-        self._minimiser = np.empty(n)
-        self._level_tasks = [
-            tuple(item for item in level if isinstance(item, Task)) for level in self.levels
-        ]
-        self._weights: dict[tuple, np.ndarray] = {}
+        self._unbounded = (np.full(n, -np.inf), np.full(n, np.inf))
+        # The rank test's probe: the low-rank kernel's Cholesky of rows rows^T (e = 1, u = 0).
+        self._probe = (np.empty(n), np.ones(n), np.zeros(n), np.zeros(n))
+        # Certified by the kernel's pivot test alone when that test is the stricter one.
+        self._probe_rows_norm = (self.rank_tolerance / LOW_RANK_PIVOT_RATIO
+                                 if self.rank_tolerance < LOW_RANK_PIVOT_RATIO else np.inf)
 
     def velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
         """Return qdot (nv,) rad/s, the solution of the last level that still had freedom."""
@@ -140,41 +226,47 @@ class HierarchicalQP(Resolver):
             self._allocate(config)
         if dt != self._dt:
             self._dt = check_dt(dt)
-        preserved: list[np.ndarray] = []
+        preserved: list[np.ndarray] = []  # the row blocks of the levels solved so far
         basis: np.ndarray | None = None
         qdot = np.zeros(n)
         last = len(self.levels) - 1
-        computed: dict[int, tuple] = {}  # constraints computed this step, by object
-        for index, (level, backend) in enumerate(zip(self.levels, self.backends, strict=True)):
-            constraints = self._constraints[index]
-            key = id(constraints)
-            if key not in computed:
-                computed[key] = self._step_constraints(constraints, config, dt, t)
-            lower, upper, G, h = computed[key]
-            low_rank = self._low_rank[index]
-            solved = None if low_rank is None else self._low_rank_level(
-                index, level, config, dt, (lower, upper, G, h), basis, qdot)
+        constraints, bounds = None, (None, None, None, None)
+        for index in range(last + 1):
+            # Levels share their Constraints while no level adds a limit: computed once each.
+            if self._constraints[index] is not constraints:
+                constraints = self._constraints[index]
+                bounds = self._step_constraints(constraints, config, dt, t)
+            free = self._free[index]
+            solved = None if free is None else self._free_level(
+                free, config, dt, bounds, basis, qdot)
             if solved is not None:
                 qdot, rows = solved
             else:
-                level_rows = self._level_cost(index, level, config, dt)
+                level_rows = self._level_cost(index, self.levels[index], config, dt)
                 if level_rows is None:  # every task of the level is disabled
                     continue
                 rows = level_rows
-                answer = self._solve_level(index, backend, constraints, config, t,
-                                           (lower, upper, G, h), basis, qdot)
+                answer = self._solve_level(index, self.backends[index], constraints, config,
+                                           t, bounds, basis, qdot)
                 if answer is None:
                     break
                 qdot = answer
-                if low_rank is not None and basis is None:
-                    low_rank.remember(qdot, lower, upper)
+                if free is not None and free.active_sets is not None and basis is None:
+                    free.active_sets.remember(qdot, bounds[0], bounds[1])
             if index == last:
                 break
-            preserved.append(rows)
+            preserved.extend(rows)
             basis = self._row_basis(preserved[0] if len(preserved) == 1 else np.vstack(preserved))
             if basis.shape[0] == n:
                 break
         return qdot
+
+    @property
+    def level_paths(self) -> list[str | None]:
+        """Return how each level was answered at the last step: "free" (its exact minimiser
+        with the levels above as equalities, inside the box), "active set" (the low-rank
+        path's certified set of joints at bounds), or None (the QP solver, or not reached)."""
+        return [None if free is None else free.path for free in getattr(self, "_free", ())]
 
     def _solve_level(
         self, index: int, backend: QPBackend, constraints: Constraints, config: Configuration,
@@ -210,60 +302,66 @@ class HierarchicalQP(Resolver):
             })
             return None
 
-    def _low_rank_level(
-        self, index: int, level: Level, config: Configuration, dt: float,
-        constraints: tuple, basis: np.ndarray | None, previous: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray] | None:
-        """Return (qdot, the level's rows) if the low-rank path certifies the level's
-        minimiser (the rows of the levels above kept as equalities), else None."""
-        low_rank = self._low_rank[index]
-        assert low_rank is not None
-        lower, upper, G, h = constraints
-        objective = self._objective_costs[index]
-        tasks = [task for task in self._level_tasks[index] if task.weight > 0.0]
-        rows = sum(task.dim for task in tasks) + (0 if basis is None else basis.shape[0])
-        if rows == 0 or 2 * rows > self._n or not low_rank.worth_trying():
-            low_rank.path = None
+    def _free_level(
+        self, free: _FreeLevel, config: Configuration, dt: float, bounds: tuple,
+        basis: np.ndarray | None, previous: np.ndarray,
+    ) -> tuple[np.ndarray, list[np.ndarray]] | None:
+        """Return (qdot, the level's row blocks) if the level's exact minimiser with the rows
+        of the levels above as equalities is certified (inside the box, the rows G qdot <= h
+        holding: then it solves the level's QP), else None (the solver answers the level)."""
+        free.path = None
+        if free.skip:
+            free.skip -= 1
             return None
-        computed = [task.compute(config) for task in tasks]
-        blocks = [jacobian for jacobian, _ in computed]
-        targets = [v for _, v in computed]
-        if basis is not None:
-            fixed = previous.copy()
-            if lower is not None and upper is not None:
-                kernels.clip_finite(fixed, lower, upper)  # as the dense path keeps it
-            blocks.insert(0, basis)
-            targets.insert(0, basis @ fixed)
-        objective.write_minimiser(config, dt, self._minimiser)
-        x = low_rank.solve(
-            objective.hessian_diagonal(config, dt), self._minimiser,
-            blocks[0] if len(blocks) == 1 else np.vstack(blocks),
-            self._row_weights(index, tasks, basis),
-            targets[0] if len(targets) == 1 else np.concatenate(targets),
-            lower, upper, G, h,
-        )
-        if x is None:
+        weights = [task.weight for task in free.tasks]
+        above = 0 if basis is None else basis.shape[0]
+        n = self._n
+        if above != free.above or weights != free.weights:
+            free.plan(weights, above, n)
+        if not free.usable:  # nothing to optimise, no rows (the objective alone), or > n rows
             return None
-        own = [self._identity] if objective.terms else []
-        own += [jacobian for jacobian, _ in computed]
-        if not own:
-            return None
-        return x, own[0] if len(own) == 1 else np.vstack(own)
-
-    def _row_weights(
-        self, index: int, tasks: Sequence[Task], basis: np.ndarray | None
-    ) -> np.ndarray:
-        """Return the weight of each row of a level's low-rank problem: inf for the preserved
-        rows of the levels above (equalities), then each task's weight; kept while they stay."""
-        key = (index, 0 if basis is None else basis.shape[0],
-               *((id(task), task.weight) for task in tasks))
-        weights = self._weights.get(key)
-        if weights is None:
-            parts = [np.full(task.dim, task.weight) for task in tasks]
+        free.refresh(config, dt)
+        lower, upper, G, h = bounds
+        computed = [task.compute(config) for task in free.active]
+        if basis is None and len(computed) == 1:
+            jacobian, target = computed[0]
+        else:
+            blocks = [block for block, _ in computed]
+            targets = [v for _, v in computed]
             if basis is not None:
-                parts.insert(0, np.full(basis.shape[0], np.inf))
-            weights = self._weights[key] = np.concatenate(parts)
-        return weights
+                fixed = previous.copy()
+                if lower is not None and upper is not None:
+                    kernels.clip_finite(fixed, lower, upper)  # as the dense path keeps it
+                blocks.insert(0, basis)
+                targets.insert(0, basis @ fixed)
+            jacobian = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
+            target = targets[0] if len(targets) == 1 else np.concatenate(targets)
+        if free.terms:
+            free.cost.write_minimiser(config, dt, free.minimiser)
+        x = np.empty(n)
+        status = kernels.low_rank_minimiser(
+            x, free.e, free.minimiser, jacobian, free.inverse_weights, target,
+            self._unbounded[0] if lower is None else lower,
+            self._unbounded[1] if upper is None else upper,
+        )
+        if status == 1 and (G is None or bool(np.all(G @ x <= h))):
+            free.path = "free"
+            if free.active_sets is not None:
+                free.active_sets.active = None
+        elif status == 0 and free.active_sets is not None and basis is None:
+            # Many joints: the low-rank active sets (the free minimiser tried again first).
+            solved = free.active_sets.solve(free.diagonal, free.minimiser, jacobian,
+                                            free.row_weights, target, lower, upper, G, h)
+            if solved is None:
+                return None
+            x, free.path = solved, free.active_sets.path
+        else:
+            if status == 0 and free.active_sets is None:
+                free.skip = RETRY_AFTER  # the bounds bind: the solver answers the next steps
+            return None
+        own = [self._identity] if free.terms else []
+        own += [block for block, _ in computed]
+        return (x, own) if own else None
 
     @staticmethod
     def _step_constraints(
@@ -280,8 +378,8 @@ class HierarchicalQP(Resolver):
         level: Sequence[Task | ObjectiveTerm | Limit],
         config: Configuration,
         dt: float,
-    ) -> np.ndarray | None:
-        """Fill the level's QP cost; return the rows whose image the next levels must keep.
+    ) -> list[np.ndarray] | None:
+        """Fill the level's QP cost; return the row blocks whose image the next levels keep.
 
         None when the level has nothing to optimise (no objective, every task disabled).
         """
@@ -294,18 +392,28 @@ class HierarchicalQP(Resolver):
                 jacobian, v = item.compute(config)
                 kernels.normal_equations(hessian, linear, jacobian, v, item.weight, True)
                 rows.append(jacobian)
-        if not rows:
-            return None
         # The rows stay valid for this step: each task fills its buffer once per step.
-        return rows[0] if len(rows) == 1 else np.vstack(rows)
+        return rows or None
 
     def _row_basis(self, rows: np.ndarray) -> np.ndarray:
         """Return rows (r, n) spanning the row space of `rows`, linearly independent.
 
-        Rows of full rank serve as they are (a Cholesky of rows rows^T proves it cheaply);
-        otherwise an SVD gives an orthonormal basis of their row space.
+        Rows of full rank serve as they are; otherwise an SVD gives an orthonormal basis of
+        their row space. Full rank means the Cholesky factor L of rows rows^T has every
+        L_ii > sqrt(rank_tolerance) max(1, max L_ii). The low-rank kernel's Cholesky of the
+        same matrix (e = 1, u = 0) accepts only L_ii >= sqrt(LOW_RANK_PIVOT_RATIO) max L_ii;
+        with rank_tolerance below that ratio and |row 0|^2 = L_00^2 > rank_tolerance /
+        LOW_RANK_PIVOT_RATIO (so max L_ii > sqrt(rank_tolerance / LOW_RANK_PIVOT_RATIO)) its
+        acceptance proves full rank in one compiled call; else LAPACK's Cholesky decides.
         """
-        if rows.shape[0] <= rows.shape[1]:
+        count, n = rows.shape
+        if count <= n:
+            first = rows[0]
+            if first @ first > self._probe_rows_norm:
+                x, e, u, zeros = self._probe
+                if kernels.low_rank_minimiser(x, e, u, rows, zeros[:count], zeros[:count],
+                                              *self._unbounded) >= 0:
+                    return rows
             # LAPACK directly: numpy's cholesky costs 8 times more on a 6 x 6 matrix.
             factor, info = _cholesky(rows @ rows.T, lower=1, overwrite_a=1, clean=0)
             if info == 0:
@@ -320,7 +428,9 @@ class HierarchicalQP(Resolver):
         """Forget every level's warm start and the events of the last run."""
         for backend in self.backends:
             backend.reset()
-        for low_rank in getattr(self, "_low_rank", ()):
-            if low_rank is not None:
-                low_rank.reset()
+        for free in getattr(self, "_free", ()):
+            if free is not None:
+                free.skip, free.path = 0, None
+                if free.active_sets is not None:
+                    free.active_sets.reset()
         self.events.clear()
