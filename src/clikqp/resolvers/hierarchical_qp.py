@@ -230,11 +230,13 @@ class HierarchicalQP(Resolver):
         basis: np.ndarray | None = None
         qdot = np.zeros(n)
         last = len(self.levels) - 1
-        constraints, bounds = None, (None, None, None, None)
+        current: Constraints | None = None
+        bounds: tuple = (None, None, None, None)
         for index in range(last + 1):
             # Levels share their Constraints while no level adds a limit: computed once each.
-            if self._constraints[index] is not constraints:
-                constraints = self._constraints[index]
+            constraints = self._constraints[index]
+            if constraints is not current:
+                current = constraints
                 bounds = self._step_constraints(constraints, config, dt, t)
             free = self._free[index]
             solved = None if free is None else self._free_level(
