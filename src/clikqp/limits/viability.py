@@ -153,6 +153,11 @@ class ViableBounds:
         self._mask.flags.writeable = False
         self._reported = False  # whether _flags holds a True
 
+    @property
+    def reported(self) -> bool:
+        """Return True if the last `write` found a joint whose box was empty."""
+        return self._reported
+
     def _set_step(self, dt: float) -> None:
         """Compute the table rows of a step of dt s (once per step length)."""
         if not 0.0 < dt < math.inf:

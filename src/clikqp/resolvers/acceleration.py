@@ -40,6 +40,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from clikqp import kernels
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.acceleration import AccelerationLimit
@@ -64,6 +65,25 @@ class _Step:
         self.dt = np.nan
 
 
+class _Scale:
+    """out = factor * x (n,) in one compiled call (kernels.affine with a zero offset), the
+    factor's vector rebuilt when the factor or the size changes."""
+
+    __slots__ = ("factor", "slope", "zeros")
+
+    def __init__(self) -> None:
+        self.factor = np.nan
+        self.slope = self.zeros = np.empty(0)
+
+    def write(self, out: np.ndarray, factor: float, x: np.ndarray) -> None:
+        """Write factor * x into out (both (n,), float64, distinct)."""
+        if factor != self.factor or self.slope.shape[0] != out.shape[0]:
+            self.slope = np.full(out.shape[0], factor)
+            self.zeros = np.zeros(out.shape[0])
+            self.factor = factor
+        kernels.affine(out, self.slope, x, self.zeros)
+
+
 class AccelerationRows(Task):
     """A task's acceleration rows J qddot = a as velocity-level rows J delta = dt a."""
 
@@ -76,6 +96,7 @@ class AccelerationRows(Task):
         self.row_scale = task.row_scale
         self._step = step
         self._rhs = np.empty(task.dim)
+        self._scale = _Scale()
 
     @property
     def weight(self) -> float:  # type: ignore[override]
@@ -90,7 +111,7 @@ class AccelerationRows(Task):
     def compute(self, config: Configuration) -> tuple[np.ndarray, np.ndarray]:
         """Return J (m, nv) and dt a (m,) rad/s or m/s, rows scaled like the task's."""
         jacobian, acceleration = self.task.compute_acceleration(config)
-        np.multiply(acceleration, self._step.dt, out=self._rhs)
+        self._scale.write(self._rhs, self._step.dt, acceleration)
         return jacobian, self._rhs
 
     def compute_error(self, config: Configuration) -> np.ndarray:
@@ -120,12 +141,17 @@ class SelfMotion(Objective):
         self._descent: ObjectiveCost | None = None
         self._qdot0 = np.empty(0)
         self._gradient = np.empty(0)
+        self._rate = np.empty(0)  # dt K_N (nv,)
+        self._offset = np.empty(0)  # dt K_N qdot_0 (nv,)
+        self._zero = np.empty(0)
 
     def descent_velocity(self, config: Configuration) -> np.ndarray:
         """Return qdot_0 (nv,) rad/s, the objectives' (damped, for order 2) descent velocity."""
         if self._descent is None or self._descent.size != config.nv:
             self._descent = ObjectiveCost(self.terms, config.nv, scale=1.0, diagonal=1.0)
             self._qdot0, self._gradient = np.empty(config.nv), np.empty(config.nv)
+            self._rate, self._offset = np.full(config.nv, np.nan), np.empty(config.nv)
+            self._zero = np.zeros(config.nv)
         if self.terms:
             self._descent.write_minimiser(config, self._step.dt, self._qdot0)
         else:
@@ -135,10 +161,13 @@ class SelfMotion(Objective):
     def compute_gradient(self, config: Configuration) -> np.ndarray:
         """Return -dt K_N (qdot_0 - qdot) (nv,), rad/s."""
         qdot0 = self.descent_velocity(config)
-        gradient = self._gradient
-        np.subtract(config.velocity, qdot0, out=gradient)
-        gradient *= self._step.dt * self.gain
-        return gradient
+        rate = self._step.dt * self.gain
+        if self._rate[0] != rate:
+            self._rate.fill(rate)
+        # Two compiled calls: offset = rate qdot_0, gradient = rate qdot - offset.
+        kernels.affine(self._offset, self._rate, qdot0, self._zero)
+        kernels.affine(self._gradient, self._rate, config.velocity, self._offset)
+        return self._gradient
 
     def compute_value(self, config: Configuration) -> float:
         """Return 0: the term is a cost on the step's velocity change, not a criterion of q."""
@@ -163,6 +192,7 @@ class ViableBox(Limit):
     ) -> None:
         self._given = (lower, upper, velocity_limit, acceleration_limit)
         self.nv = -1
+        self.reported = False
         size = _joint_count(self._given)
         if size >= 0:
             self.check_model(size)
@@ -185,6 +215,8 @@ class ViableBox(Limit):
         self.nv = nv
         self.bounds = np.empty((2, nv))  # the last step's [qddot_min; qddot_max], rad/s^2
         self.nonviable = np.zeros(nv, dtype=bool)  # joints whose box was empty at that step
+        self.reported = False  # whether one was
+        self._dt_array = np.full((2, nv), np.nan)
 
     def write(self, config: Configuration, dt: float, bounds: np.ndarray) -> None:
         """Set bounds (2, nv) to dt [qddot_min; qddot_max] (rad/s) at the configuration."""
@@ -193,7 +225,10 @@ class ViableBox(Limit):
         self.nonviable = self._viable.write(
             config.joint_positions, config.velocity, dt, self.bounds
         )
-        np.multiply(self.bounds, dt, out=bounds)
+        self.reported = self._viable.reported
+        if self._dt_array[0, 0] != dt:
+            self._dt_array.fill(dt)
+        np.multiply(self.bounds, self._dt_array, bounds)
 
 
 def acceleration_box(limits: Sequence[Limit]) -> ViableBox | None:
@@ -283,6 +318,7 @@ class AccelerationResolution(Resolver):
         self.events: list[dict] = []
         self._dt = np.nan
         self._qddot: np.ndarray = np.empty(0)
+        self._scale = _Scale()
 
     def initial_velocity(self, config: Configuration, t: float, dt: float) -> np.ndarray:
         """Return the first joint velocity (nv,) rad/s: the velocity-level solution at t."""
@@ -305,9 +341,10 @@ class AccelerationResolution(Resolver):
         delta = self.inner.velocity(config, t, dt)
         if self._qddot.shape != delta.shape:
             self._qddot = np.empty(delta.shape)
-        np.multiply(delta, 1.0 / dt, out=self._qddot)
-        self._collect(self.inner)
-        if self.box is not None and self.box.nonviable.any():
+        self._scale.write(self._qddot, 1.0 / dt, delta)
+        if self.inner.events:
+            self._collect(self.inner)
+        if self.box is not None and self.box.reported:
             self.events.append({
                 "time": t, "kind": "nonviable_state",
                 "joints": [config.model.joint_names[i] for i in np.flatnonzero(

@@ -78,6 +78,7 @@ class ObjectiveCost:
         self._dt = np.nan
         self._minimiser_dt = np.nan
         self._minimiser_slope = self._minimiser_offset = np.zeros(n)
+        self._gradient_factor = np.nan  # the factor of _minimiser_slope for one term of order 1
         # scale sum k0 grad Phi = slope * q - offset when every gradient is diagonal-affine.
         self._affine = all(
             term.objective.diagonal_affine_gradient() is not None for term in self.terms
@@ -151,6 +152,16 @@ class ObjectiveCost:
         """
         q = config.joint_positions
         if self._first_order and not self._affine:  # hessian = diagonal I
+            if len(self.terms) == 1:  # one compiled call: -(scale k0 / diagonal) grad Phi
+                term = self.terms[0]
+                factor = -self.scale * term.gain / self.diagonal
+                if factor != self._gradient_factor:
+                    self._minimiser_slope = np.full(self.size, factor)
+                    self._minimiser_offset = np.zeros(self.size)
+                    self._gradient_factor = factor
+                kernels.affine(out, self._minimiser_slope, term.objective.compute_gradient(config),
+                               self._minimiser_offset)
+                return
             self.write_linear(config, out)
             out *= -1.0 / self.diagonal
             return

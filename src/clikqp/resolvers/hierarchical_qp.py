@@ -325,19 +325,21 @@ class HierarchicalQP(Resolver):
         free.refresh(config, dt)
         lower, upper, G, h = bounds
         computed = [task.compute(config) for task in free.active]
-        if basis is None and len(computed) == 1:
+        if basis is not None:
+            fixed = previous.copy()
+            if lower is not None and upper is not None:
+                kernels.clip_finite(fixed, lower, upper)  # as the dense path keeps it
+            kept = basis.dot(fixed)
+            if computed:
+                jacobian = np.concatenate([basis, *(block for block, _ in computed)])
+                target = np.concatenate([kept, *(v for _, v in computed)])
+            else:
+                jacobian, target = basis, kept
+        elif len(computed) == 1:
             jacobian, target = computed[0]
         else:
-            blocks = [block for block, _ in computed]
-            targets = [v for _, v in computed]
-            if basis is not None:
-                fixed = previous.copy()
-                if lower is not None and upper is not None:
-                    kernels.clip_finite(fixed, lower, upper)  # as the dense path keeps it
-                blocks.insert(0, basis)
-                targets.insert(0, basis @ fixed)
-            jacobian = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
-            target = targets[0] if len(targets) == 1 else np.concatenate(targets)
+            jacobian = np.concatenate([block for block, _ in computed])
+            target = np.concatenate([v for _, v in computed])
         if free.terms:
             free.cost.write_minimiser(config, dt, free.minimiser)
         x = np.empty(n)
@@ -411,7 +413,7 @@ class HierarchicalQP(Resolver):
         count, n = rows.shape
         if count <= n:
             first = rows[0]
-            if first @ first > self._probe_rows_norm:
+            if first.dot(first) > self._probe_rows_norm:
                 x, e, u, zeros = self._probe
                 if kernels.low_rank_minimiser(x, e, u, rows, zeros[:count], zeros[:count],
                                               *self._unbounded) >= 0:
