@@ -124,6 +124,14 @@ class HierarchicalQP(Resolver):
     If a solver fails on a lower level (its feasible set can shrink to a point when the bounds
     saturate), the higher levels' step is kept and a "lower_level_skipped" event recorded.
 
+    A level whose objective Hessian is a constant diagonal (tasks alone, objectives of order
+    1, or of order 2 with a constant diagonal Hessian such as OM A) first takes the exact
+    minimiser of its cost with the preserved rows as equalities (the Woodbury form of
+    `clikqp.qp.low_rank`, one compiled call): inside the box and the rows G qdot <= h, it is
+    the level QP's solution; otherwise (or where its m x m matrix is nearly singular) the
+    solver answers the level, and, after a box that binds, the next few steps go to the
+    solver directly. `level_paths` says which answered each level at the last step.
+
     `limits` constrain every level. A limit placed inside a level (as OpenSoT's iHQP places
     inequalities) constrains that level and every level below it, not the ones above: a
     higher-priority task is solved without it. Tasks of weight 0 are left out.
