@@ -56,6 +56,19 @@ def _assert_level_kkt(x, P, c, jacobian, b, box, scale) -> bool:
     return True
 
 
+def _check_levels(x, jacobian, rhs, regularization, P2, c2, box) -> tuple[int, int]:
+    """Compare x (n,) with the lexicographic solution of level 1 (min 1/2 ||J x - rhs||^2 +
+    regularization/2 ||x||^2) then level 2 (P2, c2), in the box; check level 2's KKT at x.
+    Return (1 if compared, 1 if stationarity was checked)."""
+    P1 = jacobian.T @ jacobian + regularization * np.eye(jacobian.shape[1])
+    expected = _lexicographic(P1, -jacobian.T @ rhs, P2, c2, jacobian, box)
+    if expected is None:
+        return 0, 0
+    size = 1.0 + np.abs(expected).max()
+    np.testing.assert_allclose(x, expected, rtol=0, atol=1e-6 * size)
+    return 1, int(_assert_level_kkt(x, P2, c2, jacobian, jacobian @ x, box, size))
+
+
 @pytest.mark.parametrize("name, scale", [("planar", 0.5), ("panda", 0.6)])
 def test_velocity_levels_are_the_lexicographic_solution(name, scale):
     arm, task, term, _, vmax, _ = _stack(name, k0=50.0)
@@ -72,21 +85,15 @@ def test_velocity_levels_are_the_lexicographic_solution(name, scale):
         for free in resolver._free:
             free.skip = 0  # each state is a new problem: try the exact path on every one
         jacobian, v = task.compute(config)
-        n = arm.nv
-        P1 = jacobian.T @ jacobian + resolver.level_regularization * np.eye(n)
-        P2 = ((1.0 + resolver.level_regularization) * np.eye(n)
+        regularization = resolver.level_regularization
+        P2 = ((1.0 + regularization) * np.eye(arm.nv)
               + term.gain * DT * term.objective.compute_hessian(config))
         c2 = term.gain * term.objective.compute_gradient(config)
         q, gain, bound = config.joint_positions, limits[0].gain, scale * vmax
         box = np.array([np.maximum(gain * (arm.lower - q) / DT, -bound),
                         np.minimum(gain * (arm.upper - q) / DT, bound)])
-        expected = _lexicographic(P1, -jacobian.T @ v, P2, c2, jacobian, box)
-        if expected is None:
-            continue
-        compared += 1
-        size = 1.0 + np.abs(expected).max()
-        np.testing.assert_allclose(qdot, expected, rtol=0, atol=1e-6 * size)
-        checked += _assert_level_kkt(qdot, P2, c2, jacobian, jacobian @ qdot, box, size)
+        counts = _check_levels(qdot, jacobian, v, regularization, P2, c2, box)
+        compared, checked = compared + counts[0], checked + counts[1]
     assert {"free", None} <= paths, paths
     assert compared >= STATES // 2 and checked >= compared // 2, (compared, checked)
 
@@ -110,19 +117,12 @@ def test_acceleration_levels_are_the_lexicographic_solution(name):
         for free in inner._free:
             free.skip = 0  # each state is a new problem: try the exact path on every one
         jacobian, a = task.compute_acceleration(config)
-        n = arm.nv
         regularization = inner.level_regularization
-        P1 = jacobian.T @ jacobian + regularization * np.eye(n)
-        P2 = (1.0 + regularization) * np.eye(n)
+        P2 = (1.0 + regularization) * np.eye(arm.nv)
         c2 = -_self_motion(config, term, resolver.self_motion_gain)
         box = _reference_box(config, limits, DT)
-        expected = _lexicographic(P1, -jacobian.T @ a, P2, c2, jacobian, box)
-        if expected is None:
-            continue
-        compared += 1
-        size = 1.0 + np.abs(expected).max()
-        np.testing.assert_allclose(qddot, expected, rtol=0, atol=1e-6 * size)
-        checked += _assert_level_kkt(qddot, P2, c2, jacobian, jacobian @ qddot, box, size)
+        counts = _check_levels(qddot, jacobian, a, regularization, P2, c2, box)
+        compared, checked = compared + counts[0], checked + counts[1]
     assert {"free", None} <= paths, paths
     assert compared >= STATES // 2 and checked >= compared // 2, (compared, checked)
 
