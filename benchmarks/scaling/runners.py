@@ -47,9 +47,9 @@ class ClikqpRunner:
         target = self.workload.targets.position[k + 1]
         error = float(np.linalg.norm(self.config.frame_position(self.frame) - target))
         self.max_error = max(self.max_error, error)
-        for level, low_rank in enumerate(_low_rank_solvers(self.resolver)):
-            if low_rank is not None:
-                self.paths[f"{level}:{low_rank.path or 'solver'}"] += 1
+        for level, path in enumerate(_low_rank_paths(self.resolver)):
+            if path is not None:
+                self.paths[f"{level}:{path}"] += 1
 
     @property
     def q(self) -> Array:
@@ -57,12 +57,15 @@ class ClikqpRunner:
         return self.config.q
 
 
-def _low_rank_solvers(resolver: Any) -> list[Any]:
-    """Return the resolver's low-rank solvers (one per QP level; None where it has none)."""
+def _low_rank_paths(resolver: Any) -> list[str | None]:
+    """Return the path that answered each QP level at the last step ("free", "active set" or
+    "solver"; None for a level without the low-rank path): the hierarchical QP's levels, or
+    the weighted QP's one."""
+    levels = getattr(resolver, "_free", None)
+    if isinstance(levels, list):
+        return [None if level is None else level.path or "solver" for level in levels]
     found = getattr(resolver, "_low_rank", None)
-    if isinstance(found, list):
-        return found
-    return [found] if found is not None else []
+    return [] if found is None else [found.path or "solver"]
 
 
 class PinkRunner:
