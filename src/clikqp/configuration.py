@@ -20,6 +20,7 @@ from typing import Literal
 import numpy as np
 
 from clikqp import kernels
+from clikqp.checks import check_seconds
 from clikqp.errors import ModelInputError, NonFiniteError
 from clikqp.models.base import RobotModel
 from clikqp.models.dh import DHTableArm
@@ -170,7 +171,7 @@ class Configuration:
         finite number of seconds: ModelInputError).
         """
         if dt.__class__ is not float or not 0.0 < dt < np.inf:
-            dt = _checked_step(dt)
+            dt = check_seconds(dt, "integration step dt")
         if qddot.__class__ is not np.ndarray or qddot.shape != self._qdot_shape:
             raise ModelInputError(
                 f"joint acceleration qddot must be an array of shape {self._qdot_shape}, got "
@@ -203,7 +204,7 @@ class Configuration:
             NonFiniteError: qdot not finite (q is then unchanged).
         """
         if dt.__class__ is not float or not 0.0 < dt < _INF:
-            dt = _checked_step(dt)
+            dt = check_seconds(dt, "integration step dt")
         if self._positions is self._q:  # nq == nv: q += qdot dt in one kernel call
             try:
                 moved = self._euler(self._q, qdot, dt)  # False (q unchanged) if not finite
@@ -330,16 +331,6 @@ class Configuration:
     def copy(self) -> Configuration:
         """Return an independent configuration at the same q and velocity."""
         return Configuration(self.model, self._q.copy(), self._velocity.copy())
-
-
-def _checked_step(dt: object) -> float:
-    """Return dt as a float if it is a positive, finite number of seconds, else raise."""
-    if isinstance(dt, bool) or not isinstance(dt, int | float | np.integer | np.floating):
-        raise ModelInputError(
-            f"integration step dt must be a number of seconds, got {dt!r} ({type(dt).__name__})")
-    if not 0.0 < float(dt) < np.inf:
-        raise ModelInputError(f"integration step dt must be positive and finite (s), got {dt!r}")
-    return float(dt)
 
 
 def _hold_step_problem(qddot: np.ndarray, qdot: np.ndarray, dt: float) -> str:

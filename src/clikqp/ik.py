@@ -27,6 +27,7 @@ from operator import attrgetter
 import numpy as np
 
 from clikqp import kernels
+from clikqp.checks import check_seconds
 from clikqp.configuration import Configuration
 from clikqp.errors import ModelInputError
 from clikqp.limits.base import Limit
@@ -187,7 +188,7 @@ def solve_ik(
         raise ModelInputError(
             f"solve_ik: configuration must be a Configuration, got {configuration!r}")
     if dt.__class__ is not float or not 0.0 < dt < _INF:
-        dt = _checked_dt(dt)
+        dt = check_seconds(dt, "solve_ik: dt")
     if limits is None:
         limits = model_limits(configuration.model)
     if objectives is None:
@@ -214,17 +215,6 @@ def solve_ik(
         if frozen is not None:
             return frozen.step(configuration.joint_positions, dt)
     return entry.qp.velocity(configuration, _NAN, dt)
-
-
-def _checked_dt(dt: object) -> float:
-    """Return dt as a float if it is a positive, finite number of seconds, else raise."""
-    if isinstance(dt, bool) or not isinstance(dt, int | float | np.integer | np.floating):
-        raise ModelInputError(
-            f"solve_ik: dt must be a number of seconds, got {dt!r} ({type(dt).__name__})")
-    value = float(dt)
-    if not 0.0 < value < _INF:
-        raise ModelInputError(f"solve_ik: dt must be positive and finite (s), got {dt!r}")
-    return value
 
 
 def model_limits(model: RobotModel) -> tuple[Limit, ...]:

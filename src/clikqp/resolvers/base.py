@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clikqp import kernels
+from clikqp.checks import check_seconds
 from clikqp.configuration import Configuration
 from clikqp.errors import InfeasibleQPError, ModelInputError, NonFiniteError
 from clikqp.limits.base import Limit
@@ -310,11 +311,7 @@ def nested_resolvers(resolver: object) -> list[object]:
 
 def check_dt(dt: float) -> float:
     """Return dt as a float if it is a positive, finite step (s), else raise ModelInputError."""
-    if isinstance(dt, bool) or not isinstance(dt, int | float | np.floating):
-        raise ModelInputError(f"time step dt must be a number of seconds, got {dt!r}")
-    if not (np.isfinite(dt) and dt > 0.0):
-        raise ModelInputError(f"time step dt must be positive and finite (s), got {dt}")
-    return float(dt)
+    return check_seconds(dt)
 
 
 def active_tasks(tasks: Sequence[Task]) -> tuple[Task, ...]:
